@@ -1,0 +1,84 @@
+"""Actor-critic with an optional LSTM core and two value heads (extrinsic and intrinsic)."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import gymnasium as gym
+import torch
+from torch import nn
+from torch.distributions import Categorical
+
+from explab.config import ModelConfig
+from explab.nets import LSTMCore, build_encoder, layer_init
+
+State = Optional[tuple[torch.Tensor, torch.Tensor]]
+
+
+class ActorCritic(nn.Module):
+    """One network for every intrinsic method: the intrinsic value head is always there and
+    simply trains on zeros when no bonus is used, so checkpoints keep one shape."""
+
+    def __init__(self, obs_space: gym.spaces.Box, action_space: gym.spaces.Discrete, cfg: ModelConfig) -> None:
+        super().__init__()
+        if not isinstance(action_space, gym.spaces.Discrete):
+            raise TypeError(f"ActorCritic needs a Discrete action space, got {action_space}")
+        self.encoder = build_encoder(cfg.encoder, tuple(obs_space.shape), cfg.hidden)
+        feat = self.encoder.out_dim
+        self.core: LSTMCore | None = None
+        if cfg.core == "lstm":
+            self.core = LSTMCore(feat, cfg.lstm_hidden)
+            feat = cfg.lstm_hidden
+        self.actor = layer_init(nn.Linear(feat, int(action_space.n)), gain=0.01)
+        self.critic_ext = layer_init(nn.Linear(feat, 1), gain=1.0)
+        self.critic_int = layer_init(nn.Linear(feat, 1), gain=1.0)
+
+    @property
+    def recurrent(self) -> bool:
+        return self.core is not None
+
+    def initial_state(self, batch: int) -> State:
+        return self.core.initial_state(batch) if self.core is not None else None
+
+    def _features(self, obs: torch.Tensor, starts: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
+        """``obs`` is [T, B, ...]; returns features [T, B, F]."""
+        T, B = obs.shape[:2]
+        feat = self.encoder(obs.reshape(T * B, *obs.shape[2:]))
+        if self.core is None:
+            return feat.view(T, B, -1), None
+        return self.core(feat.view(T, B, -1), starts, state)
+
+    def act(
+        self, obs: torch.Tensor, starts: torch.Tensor, state: State, deterministic: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, State]:
+        """One step for N envs: action, log-prob, V_ext, V_int, next state."""
+        feat, state = self._features(obs.unsqueeze(0), starts.unsqueeze(0), state)
+        feat = feat[0]
+        logits = self.actor(feat)
+        dist = Categorical(logits=logits)
+        action = logits.argmax(-1) if deterministic else dist.sample()
+        return (
+            action,
+            dist.log_prob(action),
+            self.critic_ext(feat).squeeze(-1),
+            self.critic_int(feat).squeeze(-1),
+            state,
+        )
+
+    def values(self, obs: torch.Tensor, starts: torch.Tensor, state: State) -> tuple[torch.Tensor, torch.Tensor]:
+        feat, _ = self._features(obs.unsqueeze(0), starts.unsqueeze(0), state)
+        return self.critic_ext(feat[0]).squeeze(-1), self.critic_int(feat[0]).squeeze(-1)
+
+    def evaluate(
+        self, obs: torch.Tensor, actions: torch.Tensor, starts: torch.Tensor, state: State
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """For [T, B] sequences (T = 1 for a shuffled feed-forward minibatch): log-prob,
+        entropy, V_ext, V_int, each [T, B]."""
+        feat, _ = self._features(obs, starts, state)
+        dist = Categorical(logits=self.actor(feat))
+        return (
+            dist.log_prob(actions),
+            dist.entropy(),
+            self.critic_ext(feat).squeeze(-1),
+            self.critic_int(feat).squeeze(-1),
+        )

@@ -1,0 +1,1 @@
+"""Algorithm-agnostic building blocks: rollout storage, advantages, normalisers, seeding."""

@@ -1,0 +1,83 @@
+"""Environment suites behind one id scheme, ``suite:EnvId``, and their vectorisation."""
+
+from __future__ import annotations
+
+import difflib
+from typing import Callable
+
+import gymnasium as gym
+
+from explab.errors import ConfigError
+
+SUITES = ("minigrid",)
+
+
+def split_env_id(env_id: str) -> tuple[str, str]:
+    """``"minigrid:MiniGrid-Empty-5x5-v0"`` -> ``("minigrid", "MiniGrid-Empty-5x5-v0")``."""
+    if ":" in env_id:
+        suite, name = env_id.split(":", 1)
+    elif env_id.startswith(("MiniGrid-", "BabyAI-")):
+        suite, name = "minigrid", env_id
+    else:
+        raise ConfigError(
+            f"config key 'env.id': '{env_id}' has no suite prefix. Write it as suite:EnvId, "
+            f"e.g. minigrid:MiniGrid-DoorKey-5x5-v0 (suites: {', '.join(SUITES)})"
+        )
+    if suite not in SUITES:
+        raise ConfigError(
+            f"config key 'env.id': unknown suite '{suite}'. Suites: {', '.join(SUITES)}"
+        )
+    return suite, name
+
+
+def list_env_ids(suite: str = "minigrid") -> list[str]:
+    from explab.envs.minigrid import registered_ids
+
+    return [f"{suite}:{i}" for i in registered_ids()]
+
+
+def check_env_id(env_id: str) -> None:
+    suite, name = split_env_id(env_id)
+    from explab.envs.minigrid import registered_ids
+
+    ids = registered_ids()
+    if name not in ids:
+        close = difflib.get_close_matches(name, ids, n=3)
+        hint = f" Did you mean {', '.join(f'{suite}:{c}' for c in close)}?" if close else ""
+        raise ConfigError(
+            f"config key 'env.id': unknown environment '{env_id}'.{hint} "
+            "Run `explab list envs` for all ids."
+        )
+
+
+def env_factory(env_cfg: "EnvConfig") -> Callable[[], gym.Env]:  # noqa: F821
+    """A picklable zero-argument constructor, as vector envs need."""
+    from functools import partial
+
+    from explab.envs.minigrid import make_minigrid
+
+    _, name = split_env_id(env_cfg.id)
+    return partial(
+        make_minigrid,
+        name,
+        obs=env_cfg.obs,
+        layout_seed=env_cfg.layout_seed,
+        max_episode_steps=env_cfg.max_episode_steps,
+        tile_size=env_cfg.tile_size,
+    )
+
+
+def make_vector_env(
+    env_cfg: "EnvConfig", num_envs: int | None = None, mode: str | None = None  # noqa: F821
+) -> gym.vector.VectorEnv:
+    """Vectorise with same-step autoreset: the returned obs after a done is the new episode's
+    first, and the true last observation is in ``info["final_obs"]``, so truncations can
+    bootstrap from it."""
+    from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
+
+    n = num_envs or env_cfg.num_envs
+    fns = [env_factory(env_cfg) for _ in range(n)]
+    mode = mode or env_cfg.vectorization
+    if mode == "async":
+        return AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
+    return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)

@@ -1,0 +1,133 @@
+"""Random Network Distillation (Burda et al. 2018).
+
+The bonus of a transition is the error of a trained predictor against a fixed, random target
+network on the normalised next observation: low where the agent has been often, high where
+it is new.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+
+from explab.config import RNDConfig
+from explab.core.normalize import RunningMeanStd
+from explab.core.rollout import Transitions
+from explab.intrinsic.base import IntrinsicReward
+from explab.nets import layer_init, mlp
+
+
+def _is_image(shape: tuple[int, ...]) -> bool:
+    return len(shape) == 3 and shape[0] >= 16 and shape[1] >= 16
+
+
+def _body(shape: tuple[int, ...], hidden: list[int]) -> tuple[nn.Module, int]:
+    """Conv stack for pixels (Burda's, with leaky ReLUs), an MLP for anything else."""
+    if _is_image(shape):
+        h, w, c = shape
+        conv = nn.Sequential(
+            layer_init(nn.Conv2d(c, 32, 8, stride=4)), nn.LeakyReLU(),
+            layer_init(nn.Conv2d(32, 64, 4, stride=2)), nn.LeakyReLU(),
+            layer_init(nn.Conv2d(64, 64, 3, stride=1)), nn.LeakyReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            n = conv(torch.zeros(1, c, h, w)).shape[1]
+        return conv, n
+    n = math.prod(shape)
+    return mlp(n, hidden, act=nn.LeakyReLU), hidden[-1] if hidden else n
+
+
+class RNDNet(nn.Module):
+    def __init__(self, shape: tuple[int, ...], hidden: list[int], out: int, predictor: bool) -> None:
+        super().__init__()
+        self.image = _is_image(shape)
+        self.body, n = _body(shape, hidden)
+        if predictor:  # the predictor is a little deeper than the target, as in the paper
+            self.head = nn.Sequential(
+                layer_init(nn.Linear(n, 256)), nn.ReLU(),
+                layer_init(nn.Linear(256, 256)), nn.ReLU(),
+                layer_init(nn.Linear(256, out), gain=1.0),
+            )
+        else:
+            self.head = layer_init(nn.Linear(n, out), gain=1.0)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.permute(0, 3, 1, 2) if self.image else x.flatten(1)
+        return self.head(self.body(x))
+
+
+class RND(IntrinsicReward):
+    name = "rnd"
+    needs_warmup = True
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: RNDConfig) -> None:
+        super().__init__(obs_space, action_space, num_envs, cfg)
+        shape = tuple(obs_space.shape)
+        self.obs_rms = RunningMeanStd(shape)
+        self.target = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=False)
+        self.predictor = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=True)
+        for p in self.target.parameters():
+            p.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.predictor.parameters(), lr=cfg.lr)
+        self.rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
+
+    def _norm(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.obs_rms.normalize(obs, clip=self.cfg.obs_clip)
+
+    def warmup(self, obs: torch.Tensor) -> None:
+        self.obs_rms.update(obs)
+
+    def _error(self, obs: torch.Tensor) -> torch.Tensor:
+        x = self._norm(obs)
+        return (self.predictor(x) - self.target(x)).pow(2).mean(-1)
+
+    @torch.no_grad()
+    def bonus(self, obs: torch.Tensor) -> torch.Tensor:
+        """Bonus of ``[B, ...]`` observations."""
+        return self._error(obs)
+
+    def compute(self, batch: Transitions) -> torch.Tensor:
+        T, N = batch.next_obs.shape[:2]
+        return self.bonus(batch.next_obs.reshape(T * N, *batch.next_obs.shape[2:])).view(T, N)
+
+    def update(self, batch: Transitions) -> dict[str, float]:
+        cfg = self.cfg
+        obs = batch.next_obs.reshape(-1, *batch.next_obs.shape[2:])
+        self.obs_rms.update(obs)
+        B = obs.shape[0]
+        losses = []
+        for _ in range(cfg.epochs):
+            order = torch.from_numpy(self.rng.permutation(B))
+            for idx in torch.chunk(order, cfg.num_minibatches):
+                err = self._error(obs[idx])
+                # Train on a random fraction of each minibatch so the predictor does not
+                # catch up with the target too fast (Burda et al.'s update proportion).
+                mask = torch.from_numpy(self.rng.random(len(idx)) < cfg.update_proportion).float()
+                loss = (err * mask).sum() / mask.sum().clamp(min=1.0)
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                self.optimizer.step()
+                losses.append(loss.detach())
+        return {"rnd/loss": float(torch.stack(losses).mean())}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "target": self.target.state_dict(),
+            "predictor": self.predictor.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "obs_rms": self.obs_rms.state_dict(),
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.target.load_state_dict(state["target"])
+        self.predictor.load_state_dict(state["predictor"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.obs_rms.load_state_dict(state["obs_rms"])
+        self.rng.bit_generator.state = state["rng"]

@@ -1,0 +1,109 @@
+"""Observation encoders: an MLP for flat inputs, a small CNN for symbolic grids, and the
+thesis's pixel CNN (Appendix A.1.1: 32 and 64 channels, kernels 8 and 4, strides 4 and 2)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+def layer_init(layer: nn.Module, gain: float = math.sqrt(2), bias: float = 0.0) -> nn.Module:
+    """Orthogonal init, the usual choice for PPO (Engstrom et al. 2020)."""
+    if isinstance(layer, (nn.Linear, nn.Conv2d)):
+        nn.init.orthogonal_(layer.weight, gain)
+        nn.init.constant_(layer.bias, bias)
+    return layer
+
+
+def mlp(in_dim: int, hidden: list[int], out_dim: int | None = None, act: type = nn.ReLU) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    d = in_dim
+    for h in hidden:
+        layers += [layer_init(nn.Linear(d, h)), act()]
+        d = h
+    if out_dim is not None:
+        layers.append(layer_init(nn.Linear(d, out_dim), gain=1.0))
+    return nn.Sequential(*layers)
+
+
+class FlatEncoder(nn.Module):
+    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int], scale: float) -> None:
+        super().__init__()
+        self.scale = scale
+        self.net = mlp(math.prod(obs_shape), hidden)
+        self.out_dim = hidden[-1] if hidden else math.prod(obs_shape)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs.flatten(1).float() * self.scale)
+
+
+class GridCNN(nn.Module):
+    """For MiniGrid's symbolic H x W x 3 view: 2x2 convolutions keep the cell structure."""
+
+    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int], scale: float) -> None:
+        super().__init__()
+        self.scale = scale
+        h, w, c = obs_shape
+        self.conv = nn.Sequential(
+            layer_init(nn.Conv2d(c, 16, 2)), nn.ReLU(),
+            layer_init(nn.Conv2d(16, 32, 2)), nn.ReLU(),
+            layer_init(nn.Conv2d(32, 64, 2)), nn.ReLU(),
+            nn.Flatten(),
+        )
+        n = 64 * (h - 3) * (w - 3)
+        self.head = mlp(n, hidden)
+        self.out_dim = hidden[-1] if hidden else n
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs.float().permute(0, 3, 1, 2) * self.scale
+        return self.head(self.conv(x))
+
+
+class PixelCNN(nn.Module):
+    """The thesis's CNN on H x W x 3 uint8 pixels, followed by an MLP."""
+
+    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int]) -> None:
+        super().__init__()
+        h, w, c = obs_shape
+        self.conv = nn.Sequential(
+            layer_init(nn.Conv2d(c, 32, 8, stride=4)), nn.ReLU(),
+            layer_init(nn.Conv2d(32, 64, 4, stride=2)), nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            n = self.conv(torch.zeros(1, c, h, w)).shape[1]
+        self.head = mlp(n, hidden)
+        self.out_dim = hidden[-1] if hidden else n
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs.float().permute(0, 3, 1, 2) / 255.0
+        return self.head(self.conv(x))
+
+
+ENCODERS = ("mlp", "grid_cnn", "pixel_cnn")
+
+
+def default_encoder(obs_shape: tuple[int, ...], dtype_is_uint8: bool) -> str:
+    """Pixels (many channels of 0..255 over a big image) get the pixel CNN; small grids the grid
+    CNN; anything flat an MLP."""
+    if len(obs_shape) == 3 and obs_shape[0] >= 16 and obs_shape[1] >= 16:
+        return "pixel_cnn"
+    if len(obs_shape) == 3:
+        return "grid_cnn"
+    return "mlp"
+
+
+def build_encoder(name: str, obs_shape: tuple[int, ...], hidden: list[int], scale: float = 1.0) -> nn.Module:
+    if name == "auto":
+        name = default_encoder(obs_shape, True)
+    if name == "mlp":
+        return FlatEncoder(obs_shape, hidden, scale)
+    if name == "grid_cnn":
+        if len(obs_shape) != 3 or min(obs_shape[:2]) < 4:
+            raise ValueError(f"grid_cnn needs an H x W x C observation with H, W >= 4, got {obs_shape}")
+        return GridCNN(obs_shape, hidden, scale)
+    if name == "pixel_cnn":
+        return PixelCNN(obs_shape, hidden)
+    raise ValueError(f"unknown encoder {name!r}; choices: auto, {', '.join(ENCODERS)}")

@@ -1,0 +1,57 @@
+"""Exploration metrics: when each cell was first visited during training, and how often."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from explab.core.atomic import atomic_write
+
+
+class VisitTracker:
+    """First-visit steps and visit counts over a ``width x height`` grid (x first, as MiniGrid
+    indexes cells). ``reachable`` marks the cells the coverage fraction is taken over."""
+
+    def __init__(self, reachable: np.ndarray) -> None:
+        self.reachable = reachable.astype(bool)
+        self.first_visit = np.full(reachable.shape, -1, dtype=np.int64)
+        self.counts = np.zeros(reachable.shape, dtype=np.int64)
+
+    def record(self, positions: np.ndarray, step: int) -> None:
+        """``positions`` is ``[K, 2]`` of (x, y) visited at training step ``step``."""
+        x, y = positions[:, 0], positions[:, 1]
+        np.add.at(self.counts, (x, y), 1)
+        new = self.first_visit[x, y] < 0
+        self.first_visit[x[new], y[new]] = step
+
+    @property
+    def coverage(self) -> float:
+        n = int(self.reachable.sum())
+        return float(((self.first_visit >= 0) & self.reachable).sum() / n) if n else 0.0
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"first_visit": self.first_visit.copy(), "counts": self.counts.copy()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.first_visit = state["first_visit"].copy()
+        self.counts = state["counts"].copy()
+
+    def save(self, path: str | Path, layout: dict[str, Any]) -> None:
+        """Arrays plus the layout they belong to, in one ``.npz`` a plot can be drawn from."""
+
+        def write(tmp: str) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(
+                    fh,
+                    first_visit=self.first_visit,
+                    counts=self.counts,
+                    reachable=self.reachable,
+                    image=layout["image"],
+                    tile_size=layout["tile_size"],
+                    start=np.asarray(layout["start"]),
+                    goals=np.asarray(layout["goals"], dtype=np.int64).reshape(-1, 2),
+                )
+
+        atomic_write(path, write)
