@@ -131,9 +131,28 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+class _Raw(str):
+    """An override's text as typed. It stays text where the key is a string (``name=no``,
+    ``name=2024-05-01``) and is read as YAML everywhere else (``model.hidden=[32, 32]``)."""
+
+
+def _parse_raw(value: _Raw) -> Any:
+    try:
+        return yaml.safe_load(value) if value.strip() else ""
+    except yaml.YAMLError:
+        return str(value)
+
+
 def _coerce(tp: Any, value: Any, key: str) -> Any:
     """Convert ``value`` to ``tp`` or raise a ConfigError naming ``key`` and the expected type."""
     origin = get_origin(tp)
+    if isinstance(value, _Raw):
+        args = get_args(tp) if origin in (Union, types.UnionType) else (tp,)
+        if str in args:
+            if type(None) in args and value.strip().lower() in ("none", "null"):
+                return None
+            return str(value)
+        value = _parse_raw(value)
     if origin in (Union, types.UnionType):
         args = get_args(tp)
         if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
@@ -247,10 +266,7 @@ def parse_overrides(overrides: list[str]) -> dict[str, Any]:
         parts = key.strip().split(".")
         if not all(parts):
             raise ConfigError(f"override '{item}' has an empty key part")
-        try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
-        except yaml.YAMLError:
-            value = raw
+        value = _Raw(raw)
         node = nested
         for part in parts[:-1]:
             node = node.setdefault(part, {})

@@ -19,11 +19,13 @@ class ActorCritic(nn.Module):
     """One network for every intrinsic method: the intrinsic value head is always there and
     simply trains on zeros when no bonus is used, so checkpoints keep one shape."""
 
-    def __init__(self, obs_space: gym.spaces.Box, action_space: gym.spaces.Discrete, cfg: ModelConfig) -> None:
+    def __init__(
+        self, obs_space: gym.spaces.Box, action_space: gym.spaces.Discrete, cfg: ModelConfig, pixels: bool
+    ) -> None:
         super().__init__()
         if not isinstance(action_space, gym.spaces.Discrete):
             raise TypeError(f"ActorCritic needs a Discrete action space, got {action_space}")
-        self.encoder = build_encoder(cfg.encoder, tuple(obs_space.shape), cfg.hidden)
+        self.encoder = build_encoder(cfg.encoder, tuple(obs_space.shape), cfg.hidden, pixels)
         feat = self.encoder.out_dim
         self.core: LSTMCore | None = None
         if cfg.core == "lstm":

@@ -30,6 +30,11 @@ def split_env_id(env_id: str) -> tuple[str, str]:
     return suite, name
 
 
+def is_pixel_obs(env_cfg: "EnvConfig") -> bool:  # noqa: F821
+    """Whether observations are rendered images (encoders and bonus models treat them so)."""
+    return env_cfg.obs in ("rgb", "full_rgb")
+
+
 def list_env_ids(suite: str = "minigrid") -> list[str]:
     from explab.envs.minigrid import registered_ids
 

@@ -24,8 +24,12 @@ class IntrinsicReward(ABC):
     #: Whether the trainer should feed random-action observations to :meth:`warmup` first.
     needs_warmup: bool = False
 
-    def __init__(self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any) -> None:
+    def __init__(
+        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any, pixels: bool = False
+    ) -> None:
+        """``pixels`` says whether observations are images (the env knows, not the shape)."""
         self.obs_space = obs_space
+        self.pixels = pixels
         self.action_space = action_space
         self.num_envs = num_envs
         self.cfg = cfg

@@ -22,13 +22,9 @@ from explab.intrinsic.base import IntrinsicReward
 from explab.nets import layer_init, mlp
 
 
-def _is_image(shape: tuple[int, ...]) -> bool:
-    return len(shape) == 3 and shape[0] >= 16 and shape[1] >= 16
-
-
-def _body(shape: tuple[int, ...], hidden: list[int]) -> tuple[nn.Module, int]:
+def _body(shape: tuple[int, ...], hidden: list[int], pixels: bool) -> tuple[nn.Module, int]:
     """Conv stack for pixels (Burda's, with leaky ReLUs), an MLP for anything else."""
-    if _is_image(shape):
+    if pixels:
         h, w, c = shape
         conv = nn.Sequential(
             layer_init(nn.Conv2d(c, 32, 8, stride=4)), nn.LeakyReLU(),
@@ -44,10 +40,10 @@ def _body(shape: tuple[int, ...], hidden: list[int]) -> tuple[nn.Module, int]:
 
 
 class RNDNet(nn.Module):
-    def __init__(self, shape: tuple[int, ...], hidden: list[int], out: int, predictor: bool) -> None:
+    def __init__(self, shape: tuple[int, ...], hidden: list[int], out: int, predictor: bool, pixels: bool) -> None:
         super().__init__()
-        self.image = _is_image(shape)
-        self.body, n = _body(shape, hidden)
+        self.image = pixels
+        self.body, n = _body(shape, hidden, pixels)
         if predictor:  # the predictor is a little deeper than the target, as in the paper
             self.head = nn.Sequential(
                 layer_init(nn.Linear(n, 256)), nn.ReLU(),
@@ -66,12 +62,14 @@ class RND(IntrinsicReward):
     name = "rnd"
     needs_warmup = True
 
-    def __init__(self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: RNDConfig) -> None:
-        super().__init__(obs_space, action_space, num_envs, cfg)
+    def __init__(
+        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: RNDConfig, pixels: bool = False
+    ) -> None:
+        super().__init__(obs_space, action_space, num_envs, cfg, pixels)
         shape = tuple(obs_space.shape)
         self.obs_rms = RunningMeanStd(shape)
-        self.target = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=False)
-        self.predictor = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=True)
+        self.target = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=False, pixels=pixels)
+        self.predictor = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=True, pixels=pixels)
         for p in self.target.parameters():
             p.requires_grad_(False)
         self.optimizer = torch.optim.Adam(self.predictor.parameters(), lr=cfg.lr)

@@ -85,19 +85,22 @@ class PixelCNN(nn.Module):
 ENCODERS = ("mlp", "grid_cnn", "pixel_cnn")
 
 
-def default_encoder(obs_shape: tuple[int, ...], dtype_is_uint8: bool) -> str:
-    """Pixels (many channels of 0..255 over a big image) get the pixel CNN; small grids the grid
-    CNN; anything flat an MLP."""
-    if len(obs_shape) == 3 and obs_shape[0] >= 16 and obs_shape[1] >= 16:
+def default_encoder(obs_shape: tuple[int, ...], pixels: bool) -> str:
+    """Pixels get the pixel CNN, symbolic grids (of any size) the grid CNN, flat inputs an MLP.
+    Whether an observation is pixels is the environment's to say, not its shape's: a 19 x 19
+    symbolic grid is not an image."""
+    if pixels:
         return "pixel_cnn"
     if len(obs_shape) == 3:
         return "grid_cnn"
     return "mlp"
 
 
-def build_encoder(name: str, obs_shape: tuple[int, ...], hidden: list[int], scale: float = 1.0) -> nn.Module:
+def build_encoder(
+    name: str, obs_shape: tuple[int, ...], hidden: list[int], pixels: bool, scale: float = 1.0
+) -> nn.Module:
     if name == "auto":
-        name = default_encoder(obs_shape, True)
+        name = default_encoder(obs_shape, pixels)
     if name == "mlp":
         return FlatEncoder(obs_shape, hidden, scale)
     if name == "grid_cnn":
@@ -105,5 +108,10 @@ def build_encoder(name: str, obs_shape: tuple[int, ...], hidden: list[int], scal
             raise ValueError(f"grid_cnn needs an H x W x C observation with H, W >= 4, got {obs_shape}")
         return GridCNN(obs_shape, hidden, scale)
     if name == "pixel_cnn":
+        if len(obs_shape) != 3 or min(obs_shape[:2]) < 16:
+            raise ValueError(
+                f"pixel_cnn needs H x W x C pixels with H, W >= 16, got {obs_shape}; "
+                "use env.obs=rgb, or model.encoder=grid_cnn for symbolic views"
+            )
         return PixelCNN(obs_shape, hidden)
     raise ValueError(f"unknown encoder {name!r}; choices: auto, {', '.join(ENCODERS)}")

@@ -8,6 +8,8 @@ own state, the recurrent state and the exploration maps) goes into one checkpoin
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -20,9 +22,9 @@ from explab.config import Config, save_config
 from explab.core.normalize import DiscountedReturnNormalizer
 from explab.core.rollout import RolloutBuffer
 from explab.core.seeding import rng_state, seed_everything, set_rng_state
-from explab.envs import make_vector_env
+from explab.envs import is_pixel_obs, make_vector_env
 from explab.errors import ExplabError
-from explab.intrinsic import make_intrinsic
+from explab.intrinsic import check_method, make_intrinsic
 from explab.training.checkpoint import load_checkpoint, save_checkpoint
 from explab.training.evaluation import Evaluator
 from explab.training.exploration import VisitTracker
@@ -45,14 +47,29 @@ class Trainer:
                 f"run directory '{self.run_dir}' already holds a run. Resume it with "
                 f"`explab train --resume {self.run_dir}`, or pick another name= or seed="
             )
+        check_method(cfg.intrinsic.method)
         torch.set_num_threads(cfg.torch_threads)
         seed_everything(cfg.seed)
         self.envs = make_vector_env(cfg.env)
+        self.evaluator: Evaluator | None = None
+        try:
+            self._setup(resume)
+        except BaseException:
+            self.envs.close()
+            if self.evaluator is not None:
+                self.evaluator.close()
+            raise
+
+    def _setup(self, resume: bool) -> None:
+        cfg = self.cfg
         self.num_envs = N = cfg.env.num_envs
         self.obs_space = self.envs.single_observation_space
         self.action_space = self.envs.single_action_space
-        self.intrinsic = make_intrinsic(cfg.intrinsic.method, self.obs_space, self.action_space, N, cfg.intrinsic)
-        self.policy = ActorCritic(self.obs_space, self.action_space, cfg.model)
+        pixels = is_pixel_obs(cfg.env)
+        self.intrinsic = make_intrinsic(
+            cfg.intrinsic.method, self.obs_space, self.action_space, N, cfg.intrinsic, pixels=pixels
+        )
+        self.policy = ActorCritic(self.obs_space, self.action_space, cfg.model, pixels)
         self.ppo = PPO(self.policy, cfg.ppo, use_intrinsic=self.intrinsic is not None, seed=cfg.seed)
         self.int_norm = DiscountedReturnNormalizer(N, cfg.ppo.int_gamma)
         self.buffer = RolloutBuffer(
@@ -79,7 +96,7 @@ class Trainer:
 
         resume_step = None
         if resume:
-            self._load(load_checkpoint(ckpt_path))
+            self._load(load_checkpoint(self.run_dir / CHECKPOINT))
             resume_step = self.global_step
         else:
             save_config(cfg, self.run_dir / "config.yaml")
@@ -173,9 +190,14 @@ class Trainer:
         return metrics
 
     # ------------------------------------------------------------------------- schedule
-    def train(self, stop_at_step: int | None = None) -> dict[str, float]:
+    def train(self, stop_at_step: int | None = None, bar_position: int = 0) -> dict[str, float]:
         """Train to ``cfg.total_steps``; ``stop_at_step`` stops early at an update boundary
-        with a checkpoint, as an interruption would."""
+        with a checkpoint, as an interruption would.
+
+        Ctrl-C finishes the current update, saves a checkpoint there and raises
+        KeyboardInterrupt, so the resumed run is the same as an unbroken one; a second Ctrl-C
+        stops at once, without a checkpoint.
+        """
         cfg = self.cfg
         if self.intrinsic is not None and self.intrinsic.needs_warmup and not self.warmed_up:
             self.warmup()
@@ -184,9 +206,23 @@ class Trainer:
             from tqdm.auto import tqdm
 
             bar = tqdm(total=self.num_updates * self.steps_per_update, initial=self.global_step,
-                       unit="step", unit_scale=True, desc=cfg.name, dynamic_ncols=True)
+                       unit="step", unit_scale=True, desc=cfg.name, dynamic_ncols=True,
+                       position=bar_position)
+        interrupted = False
+
+        def on_sigint(signum: int, frame: Any) -> None:
+            nonlocal interrupted
+            if interrupted:
+                raise KeyboardInterrupt
+            interrupted = True
+
+        in_main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, on_sigint) if in_main else None
         try:
             while self.update_idx < self.num_updates:
+                if interrupted:
+                    self.save()
+                    raise KeyboardInterrupt
                 if stop_at_step is not None and self.global_step >= stop_at_step:
                     self.save()
                     return self.last_eval
@@ -211,10 +247,9 @@ class Trainer:
                         post["eval_return"] = f"{self.last_eval['eval/return']:.3f}"
                         post["success"] = f"{self.last_eval['eval/success']:.2f}"
                     bar.set_postfix(post, refresh=False)
-        except KeyboardInterrupt:
-            self.save()
-            raise
         finally:
+            if in_main:
+                signal.signal(signal.SIGINT, previous)
             if bar is not None:
                 bar.close()
         return self.last_eval

@@ -1,0 +1,235 @@
+"""Throughput of explab on one MiniGrid task: env-only, PPO and PPO + RND, symbolic and pixels.
+
+    python benchmarks/throughput.py [--env ID] [--steps N] [--num-envs 8] [--threads 1]
+                                    [--pixel-steps N] [--json PATH]
+
+For each observation mode (``env.obs=symbolic`` and ``env.obs=rgb``) it measures
+
+- **env-only**: random actions through the vector env explab trains on
+  (``explab.envs.make_vector_env``), counting ``num_envs`` steps per vector step;
+- **PPO** (``intrinsic.method=none``) and **PPO + RND** (``intrinsic.method=rnd``,
+  ``ppo.int_coef=1.0``): whole updates (``Trainer.collect`` + ``Trainer.learn``, the body of
+  ``Trainer.train`` without logging, evaluation or checkpoints) of a real
+  :class:`explab.training.Trainer`.
+
+What is not timed: building the trainer, RND's observation-normaliser warm-up (random-action
+steps that count no training steps) and one first update (JIT and allocation warm-up).
+Training is timed in whole updates, so the timed step count is rounded up to a multiple of
+``num_envs * rollout``. Steps/s of training count environment steps (``num_envs`` per vector
+step), as ``train/steps_per_s`` in the metrics does; the ratio is training steps/s divided by
+env-only steps/s of the same observation mode.
+
+It prints a Markdown table to paste into the README. Timings on a shared machine are noisy;
+run it on an otherwise idle one for numbers to quote.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from explab.config import PPOConfig, build_config
+from explab.envs import make_vector_env
+from explab.training import Trainer
+
+OBS_MODES = ("symbolic", "rgb")
+
+
+def _version(dist: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", default="minigrid:MiniGrid-DoorKey-8x8-v0", help="explab env id")
+    p.add_argument("--steps", type=int, default=30_720,
+                   help="timed environment steps per measurement with symbolic observations")
+    p.add_argument("--pixel-steps", type=int, default=None,
+                   help="timed environment steps per measurement with pixel observations "
+                        "(default: --steps / 2)")
+    p.add_argument("--num-envs", type=int, default=8)
+    p.add_argument("--rollout", type=int, default=PPOConfig().num_steps,
+                   help="ppo.num_steps, steps per environment per update")
+    p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads")
+    p.add_argument("--vectorization", choices=("sync", "async"), default="sync")
+    p.add_argument("--obs", nargs="+", choices=OBS_MODES, default=list(OBS_MODES),
+                   help="observation modes to measure")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", type=Path, default=None, help="also write the results here as JSON")
+    args = p.parse_args(argv)
+    if args.pixel_steps is None:
+        args.pixel_steps = max(1, args.steps // 2)
+    for name in ("steps", "pixel_steps", "num_envs", "rollout", "threads"):
+        if getattr(args, name) <= 0:
+            p.error(f"--{name.replace('_', '-')} must be positive")
+    return args
+
+
+def base_overrides(args: argparse.Namespace, obs: str) -> list[str]:
+    return [
+        f"env.id={args.env}",
+        f"env.obs={obs}",
+        f"env.num_envs={args.num_envs}",
+        f"env.vectorization={args.vectorization}",
+        f"ppo.num_steps={args.rollout}",
+        f"torch_threads={args.threads}",
+        f"seed={args.seed}",
+    ]
+
+
+def bench_env(args: argparse.Namespace, obs: str, steps: int) -> dict[str, Any]:
+    """Random actions through explab's vector env; ``num_envs`` steps per vector step."""
+    cfg = build_config(overrides=base_overrides(args, obs))
+    envs = make_vector_env(cfg.env)
+    try:
+        envs.reset(seed=cfg.seed)
+        n_act = int(envs.single_action_space.n)
+        rng = np.random.default_rng(cfg.seed)
+        vec_steps = math.ceil(steps / cfg.env.num_envs)
+        actions = rng.integers(n_act, size=(vec_steps + 16, cfg.env.num_envs))
+        for a in actions[:16]:  # warm-up
+            envs.step(a)
+        t0 = time.perf_counter()
+        for a in actions[16:]:
+            envs.step(a)
+        elapsed = time.perf_counter() - t0
+    finally:
+        envs.close()
+    n = vec_steps * cfg.env.num_envs
+    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed}
+
+
+def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> dict[str, Any]:
+    """Whole PPO updates of a real Trainer, after RND warm-up and one untimed update."""
+    overrides = base_overrides(args, obs) + [
+        f"intrinsic.method={method}",
+        "progress=false",
+        "tensorboard=false",
+        "eval.every_steps=0",
+        "checkpoint_every_steps=0",
+        # Huge, so the trainer never reaches its last update (which evaluates) and the
+        # learning rate stays at ~its initial value throughout.
+        "total_steps=1_000_000_000_000",
+    ]
+    if method != "none":
+        overrides.append("ppo.int_coef=1.0")
+    cfg = build_config(overrides=overrides)
+    with tempfile.TemporaryDirectory(prefix="explab-bench-") as tmp:
+        trainer = Trainer(cfg, run_dir=Path(tmp) / "run")
+        try:
+            if trainer.intrinsic is not None and trainer.intrinsic.needs_warmup:
+                trainer.warmup()
+
+            def update() -> None:
+                # The body of Trainer.train, minus logging, evaluation and checkpoints.
+                st = trainer.state
+                state0 = None if st is None else (st[0].clone(), st[1].clone())
+                trainer.collect()
+                trainer.learn(state0)
+                trainer.update_idx += 1
+
+            update()  # JIT / allocation warm-up, untimed
+            n_updates = math.ceil(steps / trainer.steps_per_update)
+            before = trainer.global_step
+            times = []
+            t0 = time.perf_counter()
+            for _ in range(n_updates):
+                t = time.perf_counter()
+                update()
+                times.append(time.perf_counter() - t)
+            elapsed = time.perf_counter() - t0
+            n = trainer.global_step - before
+            encoder, obs_shape = trainer.policy.encoder, trainer.obs_space.shape
+        finally:
+            trainer.close()
+    return {
+        "steps": n,
+        "seconds": elapsed,
+        "steps_per_s": n / elapsed,
+        "updates": n_updates,
+        "median_update_s": float(np.median(times)),
+        "encoder": type(encoder).__name__,
+        "obs_shape": list(obs_shape),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    torch.set_num_threads(args.threads)
+    cpu_count = os.cpu_count()
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        usable = cpu_count
+    meta = {
+        "env": args.env,
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "explab": _version("explab"),
+        "gymnasium": _version("gymnasium"),
+        "minigrid": _version("minigrid"),
+        "threads": torch.get_num_threads(),
+        "num_envs": args.num_envs,
+        "rollout": args.rollout,
+        "vectorization": args.vectorization,
+        "cpu_count": cpu_count,
+        "cpus_usable": usable,
+        "processor": platform.processor() or platform.machine(),
+    }
+    runs = [("env-only", None), ("PPO", "none"), ("PPO + RND", "rnd")]
+    rows: list[dict[str, Any]] = []
+    t_start = time.perf_counter()
+    for obs in args.obs:
+        steps = args.steps if obs == "symbolic" else args.pixel_steps
+        env_sps = None
+        for what, method in runs:
+            print(f"[{time.perf_counter() - t_start:6.1f}s] {obs:8s} {what:9s} ...",
+                  end="", file=sys.stderr, flush=True)
+            res = bench_env(args, obs, steps) if method is None else bench_train(args, obs, method, steps)
+            if method is None:
+                env_sps = res["steps_per_s"]
+            res.update(obs=obs, what=what, ratio=res["steps_per_s"] / env_sps)
+            rows.append(res)
+            print(f" {res['steps_per_s']:8.0f} steps/s ({res['steps']} steps in {res['seconds']:.1f}s)",
+                  file=sys.stderr, flush=True)
+
+    print()
+    print(
+        f"`{args.env}`, torch {meta['torch']}, {meta['threads']} torch thread(s), "
+        f"num_envs={args.num_envs} ({args.vectorization}), rollout length {args.rollout} "
+        f"({args.num_envs * args.rollout} steps per update), {cpu_count} CPUs"
+        + (f" ({usable} usable)" if usable != cpu_count else "")
+        + f", Python {meta['python']}"
+    )
+    print()
+    print("| obs | what | steps/s | ratio to env-only |")
+    print("|---|---|---:|---:|")
+    for r in rows:
+        print(f"| {r['obs']} | {r['what']} | {r['steps_per_s']:,.0f} | {r['ratio']:.2f} |")
+    print()
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        meta["wall_s"] = time.perf_counter() - t_start
+        args.json.write_text(json.dumps({"meta": meta, "results": rows}, indent=2) + "\n")
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""A learner that is broken must fail this test; a working one must pass it quickly."""
+
+from __future__ import annotations
+
+import pytest
+
+from explab.agents.ppo import PPO
+from explab.config import build_config
+from explab.training import Trainer
+
+OVERRIDES = [
+    "env.id=minigrid:MiniGrid-Empty-5x5-v0",
+    "env.num_envs=8",
+    "ppo.num_steps=64",
+    "ppo.lr=1e-3",
+    "total_steps=24576",
+    "eval.every_steps=0",
+    "eval.episodes=20",
+    "eval.num_envs=4",
+    "progress=false",
+    "tensorboard=false",
+    "checkpoint_every_steps=0",
+]
+
+
+def _final_return(tmp_path, name: str) -> float:
+    cfg = build_config(overrides=[*OVERRIDES, f"run_root={tmp_path}", f"name={name}"])
+    trainer = Trainer(cfg)
+    try:
+        return trainer.train()["eval/return"]
+    finally:
+        trainer.close()
+
+
+@pytest.mark.slow
+def test_ppo_solves_empty_5x5(tmp_path):
+    # The shortest path takes 4 actions: return 1 - 0.9 * 4 / 100 = 0.964. A random policy
+    # scores about 0.3 here, so 0.9 needs a policy that walks almost straight to the goal.
+    assert _final_return(tmp_path, "ok") >= 0.9
+
+
+@pytest.mark.slow
+def test_broken_ppo_fails(tmp_path, monkeypatch):
+    original = PPO.compute_advantages
+
+    def inverted(self, buf, last_ext, last_int):  # ascends the wrong way: a sign error
+        original(self, buf, last_ext, last_int)
+        buf.advantages = -buf.advantages
+
+    monkeypatch.setattr(PPO, "compute_advantages", inverted)
+    assert _final_return(tmp_path, "broken") < 0.5
