@@ -14,7 +14,7 @@ from typing import Any
 
 from explab.errors import ConfigError
 
-_DEMO_ENV = "minigrid:MiniGrid-DoorKey-8x8-v0"
+_DEMO_ENV = "minigrid:MiniGrid-MultiRoom-N4-S5-v1"
 
 _DEMO_COMMON: dict[str, Any] = {
     "total_steps": 300_000,
@@ -53,7 +53,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 DESCRIPTIONS = {
-    "demo-ppo": "plain PPO on DoorKey-8x8 (layout seed 1), symbolic view: the demo's baseline",
+    "demo-ppo": "plain PPO on MultiRoom-N4-S5 (layout seed 1), symbolic view: the demo's baseline",
     "demo-rnd": "PPO + RND on the same task and budget: the demo",
     "thesis-multiroom-n6-ppo": "thesis 4.1.2: MultiRoom-N6, seed 1, RGB view, PPO",
     "thesis-multiroom-n6-rnd": "thesis 4.1.2: MultiRoom-N6, seed 1, RGB view, PPO + RND",

@@ -1,0 +1,77 @@
+"""The `explab` command as a user types it: train, resume, eval, plot, list, and its errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from explab.cli import main
+from explab.training.metrics import read_csv
+
+from conftest import tiny_overrides
+
+
+def test_train_eval_plot_roundtrip(tmp_path, capsys):
+    args = tiny_overrides(tmp_path, "name=cli", "total_steps=256", "intrinsic.method=rnd", "ppo.int_coef=0.5")
+    main(["train", *args])
+    out = capsys.readouterr().out
+    run_dir = tmp_path / "cli" / "seed_0"
+    assert f"run directory: {run_dir}" in out
+    assert "final evaluation: eval/return=" in out
+    assert (run_dir / "config.yaml").is_file()
+    assert (run_dir / "checkpoints" / "latest.pt").is_file()
+    assert [r["step"] for r in read_csv(run_dir / "metrics.csv")] == [128, 256]
+
+    main(["eval", str(run_dir), "--episodes", "3"])
+    out = capsys.readouterr().out
+    assert "eval/episodes: 3.0000" in out
+    main(["eval", str(run_dir / "checkpoints" / "latest.pt"), "--episodes", "2", "--deterministic"])
+    assert "eval/success:" in capsys.readouterr().out
+
+    plots = tmp_path / "plots"
+    main(["plot", str(tmp_path / "cli"), "--out", str(plots), "--heatmaps"])
+    out = capsys.readouterr().out
+    assert (plots / "curves_eval_return.png").stat().st_size > 1000
+    assert "first-visit heatmap:" in out
+
+
+def test_resume_continues_the_same_run(tmp_path, capsys):
+    run_dir = tmp_path / "r"
+    cfg_args = tiny_overrides(tmp_path, "name=r", "total_steps=256")
+    main(["train", *cfg_args, "--run-dir", str(run_dir)])
+    capsys.readouterr()
+    # Training again into the same directory without --resume is refused, clearly.
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", *cfg_args, "--run-dir", str(run_dir)])
+    assert exit_info.value.code == 2
+    assert "--resume" in capsys.readouterr().err
+    # Resuming a finished run is a no-op that keeps its metrics.
+    main(["train", "--resume", str(run_dir)])
+    assert [r["step"] for r in read_csv(run_dir / "metrics.csv")] == [128, 256]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["train", "ppo.lrr=1"], "ppo.lr"),
+        (["train", "no-such-preset"], "explab list presets"),
+        (["train", "env.id=minigrid:MiniGrid-Nope-v0"], "unknown environment"),
+        (["train", "intrinsic.method=rdn"], "'rnd'"),
+        (["eval", "/nonexistent/run"], "no checkpoint"),
+        (["train", "--resume", "/nonexistent/run"], "not a run directory"),
+    ],
+)
+def test_bad_input_is_one_clear_line(argv, needle, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("explab: error:") and needle in err
+    assert "Traceback" not in err
+
+
+def test_list_names_presets_methods_and_envs(capsys):
+    main(["list"])
+    out = capsys.readouterr().out
+    for needle in ("minigrid:MiniGrid-MultiRoom-N6-v0", "rnd", "demo-rnd", "ppo"):
+        assert needle in out
