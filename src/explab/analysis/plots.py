@@ -221,8 +221,7 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None)
     vmax = float(first_visit.max()) if visited.any() else 1.0
     im = ax.imshow(overlay, extent=extent, interpolation="nearest", cmap="viridis", alpha=0.7,
                    vmin=0.0, vmax=max(vmax, 1.0))
-    cbar = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
-    cbar.set_label("training step of first visit")
+    colorbar_im = im
 
     def outline(x: float, y: float, colour: str) -> None:
         ax.add_patch(Rectangle((x + 0.06, y + 0.06), 0.88, 0.88, fill=False, edgecolor=colour,
@@ -233,15 +232,28 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None)
     sx, sy = np.asarray(v["start"], dtype=np.int64).reshape(2)
     outline(sx, sy, "red")
 
-    ax.set_xlim(0, width)
-    ax.set_ylim(height, 0)
+    # Zoom on the reachable part plus its surrounding walls: MultiRoom layouts fill only a
+    # corner of their 25 x 25 grid.
+    xs, ys = np.nonzero(reachable | visited)
+    if len(xs):
+        x0, x1 = max(int(xs.min()) - 1, 0), min(int(xs.max()) + 2, width)
+        y0, y1 = max(int(ys.min()) - 1, 0), min(int(ys.max()) + 2, height)
+    else:
+        x0, x1, y0, y1 = 0, width, 0, height
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y1, y0)
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
+    cbar = fig.colorbar(colorbar_im, cax=cax)  # as tall as the (cropped) grid
+    cbar.set_label("training step of first visit")
     ax.set_xticks([])
     ax.set_yticks([])
     head = title if title is not None else _default_title(run_dir)
     ax.set_title(f"{head}\ncoverage {coverage:.1%} ({n_cov}/{n_reach} reachable cells)")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
+    fig.savefig(out, dpi=DPI, bbox_inches="tight")
     return out
 
 
