@@ -93,7 +93,9 @@ def test_plot_curves_missing_metric_lists_columns(runs: Path, tmp_path: Path) ->
 def test_plot_heatmap_synthetic(runs: Path, tmp_path: Path) -> None:
     out = plot_heatmap(runs / "demo" / "seed_0", tmp_path / "h.png")
     img = assert_png(out)
-    assert img.shape[:2] == (round(4.8 * DPI), round(5.6 * DPI))
+    # cropped to the drawing (bbox_inches="tight"), so at most the figure's size
+    h, w = img.shape[:2]
+    assert 0.5 * 4.8 * DPI < h <= 4.8 * DPI and 0.5 * 5.6 * DPI < w <= 5.6 * DPI
     # red start and green goal outlines are drawn
     rgb = img[..., :3]
     assert ((rgb[..., 0] > 0.9) & (rgb[..., 1] < 0.2) & (rgb[..., 2] < 0.2)).any()
