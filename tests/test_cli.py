@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from conftest import tiny_overrides
 
 from explab.cli import main
 from explab.training.metrics import read_csv
-
-from conftest import tiny_overrides
 
 
 def test_train_eval_plot_roundtrip(tmp_path, capsys):

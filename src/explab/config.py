@@ -155,17 +155,16 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
         value = _parse_raw(value)
     if origin in (Union, types.UnionType):
         args = get_args(tp)
-        if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
-            if type(None) in args:
-                return None
-        errors = []
+        is_none = value is None or (isinstance(value, str) and value.lower() in ("none", "null"))
+        if is_none and type(None) in args:
+            return None
         for arg in args:
             if arg is type(None):
                 continue
             try:
                 return _coerce(arg, value, key)
-            except ConfigError as err:
-                errors.append(err)
+            except ConfigError:
+                continue
         raise ConfigError(f"config key '{key}': {value!r} is not a {_type_name(tp)}")
     if origin is Literal:
         choices = get_args(tp)

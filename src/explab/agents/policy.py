@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 import gymnasium as gym
 import torch
 from torch import nn
@@ -12,7 +10,7 @@ from torch.distributions import Categorical
 from explab.config import ModelConfig
 from explab.nets import LSTMCore, build_encoder, layer_init
 
-State = Optional[tuple[torch.Tensor, torch.Tensor]]
+State = tuple[torch.Tensor, torch.Tensor] | None
 
 
 class ActorCritic(nn.Module):

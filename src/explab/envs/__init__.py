@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import difflib
-from typing import Callable
+from collections.abc import Callable
 
 import gymnasium as gym
 
@@ -30,7 +30,7 @@ def split_env_id(env_id: str) -> tuple[str, str]:
     return suite, name
 
 
-def is_pixel_obs(env_cfg: "EnvConfig") -> bool:  # noqa: F821
+def is_pixel_obs(env_cfg: EnvConfig) -> bool:  # noqa: F821
     """Whether observations are rendered images (encoders and bonus models treat them so)."""
     return env_cfg.obs in ("rgb", "full_rgb")
 
@@ -55,7 +55,7 @@ def check_env_id(env_id: str) -> None:
         )
 
 
-def env_factory(env_cfg: "EnvConfig") -> Callable[[], gym.Env]:  # noqa: F821
+def env_factory(env_cfg: EnvConfig) -> Callable[[], gym.Env]:  # noqa: F821
     """A picklable zero-argument constructor, as vector envs need."""
     from functools import partial
 
@@ -73,7 +73,7 @@ def env_factory(env_cfg: "EnvConfig") -> Callable[[], gym.Env]:  # noqa: F821
 
 
 def make_vector_env(
-    env_cfg: "EnvConfig", num_envs: int | None = None, mode: str | None = None  # noqa: F821
+    env_cfg: EnvConfig, num_envs: int | None = None, mode: str | None = None  # noqa: F821
 ) -> gym.vector.VectorEnv:
     """Vectorise with same-step autoreset: the returned obs after a done is the new episode's
     first, and the true last observation is in ``info["final_obs"]``, so truncations can

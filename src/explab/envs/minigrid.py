@@ -14,7 +14,7 @@ OBS_MODES = ("symbolic", "rgb", "full", "full_rgb")
 def registered_ids() -> list[str]:
     import minigrid  # noqa: F401  (registers the MiniGrid-* ids)
 
-    return sorted(k for k in gym.registry if k.startswith("MiniGrid-") or k.startswith("BabyAI-"))
+    return sorted(k for k in gym.registry if k.startswith(("MiniGrid-", "BabyAI-")))
 
 
 class MiniGridAdapter(gym.Wrapper):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import torch
 from torch import nn
 
@@ -40,7 +42,7 @@ class LSTMCore(nn.Module):
         restarts = torch.nonzero(episode_starts[1:].any(dim=1)).flatten() + 1
         cuts = [0, *restarts.tolist(), T]
         outs = []
-        for a, b in zip(cuts[:-1], cuts[1:]):
+        for a, b in itertools.pairwise(cuts):
             keep = (1.0 - episode_starts[a]).view(1, -1, 1)
             h, c = h * keep, c * keep
             out, (h, c) = self.lstm(x[a:b], (h, c))

@@ -24,7 +24,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise CheckpointError(f"no checkpoint at '{path}'. Train first, or pass a run directory that has checkpoints/latest.pt")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # torch raises many types for a damaged file
+    except Exception as err:  # noqa: BLE001  (torch raises many types for a damaged file)
         raise CheckpointError(
             f"checkpoint '{path}' is corrupt or truncated ({type(err).__name__}: {err}). "
             "Delete it and resume from an earlier copy, or start the run again"
