@@ -31,6 +31,11 @@ class EnvConfig:
     layout_seed: int | None = 1
     num_envs: int = 8
     vectorization: Literal["sync", "async"] = "sync"
+    # "envpool" steps built-in MiniGrid ids in C++ (symbolic only, its own layouts per seed).
+    backend: Literal["gymnasium", "envpool"] = "gymnasium"
+    # How rgb views are drawn: "minigrid" calls its renderer per env; "atlas" paints the whole
+    # batch from the symbolic view with a tile atlas of minigrid's own tiles (same pixels).
+    render: Literal["minigrid", "atlas"] = "minigrid"
     max_episode_steps: int | None = None
     tile_size: int = 8
 
