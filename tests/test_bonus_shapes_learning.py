@@ -53,6 +53,8 @@ def test_rollout_episode_masks_final_obs_and_bootstrap(overrides):
         assert differs > 0
         trans = buf.transitions()
         assert torch.equal(trans.next_obs, nxt) and torch.equal(trans.dones, dones)
+        perm = torch.randperm(T * N)  # gathered successors, in any order, match too
+        assert torch.equal(trans.gather_next(perm), nxt.reshape(T * N, *nxt.shape[2:])[perm])
         assert torch.equal(trans.obs, buf.obs[:-1]) and torch.equal(
             trans.episode_starts, buf.episode_starts[:-1]
         )

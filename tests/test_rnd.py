@@ -42,7 +42,7 @@ def _random_grid(n: int, seed: int) -> torch.Tensor:
 def _batch(obs: torch.Tensor, T: int, N: int) -> Transitions:
     rep = obs.expand(T, N, *obs.shape).clone()
     zeros = torch.zeros(T, N)
-    return Transitions(
+    return Transitions.from_next_obs(
         obs=rep,
         actions=torch.zeros(T, N, dtype=torch.long),
         next_obs=rep,
@@ -83,7 +83,7 @@ def test_rnd_compute_does_not_train_and_process_scores_before_updating():
     rnd = _rnd()
     rnd.warmup(_varied_obs(100, seed=3))
     obs = _varied_obs(8, seed=4).view(2, 4, *SHAPE)
-    batch = Transitions(
+    batch = Transitions.from_next_obs(
         obs=obs,
         actions=torch.zeros(2, 4, dtype=torch.long),
         next_obs=obs,
@@ -111,7 +111,7 @@ def test_rnd_bonus_is_per_next_obs():
     rnd.warmup(_varied_obs(100, seed=5))
     obs = _varied_obs(6, seed=6).view(3, 2, *SHAPE)
     nxt = torch.flip(obs, dims=[0])
-    batch = Transitions(
+    batch = Transitions.from_next_obs(
         obs=obs,
         actions=torch.zeros(3, 2, dtype=torch.long),
         next_obs=nxt,

@@ -5,7 +5,6 @@ from __future__ import annotations
 import gymnasium as gym
 import torch
 from torch import nn
-from torch.distributions import Categorical
 
 from explab.config import ModelConfig
 from explab.nets import LSTMCore, build_encoder, layer_init
@@ -54,12 +53,14 @@ class ActorCritic(nn.Module):
         """One step for N envs: action, log-prob, V_ext, V_int, next state."""
         feat, state = self._features(obs.unsqueeze(0), starts.unsqueeze(0), state)
         feat = feat[0]
-        logits = self.actor(feat)
-        dist = Categorical(logits=logits)
-        action = logits.argmax(-1) if deterministic else dist.sample()
+        logp_all = torch.log_softmax(self.actor(feat), dim=-1)
+        if deterministic:
+            action = logp_all.argmax(-1)
+        else:
+            action = torch.multinomial(logp_all.exp(), 1).squeeze(-1)
         return (
             action,
-            dist.log_prob(action),
+            logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1),
             self.critic_ext(feat).squeeze(-1),
             self.critic_int(feat).squeeze(-1),
             state,
@@ -75,10 +76,12 @@ class ActorCritic(nn.Module):
         """For [T, B] sequences (T = 1 for a shuffled feed-forward minibatch): log-prob,
         entropy, V_ext, V_int, each [T, B]."""
         feat, _ = self._features(obs, starts, state)
-        dist = Categorical(logits=self.actor(feat))
+        logp_all = torch.log_softmax(self.actor(feat), dim=-1)
+        # By hand rather than torch.distributions.Categorical: the same numbers without its
+        # argument checks, which cost more than the small network itself at these sizes.
         return (
-            dist.log_prob(actions),
-            dist.entropy(),
+            logp_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1),
+            -(logp_all.exp() * logp_all).sum(-1),
             self.critic_ext(feat).squeeze(-1),
             self.critic_int(feat).squeeze(-1),
         )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
@@ -12,18 +12,63 @@ import torch
 class Transitions:
     """What an intrinsic-reward method sees: ``[T, N, ...]`` tensors of one rollout.
 
-    ``next_obs[t]`` is the true successor of ``obs[t]``: at an episode end it is the final
-    observation, not the first one of the next episode. ``episode_starts[t]`` is 1 where
-    ``obs[t]`` opens an episode. ``env_state`` holds per-environment state a method keeps
-    across rollouts (a recurrent belief, an episodic memory), keyed by the method.
+    The successor of ``obs[t]`` is the next stored observation, except at an episode end,
+    where it is the episode's final observation (``finals[(t, env)]``), not the first one of
+    the next episode. :meth:`gather_next` reads successors by flat index ``t * N + env``
+    without materialising a second copy of the rollout's observations, which for pixels would
+    double the rollout's memory; :attr:`next_obs` builds the whole ``[T, N, ...]`` tensor for
+    methods that want it. ``episode_starts[t]`` is 1 where ``obs[t]`` opens an episode.
+    ``env_state`` holds per-environment state a method keeps across rollouts (a recurrent
+    belief, an episodic memory), keyed by the method.
     """
 
     obs: torch.Tensor
-    actions: torch.Tensor
-    next_obs: torch.Tensor
-    episode_starts: torch.Tensor
-    dones: torch.Tensor
+    actions: torch.Tensor | None
+    episode_starts: torch.Tensor | None
+    dones: torch.Tensor | None
+    successors: torch.Tensor | None = None
+    finals: dict[tuple[int, int], torch.Tensor] = field(default_factory=dict)
     env_state: dict[str, Any] | None = None
+    next_obs_given: torch.Tensor | None = None
+
+    @classmethod
+    def from_next_obs(cls, obs: torch.Tensor, next_obs: torch.Tensor, **kw: Any) -> Transitions:
+        """Build from an explicit ``[T, N, ...]`` successor tensor (tests, offline data)."""
+        kw.setdefault("actions", None)
+        kw.setdefault("episode_starts", None)
+        kw.setdefault("dones", None)
+        return cls(obs=obs, next_obs_given=next_obs, **kw)
+
+    @property
+    def num_steps(self) -> int:
+        return self.obs.shape[0]
+
+    @property
+    def num_envs(self) -> int:
+        return self.obs.shape[1]
+
+    def __len__(self) -> int:
+        return self.num_steps * self.num_envs
+
+    def gather_next(self, flat_idx: torch.Tensor) -> torch.Tensor:
+        """Successor observations at flat indices ``t * N + env``."""
+        shape = self.obs.shape[2:]
+        if self.next_obs_given is not None:
+            return self.next_obs_given.reshape(-1, *shape)[flat_idx]
+        out = self.successors.reshape(-1, *shape)[flat_idx]
+        if self.finals:
+            keys = torch.tensor([t * self.num_envs + i for t, i in self.finals])
+            hit_row, hit_key = torch.nonzero(flat_idx.unsqueeze(1) == keys.unsqueeze(0), as_tuple=True)
+            if len(hit_row):
+                finals = list(self.finals.values())
+                out[hit_row] = torch.stack([finals[k] for k in hit_key.tolist()])
+        return out
+
+    @property
+    def next_obs(self) -> torch.Tensor:
+        if self.next_obs_given is not None:
+            return self.next_obs_given
+        return self.gather_next(torch.arange(len(self))).view(self.obs.shape)
 
 
 class RolloutBuffer:
@@ -80,8 +125,9 @@ class RolloutBuffer:
         return Transitions(
             obs=self.obs[:-1],
             actions=self.actions,
-            next_obs=self.next_obs(),
             episode_starts=self.episode_starts[:-1],
             dones=self.dones,
+            successors=self.obs[1:],
+            finals=dict(self.final_obs),
             env_state=env_state,
         )

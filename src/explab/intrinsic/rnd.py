@@ -22,6 +22,9 @@ from explab.intrinsic.base import IntrinsicReward
 from explab.nets import layer_init, mlp
 
 
+CHUNK = 1024  # samples per forward pass when scoring a whole rollout
+
+
 def _body(shape: tuple[int, ...], hidden: list[int], pixels: bool) -> tuple[nn.Module, int]:
     """Conv stack for pixels (Burda's, with leaky ReLUs), an MLP for anything else."""
     if pixels:
@@ -45,10 +48,11 @@ class RNDNet(nn.Module):
         self.image = pixels
         self.body, n = _body(shape, hidden, pixels)
         if predictor:  # the predictor is a little deeper than the target, as in the paper
+            w = max(hidden) if hidden else n
             self.head = nn.Sequential(
-                layer_init(nn.Linear(n, 256)), nn.ReLU(),
-                layer_init(nn.Linear(256, 256)), nn.ReLU(),
-                layer_init(nn.Linear(256, out), gain=1.0),
+                layer_init(nn.Linear(n, w)), nn.ReLU(),
+                layer_init(nn.Linear(w, w)), nn.ReLU(),
+                layer_init(nn.Linear(w, out), gain=1.0),
             )
         else:
             self.head = layer_init(nn.Linear(n, out), gain=1.0)
@@ -90,24 +94,30 @@ class RND(IntrinsicReward):
         """Bonus of ``[B, ...]`` observations."""
         return self._error(obs)
 
+    def _chunks(self, batch: Transitions) -> list[torch.Tensor]:
+        """Flat index ranges small enough that normalised float copies stay small."""
+        return list(torch.arange(len(batch)).split(CHUNK))
+
     def compute(self, batch: Transitions) -> torch.Tensor:
-        T, N = batch.next_obs.shape[:2]
-        return self.bonus(batch.next_obs.reshape(T * N, *batch.next_obs.shape[2:])).view(T, N)
+        bonus = torch.cat([self.bonus(batch.gather_next(idx)) for idx in self._chunks(batch)])
+        return bonus.view(batch.num_steps, batch.num_envs)
 
     def update(self, batch: Transitions) -> dict[str, float]:
         cfg = self.cfg
-        obs = batch.next_obs.reshape(-1, *batch.next_obs.shape[2:])
-        self.obs_rms.update(obs)
-        B = obs.shape[0]
+        for idx in self._chunks(batch):  # Chan's merge makes chunked updates exact
+            self.obs_rms.update(batch.gather_next(idx))
+        B = len(batch)
         losses = []
         for _ in range(cfg.epochs):
             order = torch.from_numpy(self.rng.permutation(B))
             for idx in torch.chunk(order, cfg.num_minibatches):
-                err = self._error(obs[idx])
                 # Train on a random fraction of each minibatch so the predictor does not
-                # catch up with the target too fast (Burda et al.'s update proportion).
-                mask = torch.from_numpy(self.rng.random(len(idx)) < cfg.update_proportion).float()
-                loss = (err * mask).sum() / mask.sum().clamp(min=1.0)
+                # catch up with the target too fast (Burda et al.'s update proportion). Only
+                # the kept samples are run: the others would add zero gradient anyway.
+                keep = torch.from_numpy(self.rng.random(len(idx)) < cfg.update_proportion)
+                if not bool(keep.any()):
+                    continue
+                loss = self._error(batch.gather_next(idx[keep])).mean()
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()

@@ -22,7 +22,8 @@ class VisitTracker:
     def record(self, positions: np.ndarray, step: int) -> None:
         """``positions`` is ``[K, 2]`` of (x, y) visited at training step ``step``."""
         x, y = positions[:, 0], positions[:, 1]
-        np.add.at(self.counts, (x, y), 1)
+        flat = x * self.counts.shape[1] + y
+        self.counts += np.bincount(flat, minlength=self.counts.size).reshape(self.counts.shape)
         new = self.first_visit[x, y] < 0
         self.first_visit[x[new], y[new]] = step
 
