@@ -75,14 +75,22 @@ def _action(u, rng) -> int:
     front = u.grid.get(*u.front_pos)
     if carrying is None and front is not None and front.type in ("key", "ball", "box"):
         return 3 if front.type != "box" or rng.random() < 0.5 else 5  # pick up, or open a box
-    want = ("door",) if carrying is not None else ("key", "ball", "box")
-    targets = set()
-    for i, obj in enumerate(u.grid.grid):
-        if obj is not None and obj.type in want and not (obj.type == "door" and obj.is_open):
-            targets.add((i % u.width, i // u.width))
-    a = _step_towards(u, targets) if targets else None
-    if a == 5 and carrying is None:
-        a = 3
+
+    def cells(keep) -> set[tuple[int, int]]:
+        return {
+            (i % u.width, i // u.width)
+            for i, o in enumerate(u.grid.grid)
+            if o is not None and keep(o)
+        }
+
+    closed = cells(lambda o: o.type == "door" and not o.is_open and not o.is_locked)
+    if carrying is None:
+        a = _step_towards(u, cells(lambda o: o.type in ("key", "ball", "box")))
+        a = 3 if a == 5 else a
+    else:
+        a = _step_towards(u, cells(lambda o: o.type == "door" and o.is_locked) | closed)
+    if a is None:  # nothing in reach: open the doors that need no key
+        a = _step_towards(u, closed)
     return int(rng.choice([0, 1, 2, 2, 2])) if a is None else a
 
 
@@ -100,15 +108,20 @@ def _rollout(env_id: str, steps: int, seed: int = 0, **kwargs):
     rng = np.random.default_rng(seed)
     obs, _ = base.reset(seed=seed)
     out: dict[str, list] = {k: [] for k in ("sym", "rgb", "full", "full_rgb", "on_empty")}
-    episode = 0
-    for _ in range(steps):
+
+    def record(obs) -> None:
         out["sym"].append(obs["image"])
         out["rgb"].append(pov.observation(obs)["image"])
         out["full"].append(full.observation(obs)["image"])
         out["full_rgb"].append(full_rgb.observation(obs)["image"])
         out["on_empty"].append(u.grid.get(*u.agent_pos) is None)
+
+    episode = 0
+    for _ in range(steps):
+        record(obs)
         obs, _r, term, trunc, _ = base.step(_action(u, rng))
-        if term or trunc:
+        if term or trunc:  # keep the last frame too: it is what info["final_obs"] holds
+            record(obs)
             episode += 1
             obs, _ = base.reset(seed=seed + 1000 * episode)
     res = {k: np.stack(v) for k, v in out.items()}
@@ -142,8 +155,9 @@ CASES = {
     "MiniGrid-LavaCrossingS9N1-v0": {"lava", "unseen"},
     "MiniGrid-MultiRoom-N4-S5-v1": {"open_door", "closed_door", "unseen"},
     "MiniGrid-Dynamic-Obstacles-8x8-v0": {"ball", "goal"},
-    "MiniGrid-BlockedUnlockPickup-v0": {"carrying", "box", "ball", "key", "locked_door"},
-    "MiniGrid-ObstructedMaze-1Dlhb-v0": {"carrying", "box", "ball", "open_door"},
+    "MiniGrid-BlockedUnlockPickup-v0": {"carrying", "ball", "key", "locked_door"},
+    "MiniGrid-UnlockPickup-v0": {"carrying", "box", "key", "open_door"},
+    "MiniGrid-ObstructedMaze-1Dlhb-v0": {"carrying", "box", "ball", "key", "locked_door"},
     "MiniGrid-Fetch-8x8-N3-v0": {"carrying", "key", "ball"},
 }
 
@@ -174,7 +188,7 @@ def test_partial_and_full_views_match_minigrid(atlas, env_id):
             assert np.array_equal(a, b), f"full view differs outside the agent tile at step {i}"
 
 
-@pytest.mark.parametrize("tile_size,view", [(5, 5), (12, 9)])
+@pytest.mark.parametrize("tile_size,view", [(5, 5), (6, 9)])
 def test_other_tile_and_view_sizes(tile_size, view):
     base = gym.make("MiniGrid-DoorKey-8x8-v0", agent_view_size=view)
     pov = RGBImgPartialObsWrapper(base, tile_size=tile_size)
@@ -188,6 +202,22 @@ def test_other_tile_and_view_sizes(tile_size, view):
         obs, _r, term, trunc, _ = base.step(_action(base.unwrapped, rng))
         if term or trunc:
             obs, _ = base.reset()
+
+
+def test_stale_reset_obs_of_putnext_carrying_is_painted_as_given(atlas):
+    """Known limit, not the atlas's: BabyAI-PutNext*Carrying's reset observation predates the
+    object put in the agent's hands; minigrid's pixel wrapper renders the state after it."""
+    base = gym.make("BabyAI-PutNextS5N2Carrying-v0")
+    pov = RGBImgPartialObsWrapper(base, tile_size=TILE)
+    obs, _ = base.reset(seed=0)
+    u = base.unwrapped
+    assert u.carrying is not None and tuple(obs["image"][3, 6]) == (1, 0, 0)  # stale
+    assert not np.array_equal(atlas.render_partial(obs["image"]), pov.observation(obs)["image"])
+    assert np.array_equal(atlas.render_partial(u.gen_obs()["image"]), pov.observation(obs)["image"])
+    rng = np.random.default_rng(0)
+    for _ in range(10):  # every step's observation is current again
+        obs, *_ = base.step(int(rng.integers(3)))
+        assert np.array_equal(atlas.render_partial(obs["image"]), pov.observation(obs)["image"])
 
 
 def _vec(env_id: str, obs: str, n: int, limit: int) -> SyncVectorEnv:

@@ -33,9 +33,10 @@ class EnvConfig:
     vectorization: Literal["sync", "async"] = "sync"
     # "envpool" steps built-in MiniGrid ids in C++ (symbolic only, its own layouts per seed).
     backend: Literal["gymnasium", "envpool"] = "gymnasium"
-    # How rgb views are drawn: "minigrid" calls its renderer per env; "atlas" paints the whole
-    # batch from the symbolic view with a tile atlas of minigrid's own tiles (same pixels).
-    render: Literal["minigrid", "atlas"] = "minigrid"
+    # How the rgb view is drawn: "atlas" paints the whole batch from the symbolic view with a
+    # tile atlas of minigrid's own tiles (identical pixels, tested); "minigrid" calls its
+    # renderer once per env and step. full_rgb always uses minigrid's renderer.
+    render: Literal["minigrid", "atlas"] = "atlas"
     max_episode_steps: int | None = None
     tile_size: int = 8
 

@@ -78,11 +78,23 @@ def make_vector_env(
     """Vectorise with same-step autoreset: the returned obs after a done is the new episode's
     first, and the true last observation is in ``info["final_obs"]``, so truncations can
     bootstrap from it."""
+    import dataclasses
+
     from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
 
     n = num_envs or env_cfg.num_envs
-    fns = [env_factory(env_cfg) for _ in range(n)]
+    atlas = env_cfg.render == "atlas" and env_cfg.obs == "rgb"
+    # With the atlas, the envs step on the symbolic view and the whole batch's pixels are
+    # painted from it in one gather (the same pixels as minigrid's renderer, tested).
+    step_cfg = dataclasses.replace(env_cfg, obs="symbolic") if atlas else env_cfg
+    fns = [env_factory(step_cfg) for _ in range(n)]
     mode = mode or env_cfg.vectorization
     if mode == "async":
-        return AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
-    return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
+        venv = AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
+    else:
+        venv = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
+    if atlas:
+        from explab.envs.atlas import AtlasPixels
+
+        venv = AtlasPixels(venv, tile_size=env_cfg.tile_size, view="partial")
+    return venv

@@ -30,6 +30,11 @@ one cell:
   on an empty cell. The pictures differ in that one tile whenever the agent stands on a
   non-empty cell: an open door (walking through doorways), the goal or lava (the last frame of
   an episode, i.e. ``final_obs``), or a floor tile. Every other pixel is identical.
+
+The atlas paints the symbolic view it is given. An env whose symbolic observation is stale
+differs from minigrid's pixel wrappers, which render the env's current state: of the registered
+ids only ``BabyAI-PutNext*Carrying-v0``, whose ``reset`` hands the agent an object after
+computing the observation, so their first frame shows the object on the floor, not carried.
 """
 
 from __future__ import annotations
@@ -90,7 +95,9 @@ class TileAtlas:
             key = (None if obj is None else obj.encode(), agent_dir, highlight)
             if key not in index:
                 index[key] = len(tiles)
-                img = Grid.render_tile(obj, agent_dir=agent_dir, highlight=highlight, tile_size=tile_size)
+                img = Grid.render_tile(
+                    obj, agent_dir=agent_dir, highlight=highlight, tile_size=tile_size
+                )
                 tiles.append(np.array(img, dtype=np.uint8, copy=True))
             return index[key]
 

@@ -1,0 +1,701 @@
+"""Training throughput of explab against its peers, and against the limit the hardware sets.
+
+    python benchmarks/peers.py [--install] [--env ID] [--steps N] [--pixel-steps N]
+                               [--num-envs 8] [--rollout 128] [--epochs 4] [--minibatches 4]
+                               [--threads 1] [--rounds 2] [--obs symbolic rgb] [--json PATH]
+
+``--install`` first installs the peers (the ``bench`` extra of pyproject.toml, i.e.
+Stable-Baselines3) into the running interpreter's environment with pip, constrained to the
+torch that is installed, so pip fails rather than replace torch; explab itself is never
+reinstalled. Without Stable-Baselines3 its rows are skipped.
+
+On one environment (``MiniGrid-MultiRoom-N6-v0`` by default, every episode reset with layout
+seed 1), the same number of envs, rollout length, epochs, minibatches and network, for each
+observation mode (``symbolic``, the 7x7x3 grid with explab's ``GridCNN``; ``rgb``, 56x56x3
+pixels with ``PixelCNN``) it measures training steps/s of
+
+1. **explab PPO** (``explab.training.Trainer``, whole updates: ``collect`` + ``learn``, as
+   ``benchmarks/throughput.py`` times them) vs **Stable-Baselines3 PPO** (``DummyVecEnv`` over
+   explab's own ``make_minigrid`` envs, ``features_extractor_class`` wrapping the very same
+   explab encoder, ``net_arch=[]`` so actor and critic heads are linear, ``normalize_images=
+   False`` because explab's encoders scale their input themselves, value clipping on as in
+   explab; timed ``model.learn`` calls);
+2. **explab PPO + RND** vs a **CleanRL-style PPO + RND** (``benchmarks/cleanrl_rnd.py``: CleanRL's
+   ``ppo_rnd_envpool.py`` logic on a Gymnasium ``SyncVectorEnv`` of the same envs, with explab's
+   encoder and explab's RND target/predictor architecture).
+
+Each pair is built and warmed up (RND's random-step normaliser warm-up, then one untimed
+update, or one SB3 ``learn`` call of one update), then timed over the same number of updates,
+in ``--rounds`` alternating chunks (A then B, then B then A, ...) so that background load on a
+shared machine hits both alike. ``torch.set_num_threads(--threads)`` holds for all of them.
+
+**The limit.** Training cannot be faster than the environments plus the network arithmetic,
+so it also measures
+
+- *env cost per step*: random actions through ``explab.envs.make_vector_env`` (the backend
+  explab trains on), ``num_envs`` steps per vector step;
+- *network cost per sample*, with explab's own modules on random tensors of the right shapes:
+  the rollout forward (``ActorCritic.act`` at batch ``num_envs``, plus the bootstrap value
+  once per update), ``epochs`` x (forward + PPO loss + backward + grad clip + Adam step at the
+  minibatch size), and for PPO + RND the bonus model's share as explab's ``RND`` does it
+  (``RND.compute``: normalise + target + predictor forward on the whole batch; ``RND.update``:
+  the normaliser update, then its own epochs x minibatches of forward + backward + Adam step,
+  timed as they are, on a filled ``RolloutBuffer``'s transitions -- explab runs only the kept
+  ``update_proportion`` of each minibatch, where CleanRL runs the whole minibatch and masks
+  the loss);
+
+and reports the bound ``1 / (env cost per step + network cost per sample)`` steps/s and each
+trainer's steps/s as a fraction of it. What is left between the two is per-step Python,
+tensor bookkeeping, GAE and the normalisers.
+
+Prints Markdown tables. Timings on a shared machine are noisy: compare ratios from one run, on
+an otherwise idle machine for numbers to quote.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+# The peers, should pyproject.toml have no ``bench`` extra (yet).
+FALLBACK_PEERS = ["stable-baselines3>=2.3"]
+OBS_MODES = ("symbolic", "rgb")
+
+
+# --------------------------------------------------------------------------------- installing
+def _version(dist: str) -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return None
+
+
+def bench_requirements() -> list[str]:
+    """The ``bench`` extra of pyproject.toml, or the built-in list of peers."""
+    import tomllib
+
+    try:
+        data = tomllib.loads((ROOT / "pyproject.toml").read_text())
+        reqs = data["project"]["optional-dependencies"]["bench"]
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return list(FALLBACK_PEERS)
+    return list(reqs) or list(FALLBACK_PEERS)
+
+
+def install_peers() -> None:
+    """pip-install the peers next to explab, pinning torch to the installed build: if a peer
+    needed another torch, pip fails instead of downloading one."""
+    torch_before = _version("torch")
+    if torch_before is None:
+        raise SystemExit("torch is not installed in this environment; install explab first")
+    reqs = bench_requirements()
+    with tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False) as f:
+        f.write(f"torch=={torch_before}\n")
+        constraints = f.name
+    cmd = [sys.executable, "-m", "pip", "install", "--constraint", constraints, *reqs]
+    print("+", " ".join(cmd), file=sys.stderr, flush=True)
+    try:
+        rc = subprocess.call(cmd)
+    finally:
+        os.unlink(constraints)
+    if rc != 0:
+        raise SystemExit(f"pip failed (exit {rc}) installing {reqs} beside torch {torch_before}")
+    torch_after = _version("torch")
+    if torch_after != torch_before:  # pragma: no cover - the constraint forbids it
+        raise SystemExit(f"torch changed from {torch_before} to {torch_after}")
+
+
+# --install adds only the peers (imported lazily below), never explab, torch or numpy.
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from explab.agents import ActorCritic  # noqa: E402
+from explab.config import Config, EnvConfig, build_config  # noqa: E402
+from explab.core.rollout import RolloutBuffer  # noqa: E402
+from explab.envs import env_factory, is_pixel_obs, make_vector_env, split_env_id  # noqa: E402
+from explab.intrinsic import make_intrinsic  # noqa: E402
+from explab.training import Trainer  # noqa: E402
+
+
+# ----------------------------------------------------------------------------------- config
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--install", action="store_true",
+                   help="pip-install the peers (pyproject's bench extra) first, keeping torch")
+    p.add_argument("--env", default="MiniGrid-MultiRoom-N6-v0", help="MiniGrid id (suite prefix optional)")
+    p.add_argument("--steps", type=int, default=20_480,
+                   help="timed environment steps per trainer with symbolic observations")
+    p.add_argument("--pixel-steps", type=int, default=None,
+                   help="timed environment steps per trainer with pixels (default: --steps / 3)")
+    p.add_argument("--num-envs", type=int, default=8)
+    p.add_argument("--rollout", type=int, default=128, help="steps per environment per update")
+    p.add_argument("--epochs", type=int, default=4)
+    p.add_argument("--minibatches", type=int, default=4)
+    p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads for every trainer")
+    p.add_argument("--rounds", type=int, default=2,
+                   help="alternating timed chunks per pair (A B, B A, ...)")
+    p.add_argument("--obs", nargs="+", choices=OBS_MODES, default=list(OBS_MODES))
+    p.add_argument("--lean-reference", action="store_true",
+                   help="CleanRL-style reference without CleanRL's second forward pass per step "
+                        "and with its per-step bonus under no_grad")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", type=Path, default=None, help="also write the results here as JSON")
+    args = p.parse_args(argv)
+    if args.pixel_steps is None:
+        args.pixel_steps = max(1, args.steps // 3)
+    for name in ("steps", "pixel_steps", "num_envs", "rollout", "epochs", "minibatches", "threads", "rounds"):
+        if getattr(args, name) <= 0:
+            p.error(f"--{name.replace('_', '-')} must be positive")
+    if (args.num_envs * args.rollout) % args.minibatches:
+        p.error("--minibatches must divide --num-envs * --rollout")
+    _, args.env_name = split_env_id(args.env if ":" in args.env else f"minigrid:{args.env}")
+    return args
+
+
+def explab_overrides(args: argparse.Namespace, obs: str, method: str) -> list[str]:
+    out = [
+        f"env.id=minigrid:{args.env_name}",
+        f"env.obs={obs}",
+        f"env.num_envs={args.num_envs}",
+        "env.layout_seed=1",
+        "env.vectorization=sync",
+        f"ppo.num_steps={args.rollout}",
+        f"ppo.epochs={args.epochs}",
+        f"ppo.num_minibatches={args.minibatches}",
+        f"torch_threads={args.threads}",
+        f"seed={args.seed}",
+        f"intrinsic.method={method}",
+        "progress=false",
+        "tensorboard=false",
+        "eval.every_steps=0",
+        "checkpoint_every_steps=0",
+        # Never reached, so no final evaluation; the learning rate stays at ~its initial value.
+        "total_steps=1e12",
+    ]
+    # The peers step Gymnasium MiniGrid and its own renderer: keep explab on the same backend
+    # should its defaults change.
+    env_fields = {f.name for f in dataclasses.fields(EnvConfig)}
+    if "backend" in env_fields:
+        out.append("env.backend=gymnasium")
+    if "render" in env_fields:
+        out.append("env.render=minigrid")
+    if method == "rnd":
+        out += [
+            "ppo.int_coef=1.0",
+            f"intrinsic.rnd.epochs={args.epochs}",
+            f"intrinsic.rnd.num_minibatches={args.minibatches}",
+        ]
+    return out
+
+
+def make_cfg(args: argparse.Namespace, obs: str, method: str) -> Config:
+    return build_config(overrides=explab_overrides(args, obs, method))
+
+
+# ------------------------------------------------------------------------------ contenders
+class Contender:
+    """A trainer that can be warmed up and then run for whole updates."""
+
+    label: str
+    steps_per_update: int
+
+    def prepare(self) -> None: ...
+
+    def run(self, n_updates: int) -> tuple[int, float]:
+        """Run ``n_updates`` updates; returns (env steps, seconds)."""
+        raise NotImplementedError
+
+    def close(self) -> None: ...
+
+
+class ExplabContender(Contender):
+    def __init__(self, cfg: Config, label: str) -> None:
+        self.label = label
+        self._tmp = tempfile.TemporaryDirectory(prefix="explab-peers-")
+        self.trainer = Trainer(cfg, run_dir=Path(self._tmp.name) / "run")
+        self.steps_per_update = self.trainer.steps_per_update
+        self.encoder = type(self.trainer.policy.encoder).__name__
+
+    def _update(self) -> None:
+        # The body of Trainer.train minus logging, evaluation and checkpoints, as
+        # benchmarks/throughput.py times it.
+        tr = self.trainer
+        st = tr.state
+        state0 = None if st is None else (st[0].clone(), st[1].clone())
+        tr.collect()
+        tr.learn(state0)
+        tr.update_idx += 1
+
+    def prepare(self) -> None:
+        tr = self.trainer
+        if tr.intrinsic is not None and tr.intrinsic.needs_warmup and not tr.warmed_up:
+            tr.warmup()
+        self._update()
+
+    def run(self, n_updates: int) -> tuple[int, float]:
+        before = self.trainer.global_step
+        t0 = time.perf_counter()
+        for _ in range(n_updates):
+            self._update()
+        return self.trainer.global_step - before, time.perf_counter() - t0
+
+    def close(self) -> None:
+        try:
+            self.trainer.close()
+        finally:
+            self._tmp.cleanup()
+
+
+def sb3_available() -> bool:
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _sb3_extractor_class() -> type:
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+    from explab.nets.encoders import build_encoder
+
+    class ExplabEncoder(BaseFeaturesExtractor):
+        """explab's encoder (GridCNN / PixelCNN, chosen as ActorCritic chooses it) as SB3's
+        features extractor. SB3 hands image-like spaces over channels-first (its
+        VecTransposeImage); the permute back to H x W x C is a view that the encoder's own
+        permute undoes, so the convolutions see the same contiguous tensor as in explab."""
+
+        def __init__(self, observation_space, hwc_shape: tuple[int, ...], hidden: list[int], pixels: bool) -> None:
+            encoder = build_encoder("auto", tuple(hwc_shape), list(hidden), pixels)
+            super().__init__(observation_space, features_dim=encoder.out_dim)
+            self.encoder = encoder
+            self.channels_first = tuple(observation_space.shape) != tuple(hwc_shape)
+
+        def forward(self, obs: torch.Tensor) -> torch.Tensor:
+            if self.channels_first:
+                obs = obs.permute(0, 2, 3, 1)
+            return self.encoder(obs)
+
+    return ExplabEncoder
+
+
+class SB3Contender(Contender):
+    def __init__(self, cfg: Config, args: argparse.Namespace) -> None:
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        self.label = "Stable-Baselines3 PPO"
+        ppo = cfg.ppo
+        fns = [env_factory(cfg.env) for _ in range(cfg.env.num_envs)]
+        venv = DummyVecEnv(fns)
+        hwc = tuple(venv.observation_space.shape)
+        lr = ppo.lr
+        self.model = PPO(
+            "CnnPolicy" if len(hwc) == 3 else "MlpPolicy",
+            venv,
+            learning_rate=(lambda frac: lr * frac) if ppo.anneal_lr else lr,
+            n_steps=ppo.num_steps,
+            batch_size=cfg.env.num_envs * ppo.num_steps // ppo.num_minibatches,
+            n_epochs=ppo.epochs,
+            gamma=ppo.gamma,
+            gae_lambda=ppo.gae_lambda,
+            clip_range=ppo.clip_coef,
+            clip_range_vf=ppo.clip_coef if ppo.clip_vloss else None,
+            normalize_advantage=ppo.norm_adv,
+            ent_coef=ppo.ent_coef,
+            vf_coef=ppo.vf_coef,
+            max_grad_norm=ppo.max_grad_norm,
+            target_kl=ppo.target_kl,
+            policy_kwargs=dict(
+                features_extractor_class=_sb3_extractor_class(),
+                features_extractor_kwargs=dict(hwc_shape=hwc, hidden=cfg.model.hidden, pixels=is_pixel_obs(cfg.env)),
+                net_arch=[],
+                normalize_images=False,
+            ),
+            device="cpu",
+            seed=cfg.seed,
+            verbose=0,
+        )
+        self.steps_per_update = cfg.env.num_envs * ppo.num_steps
+        self.encoder = type(self.model.policy.features_extractor.encoder).__name__
+        torch.set_num_threads(args.threads)
+
+    def prepare(self) -> None:
+        self.model.learn(total_timesteps=self.steps_per_update)
+
+    def run(self, n_updates: int) -> tuple[int, float]:
+        before = self.model.num_timesteps
+        t0 = time.perf_counter()
+        self.model.learn(total_timesteps=n_updates * self.steps_per_update, reset_num_timesteps=False)
+        return self.model.num_timesteps - before, time.perf_counter() - t0
+
+    def close(self) -> None:
+        self.model.get_env().close()
+
+
+class CleanRLContender(Contender):
+    def __init__(self, cfg: Config, args: argparse.Namespace) -> None:
+        from cleanrl_rnd import Args, CleanRLPPORND
+
+        ppo, rnd = cfg.ppo, cfg.intrinsic.rnd
+        ref = Args(
+            env_id=args.env_name,
+            obs=cfg.env.obs,
+            layout_seed=cfg.env.layout_seed,
+            seed=cfg.seed,
+            num_envs=cfg.env.num_envs,
+            num_steps=ppo.num_steps,
+            learning_rate=ppo.lr,
+            anneal_lr=ppo.anneal_lr,
+            gamma=ppo.gamma,
+            gae_lambda=ppo.gae_lambda,
+            num_minibatches=ppo.num_minibatches,
+            update_epochs=ppo.epochs,
+            norm_adv=ppo.norm_adv,
+            clip_coef=ppo.clip_coef,
+            clip_vloss=ppo.clip_vloss,
+            ent_coef=ppo.ent_coef,
+            vf_coef=ppo.vf_coef,
+            max_grad_norm=ppo.max_grad_norm,
+            update_proportion=rnd.update_proportion,
+            int_coef=ppo.int_coef,
+            ext_coef=ppo.ext_coef,
+            int_gamma=ppo.int_gamma,
+            rnd_hidden=tuple(rnd.hidden),
+            rnd_embed=rnd.embed_dim,
+            obs_norm_init_steps=rnd.warmup_steps,
+            hidden=tuple(cfg.model.hidden),
+            lean=args.lean_reference,
+        )
+        self.label = "CleanRL-style PPO + RND" + (" (lean)" if ref.lean else "")
+        self.ref = CleanRLPPORND(ref)
+        self.steps_per_update = ref.batch_size
+        self.encoder = type(self.ref.agent.network).__name__
+
+    def prepare(self) -> None:
+        self.ref.obs_norm_init()
+        self.ref.update()
+
+    def run(self, n_updates: int) -> tuple[int, float]:
+        before = self.ref.global_step
+        t0 = time.perf_counter()
+        for _ in range(n_updates):
+            self.ref.update()
+        return self.ref.global_step - before, time.perf_counter() - t0
+
+    def close(self) -> None:
+        self.ref.close()
+
+
+def race(a: Contender, b: Contender, steps: int, rounds: int, threads: int) -> dict[str, dict[str, Any]]:
+    """Time ``a`` and ``b`` over the same number of updates, in alternating chunks."""
+    assert a.steps_per_update == b.steps_per_update
+    n_updates = max(rounds, math.ceil(steps / a.steps_per_update))
+    chunks = [n_updates // rounds + (i < n_updates % rounds) for i in range(rounds)]
+    totals = {c.label: {"steps": 0, "seconds": 0.0, "updates": 0} for c in (a, b)}
+    for i, chunk in enumerate(chunks):
+        for c in (a, b) if i % 2 == 0 else (b, a):
+            torch.set_num_threads(threads)
+            n, dt = c.run(chunk)
+            t = totals[c.label]
+            t["steps"] += n
+            t["seconds"] += dt
+            t["updates"] += chunk
+    for c in (a, b):
+        t = totals[c.label]
+        t["steps_per_s"] = t["steps"] / t["seconds"]
+        t["encoder"] = getattr(c, "encoder", None)
+    return totals
+
+
+# ----------------------------------------------------------------------------------- limit
+def bench_env(cfg: Config, steps: int) -> dict[str, Any]:
+    """Random actions through explab's vector env; ``num_envs`` steps per vector step (as in
+    benchmarks/throughput.py)."""
+    envs = make_vector_env(cfg.env)
+    try:
+        envs.reset(seed=cfg.seed)
+        n_act = int(envs.single_action_space.n)
+        rng = np.random.default_rng(cfg.seed)
+        vec_steps = math.ceil(steps / cfg.env.num_envs)
+        actions = rng.integers(n_act, size=(vec_steps + 16, cfg.env.num_envs))
+        for a in actions[:16]:  # warm-up
+            envs.step(a)
+        t0 = time.perf_counter()
+        for a in actions[16:]:
+            envs.step(a)
+        elapsed = time.perf_counter() - t0
+    finally:
+        envs.close()
+    n = vec_steps * cfg.env.num_envs
+    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed, "us_per_step": 1e6 * elapsed / n}
+
+
+def _per_call(fn: Callable[[], Any], batch_s: float = 0.1, repeats: int = 7) -> float:
+    """Median seconds per call of ``fn`` over ``repeats`` batches of >= ``batch_s`` each."""
+    fn()
+    fn()
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < batch_s:
+        fn()
+        n += 1
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        samples.append((time.perf_counter() - t0) / n)
+    return float(np.median(samples))
+
+
+def bench_net(cfg: Config, with_rnd: bool) -> dict[str, float]:
+    """The network arithmetic of one explab update, per sample (environment step), on random
+    tensors, with explab's modules."""
+    from explab.envs.minigrid import make_minigrid
+
+    torch.manual_seed(cfg.seed)
+    _, name = split_env_id(cfg.env.id)
+    env = make_minigrid(name, obs=cfg.env.obs, layout_seed=cfg.env.layout_seed, tile_size=cfg.env.tile_size)
+    obs_space, act_space = env.observation_space, env.action_space
+    env.close()
+    pixels = is_pixel_obs(cfg.env)
+    N, T = cfg.env.num_envs, cfg.ppo.num_steps
+    B, E, K = N * T, cfg.ppo.epochs, cfg.ppo.num_minibatches
+    M = B // K
+    n_act = int(act_space.n)
+    high = 256 if pixels else 11  # symbolic cells hold small ids (objects 0..10)
+
+    def rand_obs(*shape: int) -> torch.Tensor:
+        return torch.randint(0, high, (*shape, *obs_space.shape), dtype=torch.uint8)
+
+    policy = ActorCritic(obs_space, act_space, cfg.model, pixels)
+    optim = torch.optim.Adam(policy.parameters(), lr=cfg.ppo.lr, eps=1e-5)
+    obs_n, starts_n = rand_obs(N), torch.zeros(N)
+
+    def act() -> None:
+        with torch.inference_mode():
+            policy.act(obs_n, starts_n, None)
+
+    def values() -> None:
+        with torch.inference_mode():
+            policy.values(obs_n, starts_n, None)
+
+    mb_obs, mb_act, mb_starts = rand_obs(1, M), torch.randint(0, n_act, (1, M)), torch.zeros(1, M)
+    old_logp = torch.full((1, M), -math.log(n_act))
+    adv, old_v, ret = torch.randn(1, M), torch.randn(1, M), torch.randn(1, M)
+    c = cfg.ppo.clip_coef
+
+    def train_minibatch() -> None:
+        # The arithmetic of one PPO minibatch: forward, clipped losses, backward, clip, step.
+        logp, ent, v_ext, v_int = policy.evaluate(mb_obs, mb_act, mb_starts, None)
+        a = (adv - adv.mean()) / (adv.std() + 1e-8)
+        ratio = (logp - old_logp).exp()
+        pg = torch.max(-a * ratio, -a * ratio.clamp(1 - c, 1 + c)).mean()
+        vc = old_v + (v_ext - old_v).clamp(-c, c)
+        v_loss = 0.5 * torch.max((v_ext - ret) ** 2, (vc - ret) ** 2).mean()
+        loss = pg - cfg.ppo.ent_coef * ent.mean() + cfg.ppo.vf_coef * v_loss
+        if with_rnd:
+            loss = loss + cfg.ppo.vf_coef * 0.5 * ((v_int - ret) ** 2).mean()
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.ppo.max_grad_norm)
+        optim.step()
+
+    t_act = _per_call(act)
+    t_values = _per_call(values)
+    t_mb = _per_call(train_minibatch)
+    out = {
+        "act_us": 1e6 * t_act / N,
+        "learn_us": 1e6 * (t_values + E * K * t_mb) / B,
+        "act_call_us": 1e6 * t_act,
+        "minibatch_call_ms": 1e3 * t_mb,
+        "minibatch_size": M,
+    }
+    if with_rnd:
+        rnd = make_intrinsic("rnd", obs_space, act_space, N, cfg.intrinsic, pixels=pixels)
+        rnd.warmup(rand_obs(B))
+        # A rollout as the trainer hands it over: a filled RolloutBuffer's transitions.
+        buf = RolloutBuffer(T, N, tuple(obs_space.shape), torch.uint8)
+        buf.obs.copy_(rand_obs(T + 1, N))
+        buf.actions.copy_(torch.randint(0, n_act, (T, N)))
+        batch = buf.transitions()
+        t_compute = _per_call(lambda: rnd.compute(batch), repeats=5)
+        t_update = _per_call(lambda: rnd.update(batch), batch_s=0.05, repeats=5)
+        out["rnd_bonus_us"] = 1e6 * t_compute / B
+        out["rnd_train_us"] = 1e6 * t_update / B
+    out["net_us"] = out["act_us"] + out["learn_us"] + out.get("rnd_bonus_us", 0.0) + out.get("rnd_train_us", 0.0)
+    return out
+
+
+# ------------------------------------------------------------------------------------ main
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.install:
+        install_peers()
+        import importlib
+
+        importlib.invalidate_caches()
+    torch.set_num_threads(args.threads)
+    have_sb3 = sb3_available()
+    cpu_count = os.cpu_count()
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        usable = cpu_count
+    meta = {
+        "env": args.env_name,
+        "layout_seed": 1,
+        "explab": _version("explab"),
+        "torch": torch.__version__,
+        "stable-baselines3": _version("stable-baselines3"),
+        "gymnasium": _version("gymnasium"),
+        "minigrid": _version("minigrid"),
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "threads": args.threads,
+        "num_envs": args.num_envs,
+        "rollout": args.rollout,
+        "epochs": args.epochs,
+        "minibatches": args.minibatches,
+        "rounds": args.rounds,
+        "cpu_count": cpu_count,
+        "cpus_usable": usable,
+        "cpu": _cpu_model(),
+    }
+    pairs: list[dict[str, Any]] = []
+    limits: list[dict[str, Any]] = []
+    t_start = time.perf_counter()
+
+    def log(msg: str) -> None:
+        print(f"[{time.perf_counter() - t_start:6.1f}s] {msg}", file=sys.stderr, flush=True)
+
+    for obs in args.obs:
+        steps = args.steps if obs == "symbolic" else args.pixel_steps
+        cfg_ppo, cfg_rnd = make_cfg(args, obs, "none"), make_cfg(args, obs, "rnd")
+        log(f"{obs}: env-only ...")
+        env = bench_env(cfg_ppo, steps)
+        log(f"{obs}: env-only {env['steps_per_s']:,.0f} steps/s; network costs ...")
+        net = {"PPO": bench_net(cfg_ppo, False), "PPO + RND": bench_net(cfg_rnd, True)}
+        log(f"{obs}: network {net['PPO']['net_us']:.1f} / {net['PPO + RND']['net_us']:.1f} us per sample")
+
+        runs: list[tuple[str, Config, Callable[[], Contender] | None, str]] = [
+            ("PPO", cfg_ppo, (lambda c=cfg_ppo: SB3Contender(c, args)) if have_sb3 else None,
+             "Stable-Baselines3 PPO"),
+            ("PPO + RND", cfg_rnd, lambda c=cfg_rnd: CleanRLContender(c, args),
+             "CleanRL-style PPO + RND" + (" (lean)" if args.lean_reference else "")),
+        ]
+        for what, cfg, make_peer, peer_label in runs:
+            torch.set_num_threads(args.threads)
+            mine = ExplabContender(cfg, f"explab {what}")
+            peer = None
+            try:
+                if make_peer is not None:
+                    peer = make_peer()
+                log(f"{obs}: {what}: warm-up ...")
+                mine.prepare()
+                if peer is not None:
+                    peer.prepare()
+                if peer is not None:
+                    log(f"{obs}: {what}: timing {mine.label} vs {peer.label} ...")
+                    res = race(mine, peer, steps, args.rounds, args.threads)
+                    r_mine, r_peer = res[mine.label], res[peer.label]
+                else:
+                    log(f"{obs}: {what}: timing {mine.label} (stable-baselines3 not installed) ...")
+                    n_upd = max(1, math.ceil(steps / mine.steps_per_update))
+                    torch.set_num_threads(args.threads)
+                    n, dt = mine.run(n_upd)
+                    r_mine = {"steps": n, "seconds": dt, "updates": n_upd, "steps_per_s": n / dt,
+                              "encoder": mine.encoder}
+                    r_peer = None
+            finally:
+                mine.close()
+                if peer is not None:
+                    peer.close()
+            ratio = r_mine["steps_per_s"] / r_peer["steps_per_s"] if r_peer else None
+            pairs.append({"obs": obs, "what": what, "explab": r_mine, "peer_name": peer_label,
+                          "peer": r_peer, "ratio": ratio})
+            log(f"{obs}: {what}: explab {r_mine['steps_per_s']:,.0f} steps/s"
+                + (f", peer {r_peer['steps_per_s']:,.0f} steps/s, ratio {ratio:.2f}" if r_peer else ""))
+
+            n = net[what]
+            bound = 1e6 / (env["us_per_step"] + n["net_us"])
+            limits.append({
+                "obs": obs, "what": what, "env_us": env["us_per_step"], **n,
+                "bound_steps_per_s": bound,
+                "explab_steps_per_s": r_mine["steps_per_s"],
+                "explab_fraction": r_mine["steps_per_s"] / bound,
+                "peer_name": peer_label,
+                "peer_fraction": r_peer["steps_per_s"] / bound if r_peer else None,
+            })
+
+    wall = time.perf_counter() - t_start
+    print()
+    usable_s = f" ({usable} usable)" if usable != cpu_count else ""
+    print(
+        f"`{args.env_name}` (layout seed 1), explab {meta['explab']}, torch {meta['torch']}, "
+        f"stable-baselines3 {meta['stable-baselines3'] or 'not installed'}, gymnasium {meta['gymnasium']}, "
+        f"minigrid {meta['minigrid']}, Python {meta['python']}; {args.threads} torch thread(s), "
+        f"{args.num_envs} envs x {args.rollout} steps ({args.num_envs * args.rollout} per update), "
+        f"{args.epochs} epochs x {args.minibatches} minibatches; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
+        f"{args.steps} symbolic / {args.pixel_steps} pixel steps per trainer in {args.rounds} alternating "
+        f"rounds; {wall:.0f} s in all"
+    )
+    print()
+    print("| obs | pair | explab steps/s | peer steps/s | ratio (explab/peer) |")
+    print("|---|---|---:|---:|---:|")
+    for p in pairs:
+        peer = f"{p['peer']['steps_per_s']:,.0f}" if p["peer"] else "n/a"
+        ratio = f"{p['ratio']:.2f}" if p["ratio"] else "n/a"
+        print(f"| {p['obs']} | explab {p['what']} vs {p['peer_name']} | "
+              f"{p['explab']['steps_per_s']:,.0f} | {peer} | {ratio} |")
+    print()
+    print("The limit: env cost per step (random actions, explab.envs.make_vector_env) plus the "
+          "network's cost per sample (explab's modules on random tensors); bound = 1 / (env + net).")
+    print()
+    print("| obs | run | env µs/step | act µs | learn µs | RND µs (bonus + train) | net µs/sample "
+          "| bound steps/s | explab steps/s | explab / bound | peer / bound |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in limits:
+        rnd = (f"{r['rnd_bonus_us']:.1f} + {r['rnd_train_us']:.1f}" if "rnd_bonus_us" in r else "–")
+        peer = f"{r['peer_fraction']:.2f}" if r["peer_fraction"] is not None else "n/a"
+        print(f"| {r['obs']} | {r['what']} | {r['env_us']:.1f} | {r['act_us']:.1f} | {r['learn_us']:.1f} | "
+              f"{rnd} | {r['net_us']:.1f} | {r['bound_steps_per_s']:,.0f} | {r['explab_steps_per_s']:,.0f} | "
+              f"{r['explab_fraction']:.2f} | {peer} |")
+    print()
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        meta["wall_s"] = wall
+        args.json.write_text(json.dumps({"meta": meta, "pairs": pairs, "limits": limits}, indent=2) + "\n")
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

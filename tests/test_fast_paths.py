@@ -1,0 +1,35 @@
+"""A fast path must change no learning result: same seed, same losses and weights."""
+
+from __future__ import annotations
+
+import torch
+
+from explab.config import build_config
+from explab.training import Trainer
+
+
+def _train(overrides, run_dir, *extra):
+    cfg = build_config(overrides=overrides("env.obs=rgb", "total_steps=256", "intrinsic.method=rnd",
+                                           "ppo.int_coef=0.5", *extra))
+    tr = Trainer(cfg, run_dir=run_dir)
+    try:
+        tr.warmup()
+        losses = []
+        for _ in range(2):
+            s0 = tr.state
+            tr.collect()
+            losses.append(tr.learn(s0))
+            tr.update_idx += 1
+        return losses, {k: v.clone() for k, v in tr.policy.state_dict().items()}
+    finally:
+        tr.close()
+
+
+def test_atlas_pixels_train_exactly_like_minigrid_rendering(overrides, tmp_path):
+    fast_losses, fast_params = _train(overrides, tmp_path / "a", "env.render=atlas")
+    slow_losses, slow_params = _train(overrides, tmp_path / "b", "env.render=minigrid")
+    for fast, slow in zip(fast_losses, slow_losses):
+        for key in ("loss/pg", "loss/v_ext", "rnd/loss"):
+            assert abs(fast[key] - slow[key]) <= 1e-6 * max(1.0, abs(slow[key])), key
+    for key in slow_params:
+        torch.testing.assert_close(fast_params[key], slow_params[key], rtol=0, atol=0)
