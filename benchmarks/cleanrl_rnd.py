@@ -235,7 +235,7 @@ class CleanRLPPORND:
             frac = 1.0 - (self.update_idx - 1.0) / args.total_updates
             optimizer.param_groups[0]["lr"] = frac * args.learning_rate
 
-        for step in range(0, args.num_steps):
+        for step in range(args.num_steps):
             self.global_step += args.num_envs
             obs[step] = next_obs
             dones[step] = next_done

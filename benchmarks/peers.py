@@ -64,8 +64,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -123,15 +124,15 @@ def install_peers() -> None:
 
 
 # --install adds only the peers (imported lazily below), never explab, torch or numpy.
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-from explab.agents import ActorCritic  # noqa: E402
-from explab.config import Config, EnvConfig, build_config  # noqa: E402
-from explab.core.rollout import RolloutBuffer  # noqa: E402
-from explab.envs import env_factory, is_pixel_obs, make_vector_env, split_env_id  # noqa: E402
-from explab.intrinsic import make_intrinsic  # noqa: E402
-from explab.training import Trainer  # noqa: E402
+from explab.agents import ActorCritic
+from explab.config import Config, EnvConfig, build_config
+from explab.core.rollout import RolloutBuffer
+from explab.envs import env_factory, is_pixel_obs, make_vector_env, split_env_id
+from explab.intrinsic import make_intrinsic
+from explab.training import Trainer
 
 
 # ----------------------------------------------------------------------------------- config
@@ -149,7 +150,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--minibatches", type=int, default=4)
     p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads for every trainer")
-    p.add_argument("--rounds", type=int, default=2,
+    p.add_argument("--rounds", type=int, default=4,
                    help="alternating timed chunks per pair (A B, B A, ...)")
     p.add_argument("--obs", nargs="+", choices=OBS_MODES, default=list(OBS_MODES))
     p.add_argument("--lean-reference", action="store_true",
@@ -323,12 +324,14 @@ class SB3Contender(Contender):
             vf_coef=ppo.vf_coef,
             max_grad_norm=ppo.max_grad_norm,
             target_kl=ppo.target_kl,
-            policy_kwargs=dict(
-                features_extractor_class=_sb3_extractor_class(),
-                features_extractor_kwargs=dict(hwc_shape=hwc, hidden=cfg.model.hidden, pixels=is_pixel_obs(cfg.env)),
-                net_arch=[],
-                normalize_images=False,
-            ),
+            policy_kwargs={
+                "features_extractor_class": _sb3_extractor_class(),
+                "features_extractor_kwargs": {
+                    "hwc_shape": hwc, "hidden": cfg.model.hidden, "pixels": is_pixel_obs(cfg.env),
+                },
+                "net_arch": [],
+                "normalize_images": False,
+            },
             device="cpu",
             seed=cfg.seed,
             verbose=0,
@@ -404,54 +407,76 @@ class CleanRLContender(Contender):
         self.ref.close()
 
 
-def race(a: Contender, b: Contender, steps: int, rounds: int, threads: int) -> dict[str, dict[str, Any]]:
-    """Time ``a`` and ``b`` over the same number of updates, in alternating chunks."""
-    assert a.steps_per_update == b.steps_per_update
+def race(
+    a: Contender,
+    b: Contender | None,
+    steps: int,
+    rounds: int,
+    threads: int,
+    between: Callable[[int], None] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Time ``a`` and ``b`` over the same number of updates, in ``rounds`` alternating chunks
+    (a b, b a, ...); ``between(i)`` runs before round ``i`` (the limit's measurements, so that
+    they see the same background load as the trainers)."""
+    contenders = [c for c in (a, b) if c is not None]
+    assert len({c.steps_per_update for c in contenders}) == 1
     n_updates = max(rounds, math.ceil(steps / a.steps_per_update))
     chunks = [n_updates // rounds + (i < n_updates % rounds) for i in range(rounds)]
-    totals = {c.label: {"steps": 0, "seconds": 0.0, "updates": 0} for c in (a, b)}
+    totals = {c.label: {"steps": 0, "seconds": 0.0, "updates": 0, "rounds_steps_per_s": []} for c in contenders}
     for i, chunk in enumerate(chunks):
-        for c in (a, b) if i % 2 == 0 else (b, a):
+        if between is not None:
+            between(i)
+        for c in contenders if i % 2 == 0 else contenders[::-1]:
             torch.set_num_threads(threads)
             n, dt = c.run(chunk)
             t = totals[c.label]
             t["steps"] += n
             t["seconds"] += dt
             t["updates"] += chunk
-    for c in (a, b):
+            t["rounds_steps_per_s"].append(n / dt)
+    for c in contenders:
         t = totals[c.label]
         t["steps_per_s"] = t["steps"] / t["seconds"]
         t["encoder"] = getattr(c, "encoder", None)
+        t["threads"] = torch.get_num_threads()
     return totals
 
 
 # ----------------------------------------------------------------------------------- limit
-def bench_env(cfg: Config, steps: int) -> dict[str, Any]:
-    """Random actions through explab's vector env; ``num_envs`` steps per vector step (as in
-    benchmarks/throughput.py)."""
-    envs = make_vector_env(cfg.env)
-    try:
-        envs.reset(seed=cfg.seed)
-        n_act = int(envs.single_action_space.n)
-        rng = np.random.default_rng(cfg.seed)
-        vec_steps = math.ceil(steps / cfg.env.num_envs)
-        actions = rng.integers(n_act, size=(vec_steps + 16, cfg.env.num_envs))
-        for a in actions[:16]:  # warm-up
-            envs.step(a)
+class EnvBench:
+    """Random actions through explab's vector env (the backend explab trains on), ``num_envs``
+    steps per vector step, as benchmarks/throughput.py measures env-only; ``measure`` adds
+    chunks, so it can run between the trainers' rounds."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.num_envs = cfg.env.num_envs
+        self.envs = make_vector_env(cfg.env)
+        self.envs.reset(seed=cfg.seed)
+        self.n_act = int(self.envs.single_action_space.n)
+        self.rng = np.random.default_rng(cfg.seed)
+        for a in self.rng.integers(self.n_act, size=(16, self.num_envs)):  # warm-up
+            self.envs.step(a)
+        self.steps, self.seconds = 0, 0.0
+
+    def measure(self, steps: int) -> None:
+        vec_steps = math.ceil(steps / self.num_envs)
+        actions = self.rng.integers(self.n_act, size=(vec_steps, self.num_envs))
         t0 = time.perf_counter()
-        for a in actions[16:]:
-            envs.step(a)
-        elapsed = time.perf_counter() - t0
-    finally:
-        envs.close()
-    n = vec_steps * cfg.env.num_envs
-    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed, "us_per_step": 1e6 * elapsed / n}
+        for a in actions:
+            self.envs.step(a)
+        self.seconds += time.perf_counter() - t0
+        self.steps += vec_steps * self.num_envs
+
+    def result(self) -> dict[str, Any]:
+        return {"steps": self.steps, "seconds": self.seconds, "steps_per_s": self.steps / self.seconds,
+                "us_per_step": 1e6 * self.seconds / self.steps}
+
+    def close(self) -> None:
+        self.envs.close()
 
 
-def _per_call(fn: Callable[[], Any], batch_s: float = 0.1, repeats: int = 7) -> float:
-    """Median seconds per call of ``fn`` over ``repeats`` batches of >= ``batch_s`` each."""
-    fn()
-    fn()
+def _per_call(fn: Callable[[], Any], batch_s: float, repeats: int) -> list[float]:
+    """Seconds per call of ``fn``, one sample per batch of calls lasting >= ``batch_s``."""
     n, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < batch_s:
         fn()
@@ -462,86 +487,103 @@ def _per_call(fn: Callable[[], Any], batch_s: float = 0.1, repeats: int = 7) -> 
         for _ in range(n):
             fn()
         samples.append((time.perf_counter() - t0) / n)
-    return float(np.median(samples))
+    return samples
 
 
-def bench_net(cfg: Config, with_rnd: bool) -> dict[str, float]:
-    """The network arithmetic of one explab update, per sample (environment step), on random
-    tensors, with explab's modules."""
-    from explab.envs.minigrid import make_minigrid
+class NetBench:
+    """The network arithmetic of one explab update, per sample (environment step), with
+    explab's modules on random tensors of the right shapes: ``ActorCritic.act`` at batch
+    ``num_envs`` (T times per update) and ``values`` once, then epochs x minibatches of
+    ``ActorCritic.evaluate`` + PPO loss + backward + grad clip + Adam step, and with RND the
+    bonus model's ``compute`` and ``update`` on a filled ``RolloutBuffer``'s transitions."""
 
-    torch.manual_seed(cfg.seed)
-    _, name = split_env_id(cfg.env.id)
-    env = make_minigrid(name, obs=cfg.env.obs, layout_seed=cfg.env.layout_seed, tile_size=cfg.env.tile_size)
-    obs_space, act_space = env.observation_space, env.action_space
-    env.close()
-    pixels = is_pixel_obs(cfg.env)
-    N, T = cfg.env.num_envs, cfg.ppo.num_steps
-    B, E, K = N * T, cfg.ppo.epochs, cfg.ppo.num_minibatches
-    M = B // K
-    n_act = int(act_space.n)
-    high = 256 if pixels else 11  # symbolic cells hold small ids (objects 0..10)
+    def __init__(self, cfg: Config, with_rnd: bool) -> None:
+        from explab.envs.minigrid import make_minigrid
 
-    def rand_obs(*shape: int) -> torch.Tensor:
-        return torch.randint(0, high, (*shape, *obs_space.shape), dtype=torch.uint8)
+        torch.manual_seed(cfg.seed)
+        _, name = split_env_id(cfg.env.id)
+        env = make_minigrid(name, obs=cfg.env.obs, layout_seed=cfg.env.layout_seed, tile_size=cfg.env.tile_size)
+        obs_space, act_space = env.observation_space, env.action_space
+        env.close()
+        pixels = is_pixel_obs(cfg.env)
+        self.N, self.T = N, T = cfg.env.num_envs, cfg.ppo.num_steps
+        self.B, self.E, self.K = B, _, K = N * T, cfg.ppo.epochs, cfg.ppo.num_minibatches
+        self.M = M = B // K
+        n_act = int(act_space.n)
+        high = 256 if pixels else 11  # symbolic cells hold small ids (objects 0..10)
 
-    policy = ActorCritic(obs_space, act_space, cfg.model, pixels)
-    optim = torch.optim.Adam(policy.parameters(), lr=cfg.ppo.lr, eps=1e-5)
-    obs_n, starts_n = rand_obs(N), torch.zeros(N)
+        def rand_obs(*shape: int) -> torch.Tensor:
+            return torch.randint(0, high, (*shape, *obs_space.shape), dtype=torch.uint8)
 
-    def act() -> None:
-        with torch.inference_mode():
-            policy.act(obs_n, starts_n, None)
+        policy = ActorCritic(obs_space, act_space, cfg.model, pixels)
+        optim = torch.optim.Adam(policy.parameters(), lr=cfg.ppo.lr, eps=1e-5)
+        obs_n, starts_n = rand_obs(N), torch.zeros(N)
 
-    def values() -> None:
-        with torch.inference_mode():
-            policy.values(obs_n, starts_n, None)
+        def act() -> None:
+            with torch.inference_mode():
+                policy.act(obs_n, starts_n, None)
 
-    mb_obs, mb_act, mb_starts = rand_obs(1, M), torch.randint(0, n_act, (1, M)), torch.zeros(1, M)
-    old_logp = torch.full((1, M), -math.log(n_act))
-    adv, old_v, ret = torch.randn(1, M), torch.randn(1, M), torch.randn(1, M)
-    c = cfg.ppo.clip_coef
+        def values() -> None:
+            with torch.inference_mode():
+                policy.values(obs_n, starts_n, None)
 
-    def train_minibatch() -> None:
-        # The arithmetic of one PPO minibatch: forward, clipped losses, backward, clip, step.
-        logp, ent, v_ext, v_int = policy.evaluate(mb_obs, mb_act, mb_starts, None)
-        a = (adv - adv.mean()) / (adv.std() + 1e-8)
-        ratio = (logp - old_logp).exp()
-        pg = torch.max(-a * ratio, -a * ratio.clamp(1 - c, 1 + c)).mean()
-        vc = old_v + (v_ext - old_v).clamp(-c, c)
-        v_loss = 0.5 * torch.max((v_ext - ret) ** 2, (vc - ret) ** 2).mean()
-        loss = pg - cfg.ppo.ent_coef * ent.mean() + cfg.ppo.vf_coef * v_loss
+        mb_obs, mb_act, mb_starts = rand_obs(1, M), torch.randint(0, n_act, (1, M)), torch.zeros(1, M)
+        old_logp = torch.full((1, M), -math.log(n_act))
+        adv, old_v, ret = torch.randn(1, M), torch.randn(1, M), torch.randn(1, M)
+        c, ppo = cfg.ppo.clip_coef, cfg.ppo
+
+        def minibatch() -> None:
+            # The arithmetic of one PPO minibatch: forward, clipped losses, backward, clip, step.
+            logp, ent, v_ext, v_int = policy.evaluate(mb_obs, mb_act, mb_starts, None)
+            a = (adv - adv.mean()) / (adv.std() + 1e-8)
+            ratio = (logp - old_logp).exp()
+            pg = torch.max(-a * ratio, -a * ratio.clamp(1 - c, 1 + c)).mean()
+            vc = old_v + (v_ext - old_v).clamp(-c, c)
+            loss = pg - ppo.ent_coef * ent.mean() + ppo.vf_coef * 0.5 * torch.max((v_ext - ret) ** 2, (vc - ret) ** 2).mean()
+            if with_rnd:
+                loss = loss + ppo.vf_coef * 0.5 * ((v_int - ret) ** 2).mean()
+            optim.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), ppo.max_grad_norm)
+            optim.step()
+
+        self.fns: dict[str, Callable[[], Any]] = {"act": act, "values": values, "minibatch": minibatch}
         if with_rnd:
-            loss = loss + cfg.ppo.vf_coef * 0.5 * ((v_int - ret) ** 2).mean()
-        optim.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.ppo.max_grad_norm)
-        optim.step()
+            rnd = make_intrinsic("rnd", obs_space, act_space, N, cfg.intrinsic, pixels=pixels)
+            rnd.warmup(rand_obs(B))
+            # A rollout as the trainer hands it over: a filled RolloutBuffer's transitions.
+            buf = RolloutBuffer(T, N, tuple(obs_space.shape), torch.uint8)
+            buf.obs.copy_(rand_obs(T + 1, N))
+            buf.actions.copy_(torch.randint(0, n_act, (T, N)))
+            batch = buf.transitions()
+            self.fns["rnd_compute"] = lambda: rnd.compute(batch)
+            self.fns["rnd_update"] = lambda: rnd.update(batch)
+        self.samples: dict[str, list[float]] = {k: [] for k in self.fns}
+        self.warm = False
 
-    t_act = _per_call(act)
-    t_values = _per_call(values)
-    t_mb = _per_call(train_minibatch)
-    out = {
-        "act_us": 1e6 * t_act / N,
-        "learn_us": 1e6 * (t_values + E * K * t_mb) / B,
-        "act_call_us": 1e6 * t_act,
-        "minibatch_call_ms": 1e3 * t_mb,
-        "minibatch_size": M,
-    }
-    if with_rnd:
-        rnd = make_intrinsic("rnd", obs_space, act_space, N, cfg.intrinsic, pixels=pixels)
-        rnd.warmup(rand_obs(B))
-        # A rollout as the trainer hands it over: a filled RolloutBuffer's transitions.
-        buf = RolloutBuffer(T, N, tuple(obs_space.shape), torch.uint8)
-        buf.obs.copy_(rand_obs(T + 1, N))
-        buf.actions.copy_(torch.randint(0, n_act, (T, N)))
-        batch = buf.transitions()
-        t_compute = _per_call(lambda: rnd.compute(batch), repeats=5)
-        t_update = _per_call(lambda: rnd.update(batch), batch_s=0.05, repeats=5)
-        out["rnd_bonus_us"] = 1e6 * t_compute / B
-        out["rnd_train_us"] = 1e6 * t_update / B
-    out["net_us"] = out["act_us"] + out["learn_us"] + out.get("rnd_bonus_us", 0.0) + out.get("rnd_train_us", 0.0)
-    return out
+    def measure(self, batch_s: float = 0.05, repeats: int = 3) -> None:
+        for name, fn in self.fns.items():
+            if not self.warm:
+                fn()
+                fn()
+            self.samples[name] += _per_call(fn, batch_s, repeats)
+        self.warm = True
+
+    def result(self) -> dict[str, float]:
+        med = {k: float(np.median(v)) for k, v in self.samples.items()}
+        N, B, E, K = self.N, self.B, self.E, self.K
+        out = {
+            "act_us": 1e6 * med["act"] / N,
+            "learn_us": 1e6 * (med["values"] + E * K * med["minibatch"]) / B,
+            "act_call_us": 1e6 * med["act"],
+            "minibatch_call_ms": 1e3 * med["minibatch"],
+            "minibatch_size": self.M,
+        }
+        if "rnd_compute" in med:
+            out["rnd_bonus_us"] = 1e6 * med["rnd_compute"] / B
+            out["rnd_train_us"] = 1e6 * med["rnd_update"] / B
+        out["net_us"] = out["act_us"] + out["learn_us"] + out.get("rnd_bonus_us", 0.0) + out.get("rnd_train_us", 0.0)
+        return out
 
 
 # ------------------------------------------------------------------------------------ main
@@ -599,61 +641,71 @@ def main(argv: list[str] | None = None) -> int:
     for obs in args.obs:
         steps = args.steps if obs == "symbolic" else args.pixel_steps
         cfg_ppo, cfg_rnd = make_cfg(args, obs, "none"), make_cfg(args, obs, "rnd")
-        log(f"{obs}: env-only ...")
-        env = bench_env(cfg_ppo, steps)
-        log(f"{obs}: env-only {env['steps_per_s']:,.0f} steps/s; network costs ...")
-        net = {"PPO": bench_net(cfg_ppo, False), "PPO + RND": bench_net(cfg_rnd, True)}
-        log(f"{obs}: network {net['PPO']['net_us']:.1f} / {net['PPO + RND']['net_us']:.1f} us per sample")
-
+        torch.set_num_threads(args.threads)
+        log(f"{obs}: setting up the limit's measurements ...")
+        env_bench = EnvBench(cfg_ppo)
         runs: list[tuple[str, Config, Callable[[], Contender] | None, str]] = [
             ("PPO", cfg_ppo, (lambda c=cfg_ppo: SB3Contender(c, args)) if have_sb3 else None,
              "Stable-Baselines3 PPO"),
             ("PPO + RND", cfg_rnd, lambda c=cfg_rnd: CleanRLContender(c, args),
              "CleanRL-style PPO + RND" + (" (lean)" if args.lean_reference else "")),
         ]
-        for what, cfg, make_peer, peer_label in runs:
-            torch.set_num_threads(args.threads)
-            mine = ExplabContender(cfg, f"explab {what}")
-            peer = None
-            try:
-                if make_peer is not None:
-                    peer = make_peer()
-                log(f"{obs}: {what}: warm-up ...")
-                mine.prepare()
-                if peer is not None:
-                    peer.prepare()
-                if peer is not None:
-                    log(f"{obs}: {what}: timing {mine.label} vs {peer.label} ...")
-                    res = race(mine, peer, steps, args.rounds, args.threads)
-                    r_mine, r_peer = res[mine.label], res[peer.label]
-                else:
-                    log(f"{obs}: {what}: timing {mine.label} (stable-baselines3 not installed) ...")
-                    n_upd = max(1, math.ceil(steps / mine.steps_per_update))
-                    torch.set_num_threads(args.threads)
-                    n, dt = mine.run(n_upd)
-                    r_mine = {"steps": n, "seconds": dt, "updates": n_upd, "steps_per_s": n / dt,
-                              "encoder": mine.encoder}
-                    r_peer = None
-            finally:
-                mine.close()
-                if peer is not None:
-                    peer.close()
-            ratio = r_mine["steps_per_s"] / r_peer["steps_per_s"] if r_peer else None
-            pairs.append({"obs": obs, "what": what, "explab": r_mine, "peer_name": peer_label,
-                          "peer": r_peer, "ratio": ratio})
-            log(f"{obs}: {what}: explab {r_mine['steps_per_s']:,.0f} steps/s"
-                + (f", peer {r_peer['steps_per_s']:,.0f} steps/s, ratio {ratio:.2f}" if r_peer else ""))
+        mode_limits = []
+        try:
+            for what, cfg, make_peer, peer_label in runs:
+                torch.set_num_threads(args.threads)
+                net_bench = NetBench(cfg, with_rnd=what != "PPO")
+                mine = ExplabContender(cfg, f"explab {what}")
+                peer = None
+                try:
+                    if make_peer is not None:
+                        peer = make_peer()
+                    else:
+                        log(f"{obs}: {what}: stable-baselines3 is not installed (run with --install); explab alone")
+                    log(f"{obs}: {what}: warm-up ...")
+                    mine.prepare()
+                    if peer is not None:
+                        peer.prepare()
 
-            n = net[what]
+                    def between(
+                        i: int, net_bench: NetBench = net_bench, env_bench: EnvBench = env_bench,
+                        env_steps: int = max(args.num_envs, steps // args.rounds),
+                    ) -> None:
+                        torch.set_num_threads(args.threads)
+                        env_bench.measure(env_steps)
+                        net_bench.measure()
+
+                    log(f"{obs}: {what}: timing {mine.label}" + (f" vs {peer.label}" if peer else "")
+                        + f" in {args.rounds} rounds, with the limit's measurements between them ...")
+                    res = race(mine, peer, steps, args.rounds, args.threads, between)
+                finally:
+                    mine.close()
+                    if peer is not None:
+                        peer.close()
+                r_mine = res[mine.label]
+                r_peer = res[peer.label] if peer is not None else None
+                ratio = r_mine["steps_per_s"] / r_peer["steps_per_s"] if r_peer else None
+                pairs.append({"obs": obs, "what": what, "explab": r_mine, "peer_name": peer_label,
+                              "peer": r_peer, "ratio": ratio})
+                log(f"{obs}: {what}: explab {r_mine['steps_per_s']:,.0f} steps/s"
+                    + (f", peer {r_peer['steps_per_s']:,.0f} steps/s, ratio {ratio:.2f}" if r_peer else ""))
+                mode_limits.append((what, net_bench.result(), r_mine, peer_label, r_peer))
+            env = env_bench.result()
+        finally:
+            env_bench.close()
+        for what, n, r_mine, peer_label, r_peer in mode_limits:
             bound = 1e6 / (env["us_per_step"] + n["net_us"])
             limits.append({
-                "obs": obs, "what": what, "env_us": env["us_per_step"], **n,
+                "obs": obs, "what": what, "env_us": env["us_per_step"], "env_steps_per_s": env["steps_per_s"],
+                **n,
                 "bound_steps_per_s": bound,
                 "explab_steps_per_s": r_mine["steps_per_s"],
                 "explab_fraction": r_mine["steps_per_s"] / bound,
                 "peer_name": peer_label,
                 "peer_fraction": r_peer["steps_per_s"] / bound if r_peer else None,
             })
+            log(f"{obs}: {what}: env {env['us_per_step']:.0f} + net {n['net_us']:.0f} us/step: "
+                f"bound {bound:,.0f} steps/s, explab at {r_mine['steps_per_s'] / bound:.2f} of it")
 
     wall = time.perf_counter() - t_start
     print()

@@ -11,9 +11,9 @@ import pytest
 
 envpool = pytest.importorskip("envpool")
 
-from explab.config import EnvConfig  # noqa: E402
-from explab.envs import make_vector_env  # noqa: E402
-from explab.envs.envpool_backend import EnvpoolMiniGrid, layout_is_fixed, registered_ids  # noqa: E402
+from explab.config import EnvConfig
+from explab.envs import make_vector_env
+from explab.envs.envpool_backend import EnvpoolMiniGrid, layout_is_fixed, registered_ids
 
 EMPTY5 = "MiniGrid-Empty-5x5-v0"
 STILL = np.array([0, 1, 3, 4, 5, 6])  # actions that never move the agent
@@ -50,7 +50,13 @@ def test_spaces_shapes_dtypes():
 
 
 @pytest.mark.parametrize(
-    "name", ["MiniGrid-DoorKey-8x8-v0", "MiniGrid-KeyCorridorS3R1-v0", "MiniGrid-Unlock-v0", "MiniGrid-LavaGapS5-v0"]
+    "name",
+    [
+        "MiniGrid-DoorKey-8x8-v0",
+        "MiniGrid-KeyCorridorS3R1-v0",
+        "MiniGrid-Unlock-v0",
+        "MiniGrid-LavaGapS5-v0",
+    ],
 )
 def test_image_encoding_matches_gymnasium_gen_obs(name):
     """For every state EnvPool visits, its image equals Gymnasium MiniGrid's gen_obs() of the
@@ -71,9 +77,8 @@ def test_image_encoding_matches_gymnasium_gen_obs(name):
         assert (ref.width, ref.height) == (s.width, s.height)
         ref.grid, _ = Grid.decode(arr)
         ref.agent_pos, ref.agent_dir = tuple(s.agent_pos), s.agent_dir
-        ref.carrying = (
-            WorldObj.decode(s.carrying_type, s.carrying_color, s.carrying_state) if s.has_carrying else None
-        )
+        carried = (s.carrying_type, s.carrying_color, s.carrying_state)
+        ref.carrying = WorldObj.decode(*carried) if s.has_carrying else None
         np.testing.assert_array_equal(obs["image"][0], ref.gen_obs()["image"])
         assert tuple(info["agent_pos"][0]) == tuple(s.agent_pos)
         obs, _, term, trunc, info = pool.step(np.array([rng.integers(7)]))
@@ -87,7 +92,8 @@ def test_trajectories_match_gymnasium_backend_on_empty():
     step: obs, reward, terminated, truncated, positions, final obs and final info."""
     n, limit = 4, 12
     ep = make("MiniGrid-Empty-6x6-v0", n, max_episode_steps=limit)
-    gy = make_vector_env(EnvConfig(id="minigrid:MiniGrid-Empty-6x6-v0", num_envs=n, max_episode_steps=limit))
+    cfg = EnvConfig(id="minigrid:MiniGrid-Empty-6x6-v0", num_envs=n, max_episode_steps=limit)
+    gy = make_vector_env(cfg)
     try:
         o1, i1 = ep.reset(seed=0)
         o2, i2 = gy.reset(seed=0)
@@ -108,8 +114,9 @@ def test_trajectories_match_gymnasium_backend_on_empty():
             assert ("final_obs" in i1) == done.any()
             for i in np.flatnonzero(done):
                 np.testing.assert_array_equal(i1["final_obs"][i], i2["final_obs"][i])
-                np.testing.assert_array_equal(i1["final_info"]["agent_pos"][i], i2["final_info"]["agent_pos"][i])
-                assert i1["final_info"]["is_success"][i] == i2["final_info"]["is_success"][i]
+                f1, f2 = i1["final_info"], i2["final_info"]
+                np.testing.assert_array_equal(f1["agent_pos"][i], f2["agent_pos"][i])
+                assert f1["is_success"][i] == f2["is_success"][i]
                 ends += 1
                 successes += int(i1["final_info"]["is_success"][i])
         assert ends > 20 and 0 < successes < ends  # both kinds of episode end were compared
@@ -161,7 +168,7 @@ def test_no_transition_crosses_an_episode_boundary_with_random_actions():
         prev_pos = None
         for _ in range(T):
             a = rng.choice([0, 1, 2, 2], size=n)
-            obs, reward, term, trunc, info = env.step(a)
+            _, reward, term, trunc, info = env.step(a)
             length += 1
             if prev_pos is not None:
                 moved_or_turned = (info["agent_pos"] != prev_pos).any(1) | (a != 2)
@@ -172,7 +179,8 @@ def test_no_transition_crosses_an_episode_boundary_with_random_actions():
             assert ((length == limit) <= trunc).all()  # truncated exactly at the limit
             for i in np.flatnonzero(term):
                 if reward[i] > 0:
-                    assert reward[i] == pytest.approx(minigrid_reward(int(length[i]), limit), abs=1e-6)
+                    expected = minigrid_reward(int(length[i]), limit)
+                    assert reward[i] == pytest.approx(expected, abs=1e-6)
                     assert info["final_info"]["is_success"][i]
             assert (reward[~done] == 0).all()
             for i in np.flatnonzero(done):
@@ -193,7 +201,7 @@ def test_reward_formula_and_goal_on_last_step():
         try:
             env.reset(seed=0)
             for k, a in enumerate(TO_GOAL_5x5, 1):
-                obs, reward, term, trunc, info = env.step(np.array([a]))
+                _, reward, term, trunc, info = env.step(np.array([a]))
                 if k < len(TO_GOAL_5x5):
                     assert not (term | trunc).any() and reward[0] == 0
             assert reward[0] == pytest.approx(minigrid_reward(len(TO_GOAL_5x5), limit), abs=1e-6)
@@ -282,7 +290,8 @@ def test_seeding_and_layout_seed():
         r1, r2, r3 = rollout(env, 7), rollout(env, 7), rollout(env, 8)
         np.testing.assert_array_equal(r1, r2)  # reset(seed=) is reproducible
         assert not np.array_equal(r1, r3)
-        assert not (r1[0, 0] == r1[0, 1]).all() or not (r1[0, 1] == r1[0, 2]).all()  # env i: seed + i
+        # env i is seeded seed + i, so the envs do not all start alike
+        assert not (r1[0, 0] == r1[0, 1]).all() or not (r1[0, 1] == r1[0, 2]).all()
     finally:
         env.close()
     with pytest.warns(UserWarning, match="new layout every episode"):
@@ -317,7 +326,7 @@ def test_atlas_pixels_on_top():
         obs, _ = env.reset(seed=0)
         assert obs.shape == (2, 56, 56, 3)
         for _ in range(3):
-            obs, _, term, trunc, info = env.step(np.zeros(2, dtype=np.int64))
+            obs, _, _, trunc, info = env.step(np.zeros(2, dtype=np.int64))
         assert trunc.all() and info["final_obs"][0].shape == (56, 56, 3)
     finally:
         env.close()

@@ -78,6 +78,11 @@ def _cmd_list(args: argparse.Namespace) -> None:
         print("environments (any Gymnasium MiniGrid id, prefixed minigrid:):")
         for env_id in list_env_ids():
             print(f"  {env_id}")
+        try:
+            n = len(list_env_ids(backend="envpool"))
+            print(f"  ({n} of them also run on env.backend=envpool, in C++, symbolic view)")
+        except ExplabError:
+            print("  (env.backend=envpool needs `pip install 'explab[envpool]'`)")
     if what in ("all", "algos"):
         print("algorithms: " + ", ".join(ALGORITHMS) + " (feed-forward or model.core=lstm)")
     if what in ("all", "intrinsic"):

@@ -296,9 +296,9 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 
 def validate(cfg: Config) -> Config:
     """Checks across keys that the types alone cannot express."""
-    from explab.envs import check_env_id
+    from explab.envs import check_env_config
 
-    check_env_id(cfg.env.id)
+    check_env_config(cfg.env)
     positive = {
         "total_steps": cfg.total_steps,
         "env.num_envs": cfg.env.num_envs,

@@ -35,23 +35,48 @@ def is_pixel_obs(env_cfg: EnvConfig) -> bool:  # noqa: F821
     return env_cfg.obs in ("rgb", "full_rgb")
 
 
-def list_env_ids(suite: str = "minigrid") -> list[str]:
+def _registered(backend: str) -> list[str]:
+    if backend == "envpool":
+        try:
+            from explab.envs.envpool_backend import registered_ids
+        except ImportError:
+            raise ConfigError(
+                "config key 'env.backend': envpool is not installed. "
+                "Install it with `pip install 'explab[envpool]'`, or use env.backend=gymnasium"
+            ) from None
+        return registered_ids()
     from explab.envs.minigrid import registered_ids
 
-    return [f"{suite}:{i}" for i in registered_ids()]
+    return registered_ids()
 
 
-def check_env_id(env_id: str) -> None:
+def list_env_ids(suite: str = "minigrid", backend: str = "gymnasium") -> list[str]:
+    return [f"{suite}:{i}" for i in _registered(backend)]
+
+
+def check_env_id(env_id: str, backend: str = "gymnasium") -> None:
     suite, name = split_env_id(env_id)
-    from explab.envs.minigrid import registered_ids
-
-    ids = registered_ids()
+    ids = _registered(backend)
     if name not in ids:
         close = difflib.get_close_matches(name, ids, n=3)
         hint = f" Did you mean {', '.join(f'{suite}:{c}' for c in close)}?" if close else ""
+        where = " on the envpool backend" if backend == "envpool" else ""
         raise ConfigError(
-            f"config key 'env.id': unknown environment '{env_id}'.{hint} "
+            f"config key 'env.id': unknown environment '{env_id}'{where}.{hint} "
             "Run `explab list envs` for all ids."
+        )
+
+
+def check_env_config(env_cfg: "EnvConfig") -> None:  # noqa: F821
+    """Checks across env keys: the id on its backend, and what that backend can render."""
+    check_env_id(env_cfg.id, env_cfg.backend)
+    if env_cfg.backend == "envpool" and not (
+        env_cfg.obs == "symbolic" or (env_cfg.obs == "rgb" and env_cfg.render == "atlas")
+    ):
+        raise ConfigError(
+            f"config key 'env.obs': envpool's MiniGrid gives the symbolic view only, so "
+            f"env.obs={env_cfg.obs} with env.render={env_cfg.render} cannot run on it. Use "
+            "env.obs=symbolic, or env.obs=rgb with env.render=atlas, or env.backend=gymnasium"
         )
 
 
@@ -84,6 +109,18 @@ def make_vector_env(
 
     n = num_envs or env_cfg.num_envs
     atlas = env_cfg.render == "atlas" and env_cfg.obs == "rgb"
+    if env_cfg.backend == "envpool":
+        from explab.envs.envpool_backend import EnvpoolMiniGrid
+
+        _, name = split_env_id(env_cfg.id)
+        venv = EnvpoolMiniGrid(
+            name, n, layout_seed=env_cfg.layout_seed, max_episode_steps=env_cfg.max_episode_steps
+        )
+        if atlas:
+            from explab.envs.atlas import AtlasPixels
+
+            venv = AtlasPixels(venv, tile_size=env_cfg.tile_size, view="partial")
+        return venv  # envpool runs its own C++ threads: env.vectorization does not apply
     # With the atlas, the envs step on the symbolic view and the whole batch's pixels are
     # painted from it in one gather (the same pixels as minigrid's renderer, tested).
     step_cfg = dataclasses.replace(env_cfg, obs="symbolic") if atlas else env_cfg

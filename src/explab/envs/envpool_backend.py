@@ -69,7 +69,7 @@ import warnings
 from collections.abc import Sequence
 from functools import lru_cache
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -92,7 +92,9 @@ def _grid(state: Any) -> np.ndarray:
 
 
 @lru_cache(maxsize=256)
-def layout_is_fixed(name: str, seed: int = 1, resets: int = 3, max_episode_steps: int | None = None) -> bool:
+def layout_is_fixed(
+    name: str, seed: int = 1, resets: int = 3, max_episode_steps: int | None = None
+) -> bool:
     """Whether EnvPool's ``name`` draws the same grid, start cell and direction on every reset."""
     import envpool
 
@@ -116,14 +118,15 @@ def _layout(state: Any, tile_size: int) -> dict[str, Any]:
     from explab.envs.minigrid import MiniGridAdapter
 
     grid, _ = Grid.decode(_grid(state))
-    shim = SimpleNamespace(env=SimpleNamespace(unwrapped=SimpleNamespace(grid=grid, agent_pos=tuple(state.agent_pos))))
+    base = SimpleNamespace(grid=grid, agent_pos=tuple(state.agent_pos))
+    shim = SimpleNamespace(env=SimpleNamespace(unwrapped=base))
     return MiniGridAdapter.layout(shim, tile_size=tile_size)  # type: ignore[arg-type]
 
 
 class EnvpoolMiniGrid(VectorEnv):
     """EnvPool MiniGrid with same-step autoreset; see the module docstring for the contract."""
 
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(
         self,
@@ -158,16 +161,19 @@ class EnvpoolMiniGrid(VectorEnv):
         image = self._pool.observation_space["image"]
         self.single_observation_space = gym.spaces.Box(0, 255, image.shape, np.uint8)
         self.single_action_space = gym.spaces.Discrete(int(self._pool.action_space.n))
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        batch = gym.vector.utils.batch_space
+        self.observation_space = batch(self.single_observation_space, self.num_envs)
+        self.action_space = batch(self.single_action_space, self.num_envs)
         self.closed = False
 
         # Whether every episode gets the same layout (True for deterministic ones like Empty-NxN).
-        self.fixed_layout = layout_is_fixed(env_id, 1 if layout_seed is None else layout_seed, max_episode_steps=max_episode_steps)
+        probe_seed = 1 if layout_seed is None else layout_seed
+        self.fixed_layout = layout_is_fixed(env_id, probe_seed, max_episode_steps=max_episode_steps)
         if warn_layout and layout_seed is not None and not self.fixed_layout:
             warnings.warn(
-                f"env.backend=envpool: '{env_id}' draws a new layout every episode; env.layout_seed="
-                f"{layout_seed} only fixes the first one (all envs share one sequence of layouts). "
+                f"env.backend=envpool: '{env_id}' draws a new layout every episode; "
+                f"env.layout_seed={layout_seed} only fixes the first one (all envs share one "
+                "sequence of layouts). "
                 "The gymnasium backend keeps one layout for the whole run.",
                 stacklevel=2,
             )
@@ -208,7 +214,9 @@ class EnvpoolMiniGrid(VectorEnv):
         return image, pos
 
     # ------------------------------------------------------------------- vector API
-    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
         """Reset every env. ``seed=s`` rebuilds the pool so env ``i`` is seeded ``s + i``
         (ignored where ``layout_seed`` is set: then every env gets ``layout_seed``)."""
         if options:
@@ -227,7 +235,8 @@ class EnvpoolMiniGrid(VectorEnv):
         got = info["env_id"]
         if got.shape != self._all.shape or (got != self._all).any():  # sync mode keeps order
             order = np.argsort(got)
-            image, pos, reward, term, trunc = image[order], pos[order], reward[order], term[order], trunc[order]
+            image, pos = image[order], pos[order]
+            reward, term, trunc = reward[order], term[order], trunc[order]
         reward = reward.astype(np.float64)
         term = np.array(term, dtype=bool)
         trunc = np.array(trunc, dtype=bool)
@@ -290,7 +299,8 @@ class EnvpoolMiniGrid(VectorEnv):
 
     def set_attr(self, name: str, values: Any) -> None:
         if name == "state":
-            vals = list(values) if isinstance(values, Sequence) and not isinstance(values, (str, bytes)) else [values]
+            many = isinstance(values, Sequence) and not isinstance(values, (str, bytes))
+            vals = list(values) if many else [values]
             if all(v is None for v in vals):
                 return  # EnvPool cannot restore env states: a resumed run starts from fresh resets
             raise ValueError(
@@ -306,4 +316,7 @@ class EnvpoolMiniGrid(VectorEnv):
         self.closed = True
 
     def __repr__(self) -> str:
-        return f"EnvpoolMiniGrid({self.env_id!r}, num_envs={self.num_envs}, layout_seed={self.layout_seed})"
+        return (
+            f"EnvpoolMiniGrid({self.env_id!r}, num_envs={self.num_envs}, "
+            f"layout_seed={self.layout_seed})"
+        )

@@ -305,9 +305,15 @@ class Trainer:
             self.intrinsic.load_state_dict(ck["intrinsic"])
         self.int_norm.load_state_dict(ck["int_norm"])
         set_rng_state(ck["rng"])
-        self.envs.set_attr("state", ck["env_states"])
-        self.obs, self.starts, self.state = ck["obs"], ck["starts"], ck["state"]
-        self.ep_return, self.ep_length = ck["ep_return"], ck["ep_length"]
+        if all(state is None for state in ck["env_states"]):
+            # A backend that cannot save its envs (envpool): go on from the fresh reset, as new
+            # episodes; the run continues, but not bit for bit as an unbroken one would.
+            self.ep_return[:] = 0.0
+            self.ep_length[:] = 0
+        else:
+            self.envs.set_attr("state", ck["env_states"])
+            self.obs, self.starts, self.state = ck["obs"], ck["starts"], ck["state"]
+            self.ep_return, self.ep_length = ck["ep_return"], ck["ep_length"]
         self.visits.load_state_dict(ck["visits"])
         self.last_eval = ck["last_eval"]
 
