@@ -2,7 +2,8 @@
 
     python benchmarks/peers.py [--install] [--env ID] [--steps N] [--pixel-steps N]
                                [--num-envs 8] [--rollout 128] [--epochs 4] [--minibatches 4]
-                               [--threads 1] [--rounds 2] [--obs symbolic rgb] [--json PATH]
+                               [--threads 1] [--rounds 4] [--obs symbolic rgb] [--json PATH]
+                               [--lean-reference]
 
 ``--install`` first installs the peers (the ``bench`` extra of pyproject.toml, i.e.
 Stable-Baselines3) into the running interpreter's environment with pip, constrained to the
@@ -22,7 +23,11 @@ pixels with ``PixelCNN``) it measures training steps/s of
    explab; timed ``model.learn`` calls);
 2. **explab PPO + RND** vs a **CleanRL-style PPO + RND** (``benchmarks/cleanrl_rnd.py``: CleanRL's
    ``ppo_rnd_envpool.py`` logic on a Gymnasium ``SyncVectorEnv`` of the same envs, with explab's
-   encoder and explab's RND target/predictor architecture).
+   encoder and explab's RND target/predictor architecture). rllte is not a peer here: it pins
+   an older Gymnasium and brings its own torch stack, so it cannot live beside explab's pinned
+   torch, and a separate venv would mean another multi-GB torch download.
+   ``--lean-reference`` removes two of CleanRL's avoidable costs (its second forward pass per
+   step and the per-step bonus computed with autograd on), to tell them from the rest.
 
 Each pair is built and warmed up (RND's random-step normaliser warm-up, then one untimed
 update, or one SB3 ``learn`` call of one update), then timed over the same number of updates,
@@ -44,8 +49,10 @@ so it also measures
   ``update_proportion`` of each minibatch, where CleanRL runs the whole minibatch and masks
   the loss);
 
-and reports the bound ``1 / (env cost per step + network cost per sample)`` steps/s and each
-trainer's steps/s as a fraction of it. What is left between the two is per-step Python,
+These run in chunks before each timed round, so they see the same background load as the
+trainers. It reports the bound ``1 / (env cost per step + network cost per sample)`` steps/s
+and each trainer's steps/s as a fraction of it (the peers' too, against explab's bound: same
+envs and networks, though the peers step their own vector envs). What is left between the two is per-step Python,
 tensor bookkeeping, GAE and the normalisers.
 
 Prints Markdown tables. Timings on a shared machine are noisy: compare ratios from one run, on
@@ -141,10 +148,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--install", action="store_true",
                    help="pip-install the peers (pyproject's bench extra) first, keeping torch")
     p.add_argument("--env", default="MiniGrid-MultiRoom-N6-v0", help="MiniGrid id (suite prefix optional)")
-    p.add_argument("--steps", type=int, default=20_480,
+    p.add_argument("--steps", type=int, default=40_960,
                    help="timed environment steps per trainer with symbolic observations")
     p.add_argument("--pixel-steps", type=int, default=None,
-                   help="timed environment steps per trainer with pixels (default: --steps / 3)")
+                   help="timed environment steps per trainer with pixels (default: 0.3 x --steps)")
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--rollout", type=int, default=128, help="steps per environment per update")
     p.add_argument("--epochs", type=int, default=4)
@@ -153,6 +160,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--rounds", type=int, default=4,
                    help="alternating timed chunks per pair (A B, B A, ...)")
     p.add_argument("--obs", nargs="+", choices=OBS_MODES, default=list(OBS_MODES))
+    p.add_argument("--render", choices=("minigrid", "atlas"), default="minigrid",
+                   help="explab's env.render for rgb (its limit too). The peers always use "
+                        "minigrid's renderer, so only the default compares the same envs")
     p.add_argument("--lean-reference", action="store_true",
                    help="CleanRL-style reference without CleanRL's second forward pass per step "
                         "and with its per-step bonus under no_grad")
@@ -160,7 +170,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--json", type=Path, default=None, help="also write the results here as JSON")
     args = p.parse_args(argv)
     if args.pixel_steps is None:
-        args.pixel_steps = max(1, args.steps // 3)
+        args.pixel_steps = max(1, round(0.3 * args.steps))
     for name in ("steps", "pixel_steps", "num_envs", "rollout", "epochs", "minibatches", "threads", "rounds"):
         if getattr(args, name) <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive")
@@ -190,13 +200,15 @@ def explab_overrides(args: argparse.Namespace, obs: str, method: str) -> list[st
         # Never reached, so no final evaluation; the learning rate stays at ~its initial value.
         "total_steps=1e12",
     ]
-    # The peers step Gymnasium MiniGrid and its own renderer: keep explab on the same backend
-    # should its defaults change.
+    # The peers step Gymnasium MiniGrid through its own renderer: keep explab on the same
+    # backend and (unless --render says otherwise) the same renderer, whatever its defaults.
     env_fields = {f.name for f in dataclasses.fields(EnvConfig)}
     if "backend" in env_fields:
         out.append("env.backend=gymnasium")
     if "render" in env_fields:
-        out.append("env.render=minigrid")
+        out.append(f"env.render={args.render}")
+    elif args.render != "minigrid":
+        raise SystemExit("this explab has no env.render key; --render atlas needs one")
     if method == "rnd":
         out += [
             "ppo.int_coef=1.0",
@@ -627,6 +639,7 @@ def main(argv: list[str] | None = None) -> int:
         "epochs": args.epochs,
         "minibatches": args.minibatches,
         "rounds": args.rounds,
+        "explab_render": args.render,
         "cpu_count": cpu_count,
         "cpus_usable": usable,
         "cpu": _cpu_model(),
@@ -715,7 +728,9 @@ def main(argv: list[str] | None = None) -> int:
         f"stable-baselines3 {meta['stable-baselines3'] or 'not installed'}, gymnasium {meta['gymnasium']}, "
         f"minigrid {meta['minigrid']}, Python {meta['python']}; {args.threads} torch thread(s), "
         f"{args.num_envs} envs x {args.rollout} steps ({args.num_envs * args.rollout} per update), "
-        f"{args.epochs} epochs x {args.minibatches} minibatches; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
+        f"{args.epochs} epochs x {args.minibatches} minibatches; explab rgb drawn by {args.render}"
+        + ("" if args.render == "minigrid" else " (peers: minigrid)")
+        + f"; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
         f"{args.steps} symbolic / {args.pixel_steps} pixel steps per trainer in {args.rounds} alternating "
         f"rounds; {wall:.0f} s in all"
     )

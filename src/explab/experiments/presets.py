@@ -38,7 +38,26 @@ def _thesis(env_id: str, rnd: bool, steps: int = 800_000) -> dict[str, Any]:
     return preset
 
 
+# The fastest way to train on a built-in MiniGrid id: envpool's C++ envs, the symbolic view, a
+# flat MLP and a small RND (the thesis's [64, 64] layers). The layout changes every episode
+# on this backend, as envpool draws it from each env's own random stream.
+_FAST: dict[str, Any] = {
+    "total_steps": 2_000_000,
+    "env": {"id": "minigrid:MiniGrid-DoorKey-6x6-v0", "backend": "envpool", "obs": "symbolic",
+            "layout_seed": None, "num_envs": 32},
+    "model": {"encoder": "mlp", "hidden": [64, 64]},
+    "ppo": {"num_steps": 128, "lr": 5e-4, "num_minibatches": 4, "epochs": 4},
+    "eval": {"every_steps": 100_000, "episodes": 50, "num_envs": 10},
+}
+
 PRESETS: dict[str, dict[str, Any]] = {
+    "minigrid-ppo": {**_FAST, "name": "minigrid-ppo"},
+    "minigrid-rnd": {
+        **_FAST,
+        "name": "minigrid-rnd",
+        "intrinsic": {"method": "rnd", "rnd": {"hidden": [64, 64], "embed_dim": 64}},
+        "ppo": {**_FAST["ppo"], "int_coef": 0.5},
+    },
     "demo-ppo": {**_DEMO_COMMON, "name": "demo-ppo"},
     "demo-rnd": {
         **_DEMO_COMMON,
@@ -53,6 +72,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 DESCRIPTIONS = {
+    "minigrid-ppo": "the fast default: PPO on envpool's C++ MiniGrid (DoorKey-6x6), 32 envs, MLP",
+    "minigrid-rnd": "the fast default with RND: PPO + RND on envpool's C++ MiniGrid, 32 envs",
     "demo-ppo": "plain PPO on MultiRoom-N4-S5 (layout seed 1), symbolic view: the demo's baseline",
     "demo-rnd": "PPO + RND on the same task and budget: the demo",
     "thesis-multiroom-n6-ppo": "thesis 4.1.2: MultiRoom-N6, seed 1, RGB view, PPO",
