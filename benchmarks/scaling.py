@@ -6,7 +6,9 @@ Each point is PPO + RND trained in a fresh subprocess (so its peak RSS is its ow
 whole updates after one warm-up update, as ``benchmarks/throughput.py`` does. Two sweeps:
 
 - ``num_envs`` in 1, 2, 4, 8, 16, 32, 64 with the symbolic 7x7x3 view;
-- the pixel view at tile sizes 4, 8 and 12 (28x28, 56x56 and 84x84 RGB), 16 envs.
+- the same on the fastest path: envpool's C++ MiniGrid with the ``minigrid-rnd`` preset's
+  network (flat MLP, RND with [64, 64] layers);
+- the pixel view at tile sizes 8, 12 and 16 (56x56, 84x84 and 112x112 RGB), 16 envs.
 
 It prints a Markdown table and draws both sweeps (steps/s and peak RSS) into one PNG.
 """
@@ -52,8 +54,10 @@ print(json.dumps({"sps": sps, "rss_mb": rss, "rollout_raw_mb": raw / 2**20, "rol
 def run_point(overrides: list[str], steps: int) -> dict:
     out = subprocess.run(
         [sys.executable, "-c", CHILD, json.dumps({"overrides": overrides, "steps": steps})],
-        check=True, capture_output=True, text=True,
+        capture_output=True, text=True,
     )
+    if out.returncode:
+        raise SystemExit(f"point {overrides} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -70,7 +74,14 @@ def main() -> None:
         r = run_point([f"env.id={args.env}", f"env.num_envs={n}", "ppo.num_minibatches=4"], max(args.steps, 4 * 128 * n))
         rows.append({"sweep": "num_envs", "x": n, "obs": "symbolic 7x7x3", **r})
         print(f"num_envs={n:3d}  {r['sps']:8.0f} steps/s  peak RSS {r['rss_mb']:6.0f} MB", file=sys.stderr)
-    for tile in (4, 8, 12):
+    fast = ["env.backend=envpool", "model.encoder=mlp", "intrinsic.rnd.hidden=[64,64]",
+            "intrinsic.rnd.embed_dim=64"]
+    for n in (1, 2, 4, 8, 16, 32, 64):
+        r = run_point([f"env.id={args.env}", f"env.num_envs={n}", "ppo.num_minibatches=4", *fast],
+                      max(4 * args.steps, 4 * 128 * n))
+        rows.append({"sweep": "num_envs_envpool", "x": n, "obs": "symbolic 7x7x3, envpool + MLP", **r})
+        print(f"envpool num_envs={n:3d}  {r['sps']:8.0f} steps/s  peak RSS {r['rss_mb']:6.0f} MB", file=sys.stderr)
+    for tile in (8, 12, 16):
         side = 7 * tile
         r = run_point([f"env.id={args.env}", "env.obs=rgb", f"env.tile_size={tile}", "env.num_envs=16"], args.steps // 2)
         rows.append({"sweep": "obs_size", "x": side, "obs": f"rgb {side}x{side}x3", **r})
@@ -80,7 +91,7 @@ def main() -> None:
     print("| sweep | obs | num_envs | steps/s | peak RSS (MB) | rollout held / raw obs (MB) |")
     print("|---|---|---:|---:|---:|---:|")
     for r in rows:
-        n = r["x"] if r["sweep"] == "num_envs" else 16
+        n = r["x"] if r["sweep"].startswith("num_envs") else 16
         print(f"| {r['sweep']} | {r['obs']} | {n} | {r['sps']:,.0f} | {r['rss_mb']:,.0f} | "
               f"{r['rollout_held_mb']:.1f} / {r['rollout_raw_mb']:.1f} |")
     if args.json:
@@ -89,15 +100,20 @@ def main() -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10, 3.8))
+    fig = Figure(figsize=(15, 3.8))
     FigureCanvasAgg(fig)
-    for k, sweep, xlabel in ((0, "num_envs", "num_envs (symbolic view)"), (1, "obs_size", "pixel view side (16 envs)")):
+    panels = (
+        ("num_envs", "num_envs (Gymnasium MiniGrid, GridCNN)"),
+        ("num_envs_envpool", "num_envs (envpool, MLP)"),
+        ("obs_size", "pixel view side (16 envs, atlas)"),
+    )
+    for k, (sweep, xlabel) in enumerate(panels):
         pts = [r for r in rows if r["sweep"] == sweep]
-        ax = fig.add_subplot(1, 2, k + 1)
+        ax = fig.add_subplot(1, 3, k + 1)
         ax.plot([r["x"] for r in pts], [r["sps"] for r in pts], "o-", color="tab:blue")
         ax.set_xlabel(xlabel)
         ax.set_ylabel("PPO + RND steps/s", color="tab:blue")
-        if sweep == "num_envs":
+        if sweep.startswith("num_envs"):
             ax.set_xscale("log", base=2)
         ax2 = ax.twinx()
         ax2.plot([r["x"] for r in pts], [r["rss_mb"] for r in pts], "s--", color="tab:red")

@@ -71,6 +71,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--obs", nargs="+", choices=OBS_MODES, default=list(OBS_MODES),
                    help="observation modes to measure")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--backend", choices=("gymnasium", "envpool"), default="gymnasium")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="extra config overrides for every run, e.g. model.encoder=mlp")
     p.add_argument("--json", type=Path, default=None, help="also write the results here as JSON")
     args = p.parse_args(argv)
     if args.pixel_steps is None:
@@ -90,6 +93,8 @@ def base_overrides(args: argparse.Namespace, obs: str) -> list[str]:
         f"ppo.num_steps={args.rollout}",
         f"torch_threads={args.threads}",
         f"seed={args.seed}",
+        f"env.backend={args.backend}",
+        *args.set,
     ]
 
 
@@ -213,7 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"`{args.env}`, torch {meta['torch']}, {meta['threads']} torch thread(s), "
         f"num_envs={args.num_envs} ({args.vectorization}), rollout length {args.rollout} "
-        f"({args.num_envs * args.rollout} steps per update), {cpu_count} CPUs"
+        f"({args.num_envs * args.rollout} steps per update), backend {args.backend}"
+        + (f", overrides {' '.join(args.set)}" if args.set else "")
+        + f", {cpu_count} CPUs"
         + (f" ({usable} usable)" if usable != cpu_count else "")
         + f", Python {meta['python']}"
     )
