@@ -54,7 +54,7 @@ print(json.dumps({"sps": sps, "rss_mb": rss, "rollout_raw_mb": raw / 2**20, "rol
 def run_point(overrides: list[str], steps: int) -> dict:
     out = subprocess.run(
         [sys.executable, "-c", CHILD, json.dumps({"overrides": overrides, "steps": steps})],
-        capture_output=True, text=True,
+        capture_output=True, text=True, check=False,
     )
     if out.returncode:
         raise SystemExit(f"point {overrides} failed:\n{out.stderr[-2000:]}")

@@ -74,7 +74,8 @@ def test_plot_curves_mean_and_std(runs: Path, tmp_path: Path) -> None:
     out = plot_curves([runs / "demo", runs / "other" / "seed_0"], tmp_path / "fig" / "c.png")
     assert out == tmp_path / "fig" / "c.png"
     img = assert_png(out)
-    assert img.shape[:2] == (round(4.2 * DPI), round(6.4 * DPI))
+    h, w = img.shape[:2]  # cropped tight, so about the figure's size
+    assert 0.8 * 4.2 * DPI < h <= 1.1 * 4.2 * DPI and 0.8 * 6.4 * DPI < w <= 1.1 * 6.4 * DPI
     assert_png(plot_curves([runs], tmp_path / "s.png", metric="eval/success", title="success"))
 
 

@@ -166,7 +166,7 @@ def plot_curves(
     ax.legend(loc="best", fontsize="small")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
+    fig.savefig(out, dpi=DPI, bbox_inches="tight")
     return out
 
 

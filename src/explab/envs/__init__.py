@@ -67,7 +67,7 @@ def check_env_id(env_id: str, backend: str = "gymnasium") -> None:
         )
 
 
-def check_env_config(env_cfg: "EnvConfig") -> None:  # noqa: F821
+def check_env_config(env_cfg: EnvConfig) -> None:  # noqa: F821
     """Checks across env keys: the id on its backend, and what that backend can render."""
     check_env_id(env_cfg.id, env_cfg.backend)
     if env_cfg.backend == "envpool" and not (

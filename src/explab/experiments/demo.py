@@ -42,9 +42,9 @@ def run_demo(run_root: str = "runs/demo", out_dir: Path = Path("runs/demo/plots"
     env_name = get_preset(DEMO_PRESETS[0])["env"]["id"].split(":", 1)[1]
     figures = [
         plot_curves(groups, out_dir / "demo_eval_return.png", metric="eval/return",
-                    title=f"{env_name} (layout seed 1): evaluation return, 50 episodes"),
+                    title=f"{env_name}, layout seed 1: eval return (50 episodes)"),
         plot_curves(groups, out_dir / "demo_eval_success.png", metric="eval/success",
-                    title=f"{env_name} (layout seed 1): evaluation success rate"),
+                    title=f"{env_name}, layout seed 1: eval success rate"),
     ]
     for group in groups:
         figures.append(plot_heatmap(group / f"seed_{seed}", out_dir / f"{group.name}_first_visits.png"))

@@ -21,7 +21,6 @@ from explab.core.rollout import Transitions
 from explab.intrinsic.base import IntrinsicReward
 from explab.nets import layer_init, mlp
 
-
 CHUNK = 1024  # samples per forward pass when scoring a whole rollout
 
 
