@@ -1,0 +1,124 @@
+"""Micro-benchmarks behind the levers table in docs/performance.md, each A against B in one run.
+
+    python benchmarks/levers.py [--compile]
+
+- categorical sampling: ``torch.distributions.Categorical`` against log-softmax + multinomial;
+- the GridCNN forward + backward: NCHW convolutions, channels-last, and the same 2x2
+  convolutions as shifted slices + matmul;
+- RND compute + update per sample with [256, 256] and [64, 64] layers;
+- with ``--compile``: ``torch.compile`` of the policy's training forward against eager
+  (compiling takes about 30 s here).
+
+All on one torch thread, in microseconds; the machine is noisy, so compare within a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+from torch.distributions import Categorical
+
+from explab.agents.policy import ActorCritic
+from explab.config import ModelConfig, RNDConfig
+from explab.core.rollout import Transitions
+from explab.intrinsic.rnd import RND
+
+
+def per_call_us(fn: Callable[[], object], n: int, warmup: int = 5) -> float:
+    for _ in range(warmup):
+        fn()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+class Conv2x2AsMatmul(nn.Module):
+    """A 2x2, stride-1 convolution on NHWC input as four shifted slices and one matmul."""
+
+    def __init__(self, cin: int, cout: int) -> None:
+        super().__init__()
+        self.lin = nn.Linear(4 * cin, cout)
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        patches = [h[:, :-1, :-1], h[:, :-1, 1:], h[:, 1:, :-1], h[:, 1:, 1:]]
+        return self.lin(torch.cat(patches, dim=-1))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--compile", action="store_true")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    rows: list[tuple[str, str, float]] = []
+
+    logits = torch.randn(8, 7)
+
+    def with_distribution() -> None:
+        d = Categorical(logits=logits)
+        d.log_prob(d.sample())
+
+    def by_hand() -> None:
+        lsm = torch.log_softmax(logits, -1)
+        a = torch.multinomial(lsm.exp(), 1)
+        lsm.gather(-1, a)
+
+    rows.append(("sample + log-prob, 8 actions", "torch.distributions", per_call_us(with_distribution, 2000)))
+    rows.append(("sample + log-prob, 8 actions", "by hand (explab)", per_call_us(by_hand, 2000)))
+
+    B = 256
+    x = torch.randn(B, 3, 7, 7)
+    convs = nn.Sequential(nn.Conv2d(3, 16, 2), nn.ReLU(), nn.Conv2d(16, 32, 2), nn.ReLU(),
+                          nn.Conv2d(32, 64, 2), nn.ReLU(), nn.Flatten())
+    as_matmul = nn.Sequential(Conv2x2AsMatmul(3, 16), nn.ReLU(), Conv2x2AsMatmul(16, 32), nn.ReLU(),
+                              Conv2x2AsMatmul(32, 64), nn.ReLU(), nn.Flatten())
+    x_cl = x.contiguous(memory_format=torch.channels_last)
+    convs_cl = nn.Sequential(*[m for m in convs]).to(memory_format=torch.channels_last)
+    x_hwc = x.permute(0, 2, 3, 1).contiguous()
+    for name, model, inp in (("conv2d NCHW (explab)", convs, x), ("conv2d channels-last", convs_cl, x_cl),
+                             ("slices + matmul", as_matmul, x_hwc)):
+        rows.append(("GridCNN convs fwd+bwd, per sample at 256", name,
+                     per_call_us(lambda m=model, i=inp: m(i).sum().backward(), 40) / B))
+
+    obs_space = gym.spaces.Box(0, 255, (7, 7, 3), np.uint8)
+    act_space = gym.spaces.Discrete(7)
+    grids = torch.randint(0, 10, (128, 8, 7, 7, 3), dtype=torch.uint8)
+    batch = Transitions.from_next_obs(grids, grids)
+    for hidden in ([256, 256], [64, 64]):
+        rnd = RND(obs_space, act_space, 8, RNDConfig(hidden=hidden))
+        rows.append(("RND compute + update, per sample", f"hidden {hidden}",
+                     per_call_us(lambda r=rnd: r.process(batch), 5, warmup=1) / len(batch)))
+
+    if args.compile:
+        policy = ActorCritic(obs_space, act_space, ModelConfig(encoder="grid_cnn"), pixels=False)
+        obs = torch.randint(0, 10, (1, B, 7, 7, 3), dtype=torch.uint8)
+        actions = torch.randint(0, 7, (1, B))
+        starts = torch.zeros(1, B)
+
+        def train_step(fn: Callable) -> None:
+            logp, ent, v_ext, v_int = fn(obs, actions, starts, None)
+            (logp.mean() + ent.mean() + v_ext.mean() + v_int.mean()).backward()
+
+        rows.append(("policy fwd+bwd, per sample at 256", "eager (explab)",
+                     per_call_us(lambda: train_step(policy.evaluate), 40) / B))
+        compiled = torch.compile(policy.evaluate)
+        t0 = time.perf_counter()
+        train_step(compiled)
+        print(f"torch.compile took {time.perf_counter() - t0:.1f} s")
+        rows.append(("policy fwd+bwd, per sample at 256", "torch.compile",
+                     per_call_us(lambda: train_step(compiled), 40) / B))
+
+    print("| what | variant | µs |")
+    print("|---|---|---:|")
+    for what, variant, us in rows:
+        print(f"| {what} | {variant} | {us:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
