@@ -33,3 +33,28 @@ def test_atlas_pixels_train_exactly_like_minigrid_rendering(overrides, tmp_path)
             assert abs(fast[key] - slow[key]) <= 1e-6 * max(1.0, abs(slow[key])), key
     for key in slow_params:
         torch.testing.assert_close(fast_params[key], slow_params[key], rtol=0, atol=0)
+
+
+def test_rnd_subset_update_equals_the_masked_full_batch():
+    """Running only the kept fraction gives the gradient of Burda's masked full-batch loss."""
+    import copy
+
+    import gymnasium as gym
+    import numpy as np
+
+    from explab.config import RNDConfig
+    from explab.intrinsic.rnd import RND
+
+    torch.manual_seed(0)
+    rnd = RND(gym.spaces.Box(0, 255, (7, 7, 3), np.uint8), gym.spaces.Discrete(7), 4, RNDConfig(hidden=[32]))
+    obs = torch.randint(0, 10, (64, 7, 7, 3), dtype=torch.uint8)
+    rnd.warmup(obs)
+    keep = torch.rand(64) < 0.25
+    assert 0 < int(keep.sum()) < 64
+
+    full = copy.deepcopy(rnd)
+    err = full._error(obs)
+    ((err * keep.float()).sum() / keep.float().sum()).backward()
+    rnd._error(obs[keep]).mean().backward()
+    for fast, ref in zip(rnd.predictor.parameters(), full.predictor.parameters()):
+        torch.testing.assert_close(fast.grad, ref.grad, rtol=1e-5, atol=1e-7)
