@@ -290,7 +290,8 @@ class Trainer:
         }
         save_checkpoint(self.run_dir / CHECKPOINT, payload)
         self.visits.save(self.run_dir / "exploration" / "visits.npz", self.layout)
-        self.logger.tb and self.logger.tb.flush()
+        if self.logger.tb is not None:
+            self.logger.tb.flush()
 
     def _load(self, ck: dict[str, Any]) -> None:
         self.global_step = ck["global_step"]
