@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 
 from explab.errors import ConfigError
+
+if TYPE_CHECKING:
+    from explab.config import EnvConfig
 
 SUITES = ("minigrid",)
 
@@ -30,7 +34,7 @@ def split_env_id(env_id: str) -> tuple[str, str]:
     return suite, name
 
 
-def is_pixel_obs(env_cfg: EnvConfig) -> bool:  # noqa: F821
+def is_pixel_obs(env_cfg: EnvConfig) -> bool:
     """Whether observations are rendered images (encoders and bonus models treat them so)."""
     return env_cfg.obs in ("rgb", "full_rgb")
 
@@ -67,7 +71,7 @@ def check_env_id(env_id: str, backend: str = "gymnasium") -> None:
         )
 
 
-def check_env_config(env_cfg: EnvConfig) -> None:  # noqa: F821
+def check_env_config(env_cfg: EnvConfig) -> None:
     """Checks across env keys: the id on its backend, and what that backend can render."""
     check_env_id(env_cfg.id, env_cfg.backend)
     if env_cfg.backend == "envpool" and not (
@@ -80,7 +84,7 @@ def check_env_config(env_cfg: EnvConfig) -> None:  # noqa: F821
         )
 
 
-def env_factory(env_cfg: EnvConfig) -> Callable[[], gym.Env]:  # noqa: F821
+def env_factory(env_cfg: EnvConfig) -> Callable[[], gym.Env]:
     """A picklable zero-argument constructor, as vector envs need."""
     from functools import partial
 
@@ -98,7 +102,7 @@ def env_factory(env_cfg: EnvConfig) -> Callable[[], gym.Env]:  # noqa: F821
 
 
 def make_vector_env(
-    env_cfg: EnvConfig, num_envs: int | None = None, mode: str | None = None  # noqa: F821
+    env_cfg: EnvConfig, num_envs: int | None = None, mode: str | None = None
 ) -> gym.vector.VectorEnv:
     """Vectorise with same-step autoreset: the returned obs after a done is the new episode's
     first, and the true last observation is in ``info["final_obs"]``, so truncations can
@@ -108,28 +112,24 @@ def make_vector_env(
     from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
 
     n = num_envs or env_cfg.num_envs
+    # With the atlas, the envs step on the symbolic view and the whole batch's pixels are
+    # painted from it in one gather (the same pixels as minigrid's renderer, tested).
     atlas = env_cfg.render == "atlas" and env_cfg.obs == "rgb"
     if env_cfg.backend == "envpool":
         from explab.envs.envpool_backend import EnvpoolMiniGrid
 
         _, name = split_env_id(env_cfg.id)
-        venv = EnvpoolMiniGrid(
+        # envpool runs its own C++ threads: env.vectorization does not apply.
+        venv: gym.vector.VectorEnv = EnvpoolMiniGrid(
             name, n, layout_seed=env_cfg.layout_seed, max_episode_steps=env_cfg.max_episode_steps
         )
-        if atlas:
-            from explab.envs.atlas import AtlasPixels
-
-            venv = AtlasPixels(venv, tile_size=env_cfg.tile_size, view="partial")
-        return venv  # envpool runs its own C++ threads: env.vectorization does not apply
-    # With the atlas, the envs step on the symbolic view and the whole batch's pixels are
-    # painted from it in one gather (the same pixels as minigrid's renderer, tested).
-    step_cfg = dataclasses.replace(env_cfg, obs="symbolic") if atlas else env_cfg
-    fns = [env_factory(step_cfg) for _ in range(n)]
-    mode = mode or env_cfg.vectorization
-    if mode == "async":
-        venv = AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
     else:
-        venv = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
+        step_cfg = dataclasses.replace(env_cfg, obs="symbolic") if atlas else env_cfg
+        fns = [env_factory(step_cfg) for _ in range(n)]
+        if (mode or env_cfg.vectorization) == "async":
+            venv = AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
+        else:
+            venv = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
     if atlas:
         from explab.envs.atlas import AtlasPixels
 
