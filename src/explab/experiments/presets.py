@@ -63,7 +63,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         **_DEMO_COMMON,
         "name": "demo-rnd",
         "intrinsic": {"method": "rnd"},
-        "ppo": {**_DEMO_COMMON["ppo"], "int_coef": 0.5},
+        # int_coef 1.0 (Burda et al.'s): with 0.5, one training seed in three never found the
+        # goal in 300k steps; with 1.0 seeds 0, 2 and 3 all solved it by 127k.
+        "ppo": {**_DEMO_COMMON["ppo"], "int_coef": 1.0},
     },
     "thesis-multiroom-n6-ppo": {**_thesis("minigrid:MiniGrid-MultiRoom-N6-v0", False), "name": "thesis-multiroom-n6-ppo"},
     "thesis-multiroom-n6-rnd": {**_thesis("minigrid:MiniGrid-MultiRoom-N6-v0", True), "name": "thesis-multiroom-n6-rnd"},
