@@ -96,7 +96,7 @@ def _cmd_list(args: argparse.Namespace) -> None:
 def _cmd_demo(args: argparse.Namespace) -> None:
     from explab.experiments.demo import run_demo
 
-    run_demo(run_root=args.run_root, out_dir=Path(args.out))
+    run_demo(run_root=args.run_root, out_dir=Path(args.out), overrides=args.overrides)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -130,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="train PPO and PPO + RND on a sparse-reward task and plot them")
     p.add_argument("--run-root", default="runs/demo")
     p.add_argument("--out", default="runs/demo/plots")
+    p.add_argument("overrides", nargs="*", help="key=value for both runs, e.g. total_steps=100000")
     p.set_defaults(func=_cmd_demo)
     return parser
 

@@ -15,10 +15,10 @@ from explab.experiments.presets import get_preset
 DEMO_PRESETS = ("demo-rnd", "demo-ppo")
 
 
-def _train_one(name: str, run_root: str, seed: int, position: int) -> dict[str, float]:
+def _train_one(name: str, run_root: str, seed: int, position: int, overrides: list[str]) -> dict[str, float]:
     from explab.training import Trainer
 
-    cfg = build_config(get_preset(name), overrides=[f"run_root={run_root}", f"seed={seed}"])
+    cfg = build_config(get_preset(name), overrides=[f"run_root={run_root}", f"seed={seed}", *overrides])
     trainer = Trainer(cfg)
     try:
         return trainer.train(bar_position=position)
@@ -26,8 +26,17 @@ def _train_one(name: str, run_root: str, seed: int, position: int) -> dict[str, 
         trainer.close()
 
 
-def run_demo(run_root: str = "runs/demo", out_dir: Path = Path("runs/demo/plots"), seed: int = 0) -> dict[str, dict[str, float]]:
+def run_demo(
+    run_root: str = "runs/demo",
+    out_dir: Path = Path("runs/demo/plots"),
+    seed: int = 0,
+    overrides: list[str] | None = None,
+) -> dict[str, dict[str, float]]:
+    """``overrides`` apply to both runs (a smaller budget, say), so the comparison stays fair."""
     from explab.analysis import plot_curves, plot_heatmap
+
+    overrides = list(overrides or [])
+    build_config(get_preset(DEMO_PRESETS[0]), overrides=overrides)  # bad overrides fail here, once
 
     groups = [Path(run_root) / name for name in DEMO_PRESETS]
     for group in groups:
@@ -35,7 +44,10 @@ def run_demo(run_root: str = "runs/demo", out_dir: Path = Path("runs/demo/plots"
             shutil.rmtree(group / f"seed_{seed}")
     ctx = mp.get_context("spawn")
     with ctx.Pool(len(DEMO_PRESETS)) as pool:
-        jobs = [pool.apply_async(_train_one, (name, run_root, seed, i)) for i, name in enumerate(DEMO_PRESETS)]
+        jobs = [
+            pool.apply_async(_train_one, (name, run_root, seed, i, overrides))
+            for i, name in enumerate(DEMO_PRESETS)
+        ]
         results = dict(zip(DEMO_PRESETS, (job.get() for job in jobs)))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
