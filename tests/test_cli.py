@@ -80,11 +80,11 @@ def test_demo_trains_both_runs_and_draws_the_figures(tmp_path, capsys):
     """The main job end to end, at a tiny budget: two processes, curves and heatmaps."""
     tiny = [o for o in tiny_overrides(tmp_path) if not o.startswith(("run_root=", "env.id="))]
     root, out = tmp_path / "demo", tmp_path / "plots"
-    main(["demo", "--run-root", str(root), "--out", str(out), *tiny, "total_steps=256", "progress=false"])
+    main(["demo", "--run-root", str(root), "--out", str(out), *tiny, "total_steps=256", "seed=3"])
     printed = capsys.readouterr().out
     assert "demo-rnd" in printed and "demo-ppo" in printed
     for name in ("demo_eval_return.png", "demo_eval_success.png", "demo-rnd_first_visits.png",
                  "demo-ppo_first_visits.png"):
         assert (out / name).stat().st_size > 1000, name
         assert str(out / name) in printed
-    assert [r["step"] for r in read_csv(root / "demo-rnd" / "seed_0" / "eval.csv")] == [256]
+    assert [r["step"] for r in read_csv(root / "demo-rnd" / "seed_3" / "eval.csv")] == [256]

@@ -11,15 +11,15 @@ from pathlib import Path
 
 from explab.config import build_config
 from explab.experiments.presets import get_preset
+from explab.training.trainer import default_run_dir
 
 DEMO_PRESETS = ("demo-rnd", "demo-ppo")
 
 
-def _train_one(name: str, run_root: str, seed: int, position: int, overrides: list[str]) -> dict[str, float]:
+def _train_one(name: str, overrides: list[str], position: int) -> dict[str, float]:
     from explab.training import Trainer
 
-    cfg = build_config(get_preset(name), overrides=[f"run_root={run_root}", f"seed={seed}", *overrides])
-    trainer = Trainer(cfg)
+    trainer = Trainer(build_config(get_preset(name), overrides=overrides))
     try:
         return trainer.train(bar_position=position)
     finally:
@@ -32,35 +32,35 @@ def run_demo(
     seed: int = 0,
     overrides: list[str] | None = None,
 ) -> dict[str, dict[str, float]]:
-    """``overrides`` apply to both runs (a smaller budget, say), so the comparison stays fair."""
+    """``overrides`` apply to both runs (a smaller budget, another seed), so the comparison
+    stays fair; a bad one fails here, before anything trains."""
     from explab.analysis import plot_curves, plot_heatmap
 
-    overrides = list(overrides or [])
-    build_config(get_preset(DEMO_PRESETS[0]), overrides=overrides)  # bad overrides fail here, once
-
-    groups = [Path(run_root) / name for name in DEMO_PRESETS]
-    for group in groups:
-        if (group / f"seed_{seed}").exists():  # the demo always starts fresh
-            shutil.rmtree(group / f"seed_{seed}")
+    overrides = [f"run_root={run_root}", f"seed={seed}", *(overrides or [])]
+    cfgs = {name: build_config(get_preset(name), overrides=overrides) for name in DEMO_PRESETS}
+    run_dirs = {name: default_run_dir(cfg) for name, cfg in cfgs.items()}
+    for run_dir in run_dirs.values():
+        if run_dir.exists():  # the demo always starts fresh
+            shutil.rmtree(run_dir)
     ctx = mp.get_context("spawn")
     with ctx.Pool(len(DEMO_PRESETS)) as pool:
-        jobs = [
-            pool.apply_async(_train_one, (name, run_root, seed, i, overrides))
-            for i, name in enumerate(DEMO_PRESETS)
-        ]
+        jobs = [pool.apply_async(_train_one, (name, overrides, i)) for i, name in enumerate(DEMO_PRESETS)]
         results = dict(zip(DEMO_PRESETS, (job.get() for job in jobs)))
+
+    cfg = cfgs[DEMO_PRESETS[0]]
+    where = f"{cfg.env.id.split(':', 1)[1]}, layout seed {cfg.env.layout_seed}"
+    groups = [run_dir.parent for run_dir in run_dirs.values()]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    env_name = get_preset(DEMO_PRESETS[0])["env"]["id"].split(":", 1)[1]
     figures = [
         plot_curves(groups, out_dir / "demo_eval_return.png", metric="eval/return",
-                    title=f"{env_name}, layout seed 1: eval return (50 episodes)"),
+                    title=f"{where}: eval return ({cfg.eval.episodes} episodes)"),
         plot_curves(groups, out_dir / "demo_eval_success.png", metric="eval/success",
-                    title=f"{env_name}, layout seed 1: eval success rate"),
+                    title=f"{where}: eval success rate"),
     ]
-    for group in groups:
-        figures.append(plot_heatmap(group / f"seed_{seed}", out_dir / f"{group.name}_first_visits.png"))
-    print("\nfinal evaluation (50 episodes):")
+    for name, run_dir in run_dirs.items():
+        figures.append(plot_heatmap(run_dir, out_dir / f"{name}_first_visits.png"))
+    print(f"\nfinal evaluation ({cfg.eval.episodes} episodes):")
     for name, res in results.items():
         print(f"  {name:10s} return={res['eval/return']:.3f}  success={res['eval/success']:.2f}")
     print("figures:")
