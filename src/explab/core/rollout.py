@@ -116,10 +116,7 @@ class RolloutBuffer:
 
     def next_obs(self) -> torch.Tensor:
         """Successor observations with episode ends patched to their true final observation."""
-        nxt = self.obs[1:].clone()
-        for (t, i), final in self.final_obs.items():
-            nxt[t, i] = final
-        return nxt
+        return self.transitions().next_obs
 
     def transitions(self, env_state: dict[str, Any] | None = None) -> Transitions:
         return Transitions(

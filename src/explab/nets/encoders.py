@@ -29,22 +29,20 @@ def mlp(in_dim: int, hidden: list[int], out_dim: int | None = None, act: type = 
 
 
 class FlatEncoder(nn.Module):
-    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int], scale: float) -> None:
+    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int]) -> None:
         super().__init__()
-        self.scale = scale
         self.net = mlp(math.prod(obs_shape), hidden)
         self.out_dim = hidden[-1] if hidden else math.prod(obs_shape)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs.flatten(1).float() * self.scale)
+        return self.net(obs.flatten(1).float())
 
 
 class GridCNN(nn.Module):
     """For MiniGrid's symbolic H x W x 3 view: 2x2 convolutions keep the cell structure."""
 
-    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int], scale: float) -> None:
+    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int]) -> None:
         super().__init__()
-        self.scale = scale
         h, w, c = obs_shape
         self.conv = nn.Sequential(
             layer_init(nn.Conv2d(c, 16, 2)), nn.ReLU(),
@@ -57,7 +55,7 @@ class GridCNN(nn.Module):
         self.out_dim = hidden[-1] if hidden else n
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = obs.float().permute(0, 3, 1, 2) * self.scale
+        x = obs.float().permute(0, 3, 1, 2)
         return self.head(self.conv(x))
 
 
@@ -97,16 +95,16 @@ def default_encoder(obs_shape: tuple[int, ...], pixels: bool) -> str:
 
 
 def build_encoder(
-    name: str, obs_shape: tuple[int, ...], hidden: list[int], pixels: bool, scale: float = 1.0
+    name: str, obs_shape: tuple[int, ...], hidden: list[int], pixels: bool
 ) -> nn.Module:
     if name == "auto":
         name = default_encoder(obs_shape, pixels)
     if name == "mlp":
-        return FlatEncoder(obs_shape, hidden, scale)
+        return FlatEncoder(obs_shape, hidden)
     if name == "grid_cnn":
         if len(obs_shape) != 3 or min(obs_shape[:2]) < 4:
             raise ValueError(f"grid_cnn needs an H x W x C observation with H, W >= 4, got {obs_shape}")
-        return GridCNN(obs_shape, hidden, scale)
+        return GridCNN(obs_shape, hidden)
     if name == "pixel_cnn":
         if len(obs_shape) != 3 or min(obs_shape[:2]) < 16:
             raise ValueError(

@@ -90,7 +90,6 @@ class Trainer:
         self.update_idx = 0
         self.eval_round = 0
         self.ep_return = np.zeros(N)
-        self.ep_length = np.zeros(N, dtype=np.int64)
         self.last_eval: dict[str, float] = {}
         self.warmed_up = False
 
@@ -119,7 +118,6 @@ class Trainer:
             self.obs = torch.from_numpy(obs)
             self.starts = torch.from_numpy((term | trunc).astype(np.float32))
         self.ep_return[:] = 0.0
-        self.ep_length[:] = 0
         self.warmed_up = True
 
     def collect(self) -> dict[str, float]:
@@ -142,7 +140,6 @@ class Trainer:
             buf.terminated[t] = torch.from_numpy(term)
             buf.truncated[t] = torch.from_numpy(trunc)
             self.ep_return += reward
-            self.ep_length += 1
             self.visits.record(info["agent_pos"], self.global_step)
             if done.any():
                 idx = np.flatnonzero(done)
@@ -160,7 +157,6 @@ class Trainer:
                         v_final, _ = policy.values(final_obs, torch.zeros(len(tr)), st)
                     buf.final_values_ext[t, torch.from_numpy(tr)] = v_final
                 self.ep_return[done] = 0.0
-                self.ep_length[done] = 0
             self.obs = torch.from_numpy(obs)
             self.starts = torch.from_numpy(done.astype(np.float32))
             buf.obs[t + 1] = self.obs
@@ -283,7 +279,6 @@ class Trainer:
             "starts": self.starts.clone(),
             "state": self.state,
             "ep_return": self.ep_return.copy(),
-            "ep_length": self.ep_length.copy(),
             "visits": self.visits.state_dict(),
             "last_eval": dict(self.last_eval),
             "config": self.cfg.to_dict(),
@@ -310,11 +305,10 @@ class Trainer:
             # A backend that cannot save its envs (envpool): go on from the fresh reset, as new
             # episodes; the run continues, but not bit for bit as an unbroken one would.
             self.ep_return[:] = 0.0
-            self.ep_length[:] = 0
         else:
             self.envs.set_attr("state", ck["env_states"])
             self.obs, self.starts, self.state = ck["obs"], ck["starts"], ck["state"]
-            self.ep_return, self.ep_length = ck["ep_return"], ck["ep_length"]
+            self.ep_return = ck["ep_return"]
         self.visits.load_state_dict(ck["visits"])
         self.last_eval = ck["last_eval"]
 
