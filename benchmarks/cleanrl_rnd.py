@@ -79,6 +79,10 @@ class Args:
     rnd_embed: int = 128
     obs_norm_init_steps: int = 64  # random steps per env, as explab's intrinsic.rnd.warmup_steps
     hidden: tuple[int, ...] = (64, 64)
+    encoder: str = "auto"  # explab's model.encoder: auto, mlp, grid_cnn, pixel_cnn
+    # "envpool": the envs CleanRL's script is written for (envpool's C++ MiniGrid, through
+    # explab's vector env, which masks envpool's auto-reset step; pixels from explab's atlas)
+    backend: str = "gymnasium"
     total_updates: int = 10**9  # for the learning-rate annealing only
     lean: bool = False
 
@@ -103,6 +107,19 @@ def make_env(args: Args):
         return gym.wrappers.RecordEpisodeStatistics(env)
 
     return thunk
+
+
+def make_envs(args: Args) -> gym.vector.VectorEnv:
+    if args.backend == "envpool":
+        from explab.config import EnvConfig
+        from explab.envs import make_vector_env
+
+        env_cfg = EnvConfig(id=f"minigrid:{args.env_id}", obs=args.obs, num_envs=args.num_envs,
+                            layout_seed=args.layout_seed, backend="envpool", render="atlas")
+        return gym.wrappers.vector.RecordEpisodeStatistics(make_vector_env(env_cfg))
+    if args.backend != "gymnasium":
+        raise ValueError(f"unknown backend {args.backend!r}; choices: gymnasium, envpool")
+    return gym.vector.SyncVectorEnv([make_env(args) for _ in range(args.num_envs)])
 
 
 class RunningMeanStd:
@@ -139,7 +156,7 @@ class Agent(nn.Module):
     def __init__(self, envs: gym.vector.VectorEnv, args: Args) -> None:
         super().__init__()
         shape = tuple(envs.single_observation_space.shape)
-        self.network = build_encoder("auto", shape, list(args.hidden), args.pixels)
+        self.network = build_encoder(args.encoder, shape, list(args.hidden), args.pixels)
         feat = self.network.out_dim
         self.actor = layer_init(nn.Linear(feat, int(envs.single_action_space.n)), gain=0.01)
         self.critic_ext = layer_init(nn.Linear(feat, 1), gain=1.0)
@@ -180,7 +197,7 @@ class CleanRLPPORND:
         np.random.seed(args.seed)
         torch.manual_seed(args.seed)
         self.device = device = torch.device("cpu")
-        self.envs = envs = gym.vector.SyncVectorEnv([make_env(args) for _ in range(args.num_envs)])
+        self.envs = envs = make_envs(args)
         assert isinstance(envs.single_action_space, gym.spaces.Discrete)
         shape = tuple(envs.single_observation_space.shape)
 
@@ -403,9 +420,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--lean", action="store_true")
+    p.add_argument("--backend", default="gymnasium", choices=("gymnasium", "envpool"))
+    p.add_argument("--encoder", default="auto", choices=("auto", "mlp", "grid_cnn", "pixel_cnn"))
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
-    args = Args(env_id=a.env.split(":", 1)[-1], obs=a.obs, num_envs=a.num_envs, lean=a.lean)
+    args = Args(env_id=a.env.split(":", 1)[-1], obs=a.obs, num_envs=a.num_envs, lean=a.lean,
+                backend=a.backend, encoder=a.encoder)
     args.total_updates = max(1, a.steps // args.batch_size)
     run = CleanRLPPORND(args)
     run.obs_norm_init()

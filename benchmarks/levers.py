@@ -6,6 +6,8 @@
 - the GridCNN forward + backward: NCHW convolutions, channels-last, and the same 2x2
   convolutions as shifted slices + matmul;
 - RND compute + update per sample with [256, 256] and [64, 64] layers;
+- a PPO minibatch step (forward, loss, backward, grad clip, Adam) at 256 with torch's
+  foreach Adam against its fused CPU Adam (explab), for the MLP and the GridCNN policy;
 - with ``--compile``: ``torch.compile`` of the policy's training forward against eager
   (compiling takes about 30 s here).
 
@@ -95,11 +97,28 @@ def main() -> None:
         rows.append(("RND compute + update, per sample", f"hidden {hidden}",
                      per_call_us(lambda r=rnd: r.process(batch), 5, warmup=1) / len(batch)))
 
+    obs = torch.randint(0, 10, (1, B, 7, 7, 3), dtype=torch.uint8)
+    actions = torch.randint(0, 7, (1, B))
+    starts = torch.zeros(1, B)
+    for encoder in ("mlp", "grid_cnn"):
+        for fused in (False, True):
+            torch.manual_seed(0)
+            pol = ActorCritic(obs_space, act_space, ModelConfig(encoder=encoder), pixels=False)
+            opt = torch.optim.Adam(pol.parameters(), lr=1e-4, eps=1e-5, fused=fused or None)
+
+            def step(pol: ActorCritic = pol, opt: torch.optim.Optimizer = opt) -> None:
+                logp, ent, v_ext, v_int = pol.evaluate(obs, actions, starts, None)
+                loss = -logp.mean() - 0.01 * ent.mean() + v_ext.pow(2).mean() + v_int.pow(2).mean()
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                nn.utils.clip_grad_norm_(pol.parameters(), 0.5)
+                opt.step()
+
+            rows.append((f"PPO minibatch step at 256, {encoder}, per call",
+                         "fused Adam (explab)" if fused else "foreach Adam", per_call_us(step, 200, warmup=20)))
+
     if args.compile:
         policy = ActorCritic(obs_space, act_space, ModelConfig(encoder="grid_cnn"), pixels=False)
-        obs = torch.randint(0, 10, (1, B, 7, 7, 3), dtype=torch.uint8)
-        actions = torch.randint(0, 7, (1, B))
-        starts = torch.zeros(1, B)
 
         def train_step(fn: Callable) -> None:
             logp, ent, v_ext, v_int = fn(obs, actions, starts, None)

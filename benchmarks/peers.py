@@ -2,7 +2,8 @@
 
     python benchmarks/peers.py [--install] [--env ID] [--steps N] [--pixel-steps N]
                                [--num-envs 8] [--rollout 128] [--epochs 4] [--minibatches 4]
-                               [--threads 1] [--rounds 4] [--obs symbolic rgb] [--json PATH]
+                               [--threads 1] [--fast-threads N] [--rounds 4]
+                               [--modes same fast] [--cases OBS:ENCODER ...] [--json PATH]
                                [--lean-reference]
 
 ``--install`` first installs the peers (the ``bench`` extra of pyproject.toml, i.e.
@@ -10,10 +11,25 @@ Stable-Baselines3) into the running interpreter's environment with pip, constrai
 torch that is installed, so pip fails rather than replace torch; explab itself is never
 reinstalled. Without Stable-Baselines3 its rows are skipped.
 
-On one environment (``MiniGrid-MultiRoom-N6-v0`` by default, every episode reset with layout
-seed 1), the same number of envs, rollout length, epochs, minibatches and network, for each
-observation mode (``symbolic``, the 7x7x3 grid with explab's ``GridCNN``; ``rgb``, 56x56x3
-pixels with ``PixelCNN``) it measures training steps/s of
+On one task (``MiniGrid-MultiRoom-N6-v0`` by default), the same number of envs, rollout
+length, epochs, minibatches and network, for each case of ``--cases`` (the observation and
+explab's encoder: ``symbolic:mlp``, the 7x7x3 view through explab's two-layer MLP;
+``symbolic:grid_cnn``, the same view through the small ``GridCNN``; ``rgb:pixel_cnn``,
+56x56x3 pixels through ``PixelCNN``: the three kinds of SB3 policy of issue 3's table) and each
+mode of ``--modes``:
+
+- ``same``: every trainer steps Gymnasium MiniGrid (every episode reset with layout seed 1,
+  pixels from minigrid's renderer unless ``--render atlas``) on ``--threads`` torch threads.
+  Only the training loops differ.
+- ``fast``: explab on its fastest path for that task (``env.backend=envpool``, pixels from the
+  atlas, ``--fast-threads`` torch threads, by default one per usable core) against each peer
+  as its authors ship it, on torch's default threads: SB3 on a ``DummyVecEnv`` of Gymnasium
+  MiniGrid (SB3 has no envpool support), the CleanRL-style reference on envpool (CleanRL's
+  script is ``ppo_rnd_envpool.py``), through explab's envpool vector env with its auto-reset
+  step masked. envpool draws a new layout every episode, so the envs are the same task, not
+  the same layouts.
+
+it measures training steps/s of
 
 1. **explab PPO** (``explab.training.Trainer``, whole updates: ``collect`` + ``learn``, as
    ``benchmarks/throughput.py`` times them) vs **Stable-Baselines3 PPO** (``DummyVecEnv`` over
@@ -22,7 +38,8 @@ pixels with ``PixelCNN``) it measures training steps/s of
    False`` because explab's encoders scale their input themselves, value clipping on as in
    explab; timed ``model.learn`` calls);
 2. **explab PPO + RND** vs a **CleanRL-style PPO + RND** (``benchmarks/cleanrl_rnd.py``: CleanRL's
-   ``ppo_rnd_envpool.py`` logic on a Gymnasium ``SyncVectorEnv`` of the same envs, with explab's
+   ``ppo_rnd_envpool.py`` logic on a Gymnasium ``SyncVectorEnv`` of the same envs (envpool in the
+   ``fast`` mode), with explab's
    encoder and explab's RND target/predictor architecture). rllte is not a peer here: it pins
    an older Gymnasium and brings its own torch stack, so it cannot live beside explab's pinned
    torch, and a separate venv would mean another multi-GB torch download.
@@ -32,13 +49,13 @@ pixels with ``PixelCNN``) it measures training steps/s of
 Each pair is built and warmed up (RND's random-step normaliser warm-up, then one untimed
 update, or one SB3 ``learn`` call of one update), then timed over the same number of updates,
 in ``--rounds`` alternating chunks (A then B, then B then A, ...) so that background load on a
-shared machine hits both alike. ``torch.set_num_threads(--threads)`` holds for all of them.
+shared machine hits both alike; each trainer runs on its own thread count (see the modes).
 
 **The limit.** Training cannot be faster than the environments plus the network arithmetic,
 so it also measures
 
 - *env cost per step*: random actions through ``explab.envs.make_vector_env`` (the backend
-  explab trains on), ``num_envs`` steps per vector step;
+  explab trains on in that mode), ``num_envs`` steps per vector step;
 - *network cost per sample*, with explab's own modules on random tensors of the right shapes:
   the rollout forward (``ActorCritic.act`` at batch ``num_envs``, plus the bootstrap value
   once per update), ``epochs`` x (forward + PPO loss + backward + grad clip + Adam step at the
@@ -51,8 +68,8 @@ so it also measures
 
 These run in chunks before each timed round, so they see the same background load as the
 trainers. It reports the bound ``1 / (env cost per step + network cost per sample)`` steps/s
-and each trainer's steps/s as a fraction of it (the peers' too, against explab's bound: same
-envs and networks, though the peers step their own vector envs). What is left between the two is per-step Python,
+and each trainer's steps/s as a fraction of it (a peer's too, against explab's bound, where it
+steps the same envs: same envs and networks, though the peers step their own vector envs). What is left between the two is per-step Python,
 tensor bookkeeping, GAE and the normalisers.
 
 Prints Markdown tables. Timings on a shared machine are noisy: compare ratios from one run, on
@@ -83,6 +100,13 @@ if str(HERE) not in sys.path:
 # The peers, should pyproject.toml have no ``bench`` extra (yet).
 FALLBACK_PEERS = ["stable-baselines3>=2.3"]
 OBS_MODES = ("symbolic", "rgb")
+ENCODERS = ("mlp", "grid_cnn", "pixel_cnn")
+# SB3's three kinds of policy network in issue 3's table: an MLP and a small CNN on the
+# symbolic view, a CNN on 56x56 pixels.
+CASES = ("symbolic:mlp", "symbolic:grid_cnn", "rgb:pixel_cnn")
+# same: every trainer on the same Gymnasium envs and --threads (the loops compared);
+# fast: explab on its fastest path against each peer as its authors ship it.
+MODES = ("same", "fast")
 
 
 # --------------------------------------------------------------------------------- installing
@@ -134,10 +158,15 @@ def install_peers() -> None:
 import numpy as np
 import torch
 
+# torch's own default (one thread per core), before anything sets it: the peers' threads
+# in the "fast" mode, where each one runs as its users would run it.
+DEFAULT_THREADS = torch.get_num_threads()
+
 from explab.agents import ActorCritic
 from explab.config import Config, EnvConfig, build_config
 from explab.core.rollout import RolloutBuffer
 from explab.envs import env_factory, is_pixel_obs, make_vector_env, split_env_id
+from explab.errors import ConfigError
 from explab.intrinsic import make_intrinsic
 from explab.training import Trainer
 
@@ -156,10 +185,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--rollout", type=int, default=128, help="steps per environment per update")
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--minibatches", type=int, default=4)
-    p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads for every trainer")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch.set_num_threads for every trainer in the 'same' mode")
+    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES),
+                   help="same: one env implementation and thread count for all; fast: explab's "
+                        "fastest path (envpool, atlas, --fast-threads) against each peer as shipped")
+    p.add_argument("--fast-threads", type=int, default=None,
+                   help="explab's torch threads in the 'fast' mode (default: the usable cores)")
     p.add_argument("--rounds", type=int, default=4,
                    help="alternating timed chunks per pair (A B, B A, ...)")
-    p.add_argument("--obs", nargs="+", choices=OBS_MODES, default=list(OBS_MODES))
+    p.add_argument("--cases", nargs="+", default=list(CASES), metavar="OBS:ENCODER",
+                   help="observation mode and explab encoder of each case, e.g. symbolic:mlp "
+                        f"(default: {' '.join(CASES)})")
     p.add_argument("--render", choices=("minigrid", "atlas"), default="minigrid",
                    help="explab's env.render for rgb (its limit too). The peers always use "
                         "minigrid's renderer, so only the default compares the same envs")
@@ -171,17 +208,34 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.pixel_steps is None:
         args.pixel_steps = max(1, round(0.3 * args.steps))
-    for name in ("steps", "pixel_steps", "num_envs", "rollout", "epochs", "minibatches", "threads", "rounds"):
+    if args.fast_threads is None:
+        args.fast_threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else DEFAULT_THREADS
+    for name in ("steps", "pixel_steps", "num_envs", "rollout", "epochs", "minibatches", "threads",
+                 "fast_threads", "rounds"):
         if getattr(args, name) <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive")
     if (args.num_envs * args.rollout) % args.minibatches:
         p.error("--minibatches must divide --num-envs * --rollout")
+    args.cases = [_parse_case(p, c) for c in args.cases]
     _, args.env_name = split_env_id(args.env if ":" in args.env else f"minigrid:{args.env}")
     return args
 
 
-def explab_overrides(args: argparse.Namespace, obs: str, method: str) -> list[str]:
+def _parse_case(p: argparse.ArgumentParser, case: str) -> tuple[str, str]:
+    obs, _, encoder = case.partition(":")
+    if obs not in OBS_MODES or encoder not in ENCODERS:
+        p.error(f"--cases: {case!r} is not OBS:ENCODER with OBS in {OBS_MODES} and ENCODER in {ENCODERS}")
+    if obs == "symbolic" and encoder == "pixel_cnn":
+        p.error("--cases: pixel_cnn needs pixels; use rgb:pixel_cnn")
+    return obs, encoder
+
+
+def explab_overrides(
+    args: argparse.Namespace, obs: str, method: str, encoder: str = "auto", mode: str = "same"
+) -> list[str]:
+    fast = mode == "fast"
     out = [
+        f"model.encoder={encoder}",
         f"env.id=minigrid:{args.env_name}",
         f"env.obs={obs}",
         f"env.num_envs={args.num_envs}",
@@ -190,7 +244,7 @@ def explab_overrides(args: argparse.Namespace, obs: str, method: str) -> list[st
         f"ppo.num_steps={args.rollout}",
         f"ppo.epochs={args.epochs}",
         f"ppo.num_minibatches={args.minibatches}",
-        f"torch_threads={args.threads}",
+        f"torch_threads={args.fast_threads if fast else args.threads}",
         f"seed={args.seed}",
         f"intrinsic.method={method}",
         "progress=false",
@@ -204,9 +258,9 @@ def explab_overrides(args: argparse.Namespace, obs: str, method: str) -> list[st
     # backend and (unless --render says otherwise) the same renderer, whatever its defaults.
     env_fields = {f.name for f in dataclasses.fields(EnvConfig)}
     if "backend" in env_fields:
-        out.append("env.backend=gymnasium")
+        out.append(f"env.backend={'envpool' if fast else 'gymnasium'}")
     if "render" in env_fields:
-        out.append(f"env.render={args.render}")
+        out.append(f"env.render={'atlas' if fast else args.render}")
     elif args.render != "minigrid":
         raise SystemExit("this explab has no env.render key; --render atlas needs one")
     if method == "rnd":
@@ -218,8 +272,10 @@ def explab_overrides(args: argparse.Namespace, obs: str, method: str) -> list[st
     return out
 
 
-def make_cfg(args: argparse.Namespace, obs: str, method: str) -> Config:
-    return build_config(overrides=explab_overrides(args, obs, method))
+def make_cfg(
+    args: argparse.Namespace, obs: str, method: str, encoder: str = "auto", mode: str = "same"
+) -> Config:
+    return build_config(overrides=explab_overrides(args, obs, method, encoder, mode))
 
 
 # ------------------------------------------------------------------------------ contenders
@@ -228,6 +284,8 @@ class Contender:
 
     label: str
     steps_per_update: int
+    threads: int  # torch intra-op threads while it runs
+    env_desc: str  # which environments it steps
 
     def prepare(self) -> None: ...
 
@@ -245,6 +303,8 @@ class ExplabContender(Contender):
         self.trainer = Trainer(cfg, run_dir=Path(self._tmp.name) / "run")
         self.steps_per_update = self.trainer.steps_per_update
         self.encoder = type(self.trainer.policy.encoder).__name__
+        self.threads = cfg.torch_threads
+        self.env_desc = _env_desc(cfg.env.backend, cfg.env)
 
     def _update(self) -> None:
         # The body of Trainer.train minus logging, evaluation and checkpoints, as
@@ -295,8 +355,10 @@ def _sb3_extractor_class() -> type:
         VecTransposeImage); the permute back to H x W x C is a view that the encoder's own
         permute undoes, so the convolutions see the same contiguous tensor as in explab."""
 
-        def __init__(self, observation_space, hwc_shape: tuple[int, ...], hidden: list[int], pixels: bool) -> None:
-            encoder = build_encoder("auto", tuple(hwc_shape), list(hidden), pixels)
+        def __init__(
+            self, observation_space, hwc_shape: tuple[int, ...], hidden: list[int], pixels: bool, name: str
+        ) -> None:
+            encoder = build_encoder(name, tuple(hwc_shape), list(hidden), pixels)
             super().__init__(observation_space, features_dim=encoder.out_dim)
             self.encoder = encoder
             self.channels_first = tuple(observation_space.shape) != tuple(hwc_shape)
@@ -309,14 +371,24 @@ def _sb3_extractor_class() -> type:
     return ExplabEncoder
 
 
+def _env_desc(backend: str, env_cfg: EnvConfig) -> str:
+    if backend == "envpool":
+        return "envpool" + (" + atlas" if is_pixel_obs(env_cfg) else "")
+    return "Gymnasium" + (f" ({getattr(env_cfg, 'render', 'minigrid')} pixels)" if is_pixel_obs(env_cfg) else "")
+
+
 class SB3Contender(Contender):
-    def __init__(self, cfg: Config, args: argparse.Namespace) -> None:
+    """SB3 as its users run it: a DummyVecEnv of Gymnasium MiniGrid envs (SB3 has no envpool
+    support), whatever explab's backend, pixels from minigrid's renderer."""
+
+    def __init__(self, cfg: Config, args: argparse.Namespace, threads: int) -> None:
         from stable_baselines3 import PPO
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         self.label = "Stable-Baselines3 PPO"
         ppo = cfg.ppo
-        fns = [env_factory(cfg.env) for _ in range(cfg.env.num_envs)]
+        env_cfg = dataclasses.replace(cfg.env, backend="gymnasium")
+        fns = [env_factory(env_cfg) for _ in range(cfg.env.num_envs)]
         venv = DummyVecEnv(fns)
         hwc = tuple(venv.observation_space.shape)
         lr = ppo.lr
@@ -340,6 +412,7 @@ class SB3Contender(Contender):
                 "features_extractor_class": _sb3_extractor_class(),
                 "features_extractor_kwargs": {
                     "hwc_shape": hwc, "hidden": cfg.model.hidden, "pixels": is_pixel_obs(cfg.env),
+                    "name": cfg.model.encoder,
                 },
                 "net_arch": [],
                 "normalize_images": False,
@@ -350,7 +423,8 @@ class SB3Contender(Contender):
         )
         self.steps_per_update = cfg.env.num_envs * ppo.num_steps
         self.encoder = type(self.model.policy.features_extractor.encoder).__name__
-        torch.set_num_threads(args.threads)
+        self.threads = threads
+        self.env_desc = "Gymnasium" + (" (minigrid pixels)" if is_pixel_obs(cfg.env) else "")
 
     def prepare(self) -> None:
         self.model.learn(total_timesteps=self.steps_per_update)
@@ -366,7 +440,9 @@ class SB3Contender(Contender):
 
 
 class CleanRLContender(Contender):
-    def __init__(self, cfg: Config, args: argparse.Namespace) -> None:
+    """In the "fast" mode on envpool, the envs CleanRL's ppo_rnd_envpool.py is written for."""
+
+    def __init__(self, cfg: Config, args: argparse.Namespace, threads: int, backend: str) -> None:
         from cleanrl_rnd import Args, CleanRLPPORND
 
         ppo, rnd = cfg.ppo, cfg.intrinsic.rnd
@@ -397,8 +473,12 @@ class CleanRLContender(Contender):
             rnd_embed=rnd.embed_dim,
             obs_norm_init_steps=rnd.warmup_steps,
             hidden=tuple(cfg.model.hidden),
+            encoder=cfg.model.encoder,
             lean=args.lean_reference,
+            backend=backend,
         )
+        self.threads = threads
+        self.env_desc = _env_desc(backend, dataclasses.replace(cfg.env, render="atlas" if backend == "envpool" else "minigrid"))
         self.label = "CleanRL-style PPO + RND" + (" (lean)" if ref.lean else "")
         self.ref = CleanRLPPORND(ref)
         self.steps_per_update = ref.batch_size
@@ -424,7 +504,6 @@ def race(
     b: Contender | None,
     steps: int,
     rounds: int,
-    threads: int,
     between: Callable[[int], None] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Time ``a`` and ``b`` over the same number of updates, in ``rounds`` alternating chunks
@@ -439,7 +518,7 @@ def race(
         if between is not None:
             between(i)
         for c in contenders if i % 2 == 0 else contenders[::-1]:
-            torch.set_num_threads(threads)
+            torch.set_num_threads(c.threads)
             n, dt = c.run(chunk)
             t = totals[c.label]
             t["steps"] += n
@@ -450,7 +529,8 @@ def race(
         t = totals[c.label]
         t["steps_per_s"] = t["steps"] / t["seconds"]
         t["encoder"] = getattr(c, "encoder", None)
-        t["threads"] = torch.get_num_threads()
+        t["threads"] = c.threads
+        t["envs"] = c.env_desc
     return totals
 
 
@@ -609,6 +689,96 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def run_case(
+    args: argparse.Namespace, mode: str, obs: str, encoder: str, have_sb3: bool,
+    pairs: list[dict[str, Any]], limits: list[dict[str, Any]], log: Callable[[str], None],
+) -> None:
+    """Race both pairs of one mode and case, and the limit of that case's explab setup."""
+    fast = mode == "fast"
+    steps = args.steps if obs == "symbolic" else args.pixel_steps
+    case = f"{obs}, {encoder}"
+    try:
+        cfg_ppo = make_cfg(args, obs, "none", encoder, mode)
+        cfg_rnd = make_cfg(args, obs, "rnd", encoder, mode)
+    except ConfigError as e:  # e.g. an id envpool does not have, in the fast mode
+        log(f"{mode}: {case}: skipped: {e}")
+        return
+    threads = cfg_ppo.torch_threads
+    peer_threads = DEFAULT_THREADS if fast else args.threads
+    torch.set_num_threads(threads)
+    log(f"{mode}: {case}: setting up the limit's measurements ...")
+    env_bench = EnvBench(cfg_ppo)
+    runs: list[tuple[str, Config, Callable[[], Contender] | None, str]] = [
+        ("PPO", cfg_ppo, (lambda c=cfg_ppo: SB3Contender(c, args, peer_threads)) if have_sb3 else None,
+         "Stable-Baselines3 PPO"),
+        ("PPO + RND", cfg_rnd,
+         lambda c=cfg_rnd: CleanRLContender(c, args, peer_threads, "envpool" if fast else "gymnasium"),
+         "CleanRL-style PPO + RND" + (" (lean)" if args.lean_reference else "")),
+    ]
+    done = []
+    try:
+        for what, cfg, make_peer, peer_label in runs:
+            torch.set_num_threads(threads)
+            net_bench = NetBench(cfg, with_rnd=what != "PPO")
+            mine = ExplabContender(cfg, f"explab {what}")
+            peer = None
+            try:
+                if make_peer is not None:
+                    peer = make_peer()
+                else:
+                    log(f"{mode}: {case}: {what}: stable-baselines3 is not installed (run with --install); explab alone")
+                log(f"{mode}: {case}: {what}: warm-up ...")
+                torch.set_num_threads(mine.threads)
+                mine.prepare()
+                if peer is not None:
+                    torch.set_num_threads(peer.threads)
+                    peer.prepare()
+
+                def between(
+                    i: int, net_bench: NetBench = net_bench, env_bench: EnvBench = env_bench,
+                    env_steps: int = max(args.num_envs, steps // args.rounds),
+                ) -> None:
+                    torch.set_num_threads(threads)
+                    env_bench.measure(env_steps)
+                    net_bench.measure()
+
+                log(f"{mode}: {case}: {what}: timing {mine.label}" + (f" vs {peer.label}" if peer else "")
+                    + f" in {args.rounds} rounds, with the limit's measurements between them ...")
+                res = race(mine, peer, steps, args.rounds, between)
+            finally:
+                mine.close()
+                if peer is not None:
+                    peer.close()
+            r_mine = res[mine.label]
+            r_peer = res[peer.label] if peer is not None else None
+            ratio = r_mine["steps_per_s"] / r_peer["steps_per_s"] if r_peer else None
+            pairs.append({"mode": mode, "obs": obs, "encoder": encoder, "case": case, "what": what,
+                          "explab": r_mine, "peer_name": peer_label, "peer": r_peer, "ratio": ratio})
+            log(f"{mode}: {case}: {what}: explab {r_mine['steps_per_s']:,.0f} steps/s"
+                + (f", peer {r_peer['steps_per_s']:,.0f} steps/s, ratio {ratio:.2f}" if r_peer else ""))
+            done.append((what, net_bench.result(), r_mine, peer_label, r_peer))
+        env = env_bench.result()
+    finally:
+        env_bench.close()
+    for what, n, r_mine, peer_label, r_peer in done:
+        bound = 1e6 / (env["us_per_step"] + n["net_us"])
+        # A peer's fraction of explab's bound means something only on the same envs.
+        same_envs = r_peer is not None and r_peer["envs"] == r_mine["envs"]
+        limits.append({
+            "mode": mode, "obs": obs, "encoder": encoder, "case": case, "what": what,
+            "env_us": env["us_per_step"], "env_steps_per_s": env["steps_per_s"], **n,
+            "threads": threads,
+            "bound_steps_per_s": bound,
+            "explab_steps_per_s": r_mine["steps_per_s"],
+            "explab_fraction": r_mine["steps_per_s"] / bound,
+            "peer_name": peer_label,
+            "peer_fraction": r_peer["steps_per_s"] / bound if same_envs else None,
+        })
+        log(f"{mode}: {case}: {what}: env {env['us_per_step']:.0f} + net {n['net_us']:.0f} us/step: "
+            f"bound {bound:,.0f} steps/s, explab at {r_mine['steps_per_s'] / bound:.2f} of it")
+
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.install:
@@ -631,15 +801,19 @@ def main(argv: list[str] | None = None) -> int:
         "stable-baselines3": _version("stable-baselines3"),
         "gymnasium": _version("gymnasium"),
         "minigrid": _version("minigrid"),
+        "envpool": _version("envpool"),
         "numpy": np.__version__,
         "python": platform.python_version(),
         "threads": args.threads,
+        "fast_threads": args.fast_threads,
+        "peer_threads_fast": DEFAULT_THREADS,
+        "modes": args.modes,
         "num_envs": args.num_envs,
         "rollout": args.rollout,
         "epochs": args.epochs,
         "minibatches": args.minibatches,
         "rounds": args.rounds,
-        "explab_render": args.render,
+        "explab_render_same": args.render,
         "cpu_count": cpu_count,
         "cpus_usable": usable,
         "cpu": _cpu_model(),
@@ -651,110 +825,49 @@ def main(argv: list[str] | None = None) -> int:
     def log(msg: str) -> None:
         print(f"[{time.perf_counter() - t_start:6.1f}s] {msg}", file=sys.stderr, flush=True)
 
-    for obs in args.obs:
-        steps = args.steps if obs == "symbolic" else args.pixel_steps
-        cfg_ppo, cfg_rnd = make_cfg(args, obs, "none"), make_cfg(args, obs, "rnd")
-        torch.set_num_threads(args.threads)
-        log(f"{obs}: setting up the limit's measurements ...")
-        env_bench = EnvBench(cfg_ppo)
-        runs: list[tuple[str, Config, Callable[[], Contender] | None, str]] = [
-            ("PPO", cfg_ppo, (lambda c=cfg_ppo: SB3Contender(c, args)) if have_sb3 else None,
-             "Stable-Baselines3 PPO"),
-            ("PPO + RND", cfg_rnd, lambda c=cfg_rnd: CleanRLContender(c, args),
-             "CleanRL-style PPO + RND" + (" (lean)" if args.lean_reference else "")),
-        ]
-        mode_limits = []
-        try:
-            for what, cfg, make_peer, peer_label in runs:
-                torch.set_num_threads(args.threads)
-                net_bench = NetBench(cfg, with_rnd=what != "PPO")
-                mine = ExplabContender(cfg, f"explab {what}")
-                peer = None
-                try:
-                    if make_peer is not None:
-                        peer = make_peer()
-                    else:
-                        log(f"{obs}: {what}: stable-baselines3 is not installed (run with --install); explab alone")
-                    log(f"{obs}: {what}: warm-up ...")
-                    mine.prepare()
-                    if peer is not None:
-                        peer.prepare()
-
-                    def between(
-                        i: int, net_bench: NetBench = net_bench, env_bench: EnvBench = env_bench,
-                        env_steps: int = max(args.num_envs, steps // args.rounds),
-                    ) -> None:
-                        torch.set_num_threads(args.threads)
-                        env_bench.measure(env_steps)
-                        net_bench.measure()
-
-                    log(f"{obs}: {what}: timing {mine.label}" + (f" vs {peer.label}" if peer else "")
-                        + f" in {args.rounds} rounds, with the limit's measurements between them ...")
-                    res = race(mine, peer, steps, args.rounds, args.threads, between)
-                finally:
-                    mine.close()
-                    if peer is not None:
-                        peer.close()
-                r_mine = res[mine.label]
-                r_peer = res[peer.label] if peer is not None else None
-                ratio = r_mine["steps_per_s"] / r_peer["steps_per_s"] if r_peer else None
-                pairs.append({"obs": obs, "what": what, "explab": r_mine, "peer_name": peer_label,
-                              "peer": r_peer, "ratio": ratio})
-                log(f"{obs}: {what}: explab {r_mine['steps_per_s']:,.0f} steps/s"
-                    + (f", peer {r_peer['steps_per_s']:,.0f} steps/s, ratio {ratio:.2f}" if r_peer else ""))
-                mode_limits.append((what, net_bench.result(), r_mine, peer_label, r_peer))
-            env = env_bench.result()
-        finally:
-            env_bench.close()
-        for what, n, r_mine, peer_label, r_peer in mode_limits:
-            bound = 1e6 / (env["us_per_step"] + n["net_us"])
-            limits.append({
-                "obs": obs, "what": what, "env_us": env["us_per_step"], "env_steps_per_s": env["steps_per_s"],
-                **n,
-                "bound_steps_per_s": bound,
-                "explab_steps_per_s": r_mine["steps_per_s"],
-                "explab_fraction": r_mine["steps_per_s"] / bound,
-                "peer_name": peer_label,
-                "peer_fraction": r_peer["steps_per_s"] / bound if r_peer else None,
-            })
-            log(f"{obs}: {what}: env {env['us_per_step']:.0f} + net {n['net_us']:.0f} us/step: "
-                f"bound {bound:,.0f} steps/s, explab at {r_mine['steps_per_s'] / bound:.2f} of it")
+    for mode in args.modes:
+        for obs, encoder in args.cases:
+            run_case(args, mode, obs, encoder, have_sb3, pairs, limits, log)
 
     wall = time.perf_counter() - t_start
     print()
     usable_s = f" ({usable} usable)" if usable != cpu_count else ""
     print(
-        f"`{args.env_name}` (layout seed 1), explab {meta['explab']}, torch {meta['torch']}, "
+        f"`{args.env_name}` (layout seed 1 on Gymnasium), explab {meta['explab']}, torch {meta['torch']}, "
         f"stable-baselines3 {meta['stable-baselines3'] or 'not installed'}, gymnasium {meta['gymnasium']}, "
-        f"minigrid {meta['minigrid']}, Python {meta['python']}; {args.threads} torch thread(s), "
+        f"minigrid {meta['minigrid']}, envpool {meta['envpool'] or 'not installed'}, Python {meta['python']}; "
         f"{args.num_envs} envs x {args.rollout} steps ({args.num_envs * args.rollout} per update), "
-        f"{args.epochs} epochs x {args.minibatches} minibatches; explab rgb drawn by {args.render}"
-        + ("" if args.render == "minigrid" else " (peers: minigrid)")
-        + f"; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
+        f"{args.epochs} epochs x {args.minibatches} minibatches; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
         f"{args.steps} symbolic / {args.pixel_steps} pixel steps per trainer in {args.rounds} alternating "
         f"rounds; {wall:.0f} s in all"
     )
     print()
-    print("| obs | pair | explab steps/s | peer steps/s | ratio (explab/peer) |")
-    print("|---|---|---:|---:|---:|")
+    print("| mode | obs, network | pair | explab steps/s (envs, threads) | peer steps/s (envs, threads) "
+          "| ratio (explab/peer) |")
+    print("|---|---|---|---:|---:|---:|")
     for p in pairs:
-        peer = f"{p['peer']['steps_per_s']:,.0f}" if p["peer"] else "n/a"
-        ratio = f"{p['ratio']:.2f}" if p["ratio"] else "n/a"
-        print(f"| {p['obs']} | explab {p['what']} vs {p['peer_name']} | "
-              f"{p['explab']['steps_per_s']:,.0f} | {peer} | {ratio} |")
+        e = p["explab"]
+        mine = f"{e['steps_per_s']:,.0f} ({e['envs']}, {e['threads']})"
+        if p["peer"]:
+            q = p["peer"]
+            peer, ratio = f"{q['steps_per_s']:,.0f} ({q['envs']}, {q['threads']})", f"{p['ratio']:.2f}"
+        else:
+            peer, ratio = "n/a", "n/a"
+        print(f"| {p['mode']} | {p['case']} | explab {p['what']} vs {p['peer_name']} | {mine} | {peer} | {ratio} |")
     print()
-    print("The limit: env cost per step (random actions, explab.envs.make_vector_env) plus the "
-          "network's cost per sample (explab's modules on random tensors); bound = 1 / (env + net).")
+    print("The limit: env cost per step (random actions through the envs explab trains on) plus the "
+          "network's cost per sample (explab's modules on random tensors, explab's threads); "
+          "bound = 1 / (env + net). A peer's fraction only where it steps the same envs.")
     print()
-    print("| obs | run | env µs/step | act µs | learn µs | RND µs (bonus + train) | net µs/sample "
+    print("| mode | obs, network | run | env µs/step | act µs | learn µs | RND µs (bonus + train) | net µs/sample "
           "| bound steps/s | explab steps/s | explab / bound | peer / bound |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in limits:
         rnd = (f"{r['rnd_bonus_us']:.1f} + {r['rnd_train_us']:.1f}" if "rnd_bonus_us" in r else "–")
-        peer = f"{r['peer_fraction']:.2f}" if r["peer_fraction"] is not None else "n/a"
-        print(f"| {r['obs']} | {r['what']} | {r['env_us']:.1f} | {r['act_us']:.1f} | {r['learn_us']:.1f} | "
-              f"{rnd} | {r['net_us']:.1f} | {r['bound_steps_per_s']:,.0f} | {r['explab_steps_per_s']:,.0f} | "
-              f"{r['explab_fraction']:.2f} | {peer} |")
+        peer = f"{r['peer_fraction']:.2f}" if r["peer_fraction"] is not None else "–"
+        print(f"| {r['mode']} | {r['case']} | {r['what']} | {r['env_us']:.1f} | {r['act_us']:.1f} | "
+              f"{r['learn_us']:.1f} | {rnd} | {r['net_us']:.1f} | {r['bound_steps_per_s']:,.0f} | "
+              f"{r['explab_steps_per_s']:,.0f} | {r['explab_fraction']:.2f} | {peer} |")
     print()
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -58,3 +58,22 @@ def test_rnd_subset_update_equals_the_masked_full_batch():
     rnd._error(obs[keep]).mean().backward()
     for fast, ref in zip(rnd.predictor.parameters(), full.predictor.parameters()):
         torch.testing.assert_close(fast.grad, ref.grad, rtol=1e-5, atol=1e-7)
+
+
+def test_fused_adam_trains_like_foreach_adam(overrides, tmp_path, monkeypatch):
+    from explab.core import optim
+
+    cfg = build_config(overrides=overrides("env.obs=symbolic", "total_steps=256", "intrinsic.method=rnd"))
+    tr = Trainer(cfg, run_dir=tmp_path / "init")
+    initial = {k: v.clone() for k, v in tr.policy.state_dict().items()}
+    tr.close()
+    monkeypatch.setattr(optim, "FUSED", True)
+    fast_losses, fast_params = _train(overrides, tmp_path / "a", "env.obs=symbolic")
+    monkeypatch.setattr(optim, "FUSED", False)
+    slow_losses, slow_params = _train(overrides, tmp_path / "b", "env.obs=symbolic")
+    for fast, slow in zip(fast_losses, slow_losses):
+        for key in ("loss/pg", "loss/v_ext", "loss/v_int", "rnd/loss"):
+            assert abs(fast[key] - slow[key]) <= 1e-4 * max(1.0, abs(slow[key])), key
+    for key in slow_params:
+        torch.testing.assert_close(fast_params[key], slow_params[key], rtol=1e-4, atol=1e-6)
+    assert any(not torch.equal(slow_params[k], initial[k]) for k in initial)  # both really trained

@@ -11,6 +11,7 @@ from torch import nn
 from explab.agents.policy import ActorCritic, State
 from explab.config import PPOConfig
 from explab.core.advantage import gae
+from explab.core.optim import adam
 from explab.core.rollout import RolloutBuffer
 
 
@@ -23,7 +24,7 @@ class PPO:
         self.policy = policy
         self.cfg = cfg
         self.use_intrinsic = use_intrinsic
-        self.optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.lr, eps=1e-5)
+        self.optimizer = adam(policy.parameters(), lr=cfg.lr, eps=1e-5)
         self.rng = np.random.default_rng(seed)
 
     def set_lr_fraction(self, frac: float) -> None:

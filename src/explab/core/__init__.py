@@ -1,1 +1,1 @@
-"""Algorithm-agnostic building blocks: rollout storage, advantages, normalisers, seeding."""
+"""Algorithm-agnostic building blocks: rollout storage, advantages, normalisers, the optimiser, seeding."""

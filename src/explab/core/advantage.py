@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
@@ -26,13 +27,18 @@ def gae(
     T = rewards.shape[0]
     terminated = terminated.to(values.dtype)
     truncated = truncated.to(values.dtype)
-    done = torch.clamp(terminated + truncated, max=1.0)
-    advantages = torch.zeros_like(values)
-    next_adv = torch.zeros_like(last_value)
-    for t in reversed(range(T)):
-        next_v = last_value if t == T - 1 else values[t + 1]
-        bootstrap = (1.0 - done[t]) * next_v + truncated[t] * (1.0 - terminated[t]) * final_values[t]
-        delta = rewards[t] + gamma * bootstrap - values[t]
-        next_adv = delta + gamma * lam * (1.0 - done[t]) * next_adv
-        advantages[t] = next_adv
-    return advantages, advantages + values
+    not_done = 1.0 - torch.clamp(terminated + truncated, max=1.0)
+    next_values = torch.cat([values[1:], last_value.reshape(1, *values.shape[1:])])
+    bootstrap = not_done * next_values + truncated * (1.0 - terminated) * final_values
+    delta = (rewards + gamma * bootstrap - values).numpy()
+    coef = (gamma * lam * not_done).numpy()
+    # Only the recursion is sequential; numpy's per-op cost on an [N] row is a fraction of
+    # torch's, which made this loop 7 ms of every update (128 steps, two streams).
+    advantages = np.empty_like(delta)
+    acc = np.zeros_like(delta[0])
+    for t in range(T - 1, -1, -1):
+        np.multiply(coef[t], acc, out=acc)
+        acc += delta[t]
+        advantages[t] = acc
+    adv = torch.from_numpy(advantages)
+    return adv, adv + values

@@ -17,6 +17,7 @@ from torch import nn
 
 from explab.config import RNDConfig
 from explab.core.normalize import RunningMeanStd
+from explab.core.optim import adam
 from explab.core.rollout import Transitions
 from explab.intrinsic.base import IntrinsicReward
 from explab.nets import layer_init, mlp
@@ -75,7 +76,7 @@ class RND(IntrinsicReward):
         self.predictor = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=True, pixels=pixels)
         for p in self.target.parameters():
             p.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(self.predictor.parameters(), lr=cfg.lr)
+        self.optimizer = adam(self.predictor.parameters(), lr=cfg.lr)
         self.rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
 
     def _norm(self, obs: torch.Tensor) -> torch.Tensor:

@@ -19,13 +19,20 @@ class VisitTracker:
         self.first_visit = np.full(reachable.shape, -1, dtype=np.int64)
         self.counts = np.zeros(reachable.shape, dtype=np.int64)
 
-    def record(self, positions: np.ndarray, step: int) -> None:
-        """``positions`` is ``[K, 2]`` of (x, y) visited at training step ``step``."""
+    def record(self, positions: np.ndarray, step: int | np.ndarray) -> None:
+        """``positions`` is ``[K, 2]`` of (x, y) visited at training step ``step`` (one step,
+        or ``[K]`` steps, so that a whole rollout is recorded in one call)."""
         x, y = positions[:, 0], positions[:, 1]
         flat = x * self.counts.shape[1] + y
         self.counts += np.bincount(flat, minlength=self.counts.size).reshape(self.counts.shape)
-        new = self.first_visit[x, y] < 0
-        self.first_visit[x[new], y[new]] = step
+        first = self.first_visit.reshape(-1)  # a view
+        new = first[flat] < 0
+        if new.any():
+            steps = np.broadcast_to(np.asarray(step, dtype=np.int64), flat.shape)[new]
+            cells = flat[new]
+            order = np.argsort(steps, kind="stable")  # each new cell takes its earliest step
+            cells, idx = np.unique(cells[order], return_index=True)
+            first[cells] = steps[order][idx]
 
     @property
     def coverage(self) -> float:

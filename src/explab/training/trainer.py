@@ -125,6 +125,9 @@ class Trainer:
         buf.start(self.obs, self.starts)
         finished_returns: list[float] = []
         finished_success: list[float] = []
+        # Positions go to the visit tracker once per rollout, each with its own step.
+        positions: list[np.ndarray] = []
+        pos_steps: list[int] = []
         for t in range(buf.num_steps):
             with torch.inference_mode():
                 action, logp, v_ext, v_int, self.state = policy.act(self.obs, self.starts, self.state)
@@ -140,11 +143,13 @@ class Trainer:
             buf.terminated[t] = torch.from_numpy(term)
             buf.truncated[t] = torch.from_numpy(trunc)
             self.ep_return += reward
-            self.visits.record(info["agent_pos"], self.global_step)
+            positions.append(info["agent_pos"])
+            pos_steps.append(self.global_step)
             if done.any():
                 idx = np.flatnonzero(done)
                 final = info["final_info"]
-                self.visits.record(final["agent_pos"][idx], self.global_step)
+                positions.append(final["agent_pos"][idx])
+                pos_steps.append(self.global_step)
                 for i in idx:
                     buf.final_obs[(t, int(i))] = torch.from_numpy(np.asarray(info["final_obs"][i]))
                     finished_returns.append(float(self.ep_return[i]))
@@ -161,6 +166,8 @@ class Trainer:
             self.starts = torch.from_numpy(done.astype(np.float32))
             buf.obs[t + 1] = self.obs
             buf.episode_starts[t + 1] = self.starts
+        self.visits.record(np.concatenate(positions),
+                           np.repeat(np.asarray(pos_steps, dtype=np.int64), [len(p) for p in positions]))
         stats: dict[str, float] = {}
         if finished_returns:
             stats["train/episode_return"] = float(np.mean(finished_returns))

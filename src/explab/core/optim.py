@@ -1,0 +1,16 @@
+"""The optimiser every learner uses, so that its speed settings live in one place."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import torch
+
+# torch's fused CPU Adam does the whole update in one kernel per parameter group instead of a
+# dozen foreach ops: 20-25 % off a small MLP's minibatch step (benchmarks/levers.py), the same
+# arithmetic (tests/test_fast_paths.py). A module attribute so that the test can turn it off.
+FUSED = True
+
+
+def adam(params: Iterable[torch.nn.Parameter], lr: float, eps: float = 1e-8) -> torch.optim.Adam:
+    return torch.optim.Adam(params, lr=lr, eps=eps, fused=FUSED or None)
