@@ -154,6 +154,50 @@ def install_peers() -> None:
         raise SystemExit(f"torch changed from {torch_before} to {torch_after}")
 
 
+# rllte pins Gymnasium 1.0 and matplotlib 3.6 (built against numpy 1) and pulls torchvision, so
+# it gets a venv of its own, with the torch explab runs on.
+RLLTE_VENV = ROOT / ".bench" / "rllte-venv"
+RLLTE_REQUIREMENTS = ["rllte-core==1.0.1", "minigrid>=3.0"]
+
+
+def rllte_python(venv: Path = RLLTE_VENV) -> Path:
+    return venv / "bin" / "python"
+
+
+def install_rllte(venv: Path = RLLTE_VENV) -> None:
+    """Create rllte's venv and pip-install rllte there, torch pinned to the build installed
+    here (and numpy below 2, which rllte's matplotlib pin needs)."""
+    import venv as venv_mod
+
+    torch_version = _version("torch")
+    if torch_version is None:
+        raise SystemExit("torch is not installed in this environment; install explab first")
+    if not rllte_python(venv).exists():
+        print(f"+ creating {venv}", file=sys.stderr, flush=True)
+        venv_mod.EnvBuilder(with_pip=True, clear=True).create(venv)
+    constraints = venv / "constraints.txt"
+    constraints.write_text(f"torch=={torch_version}\nnumpy<2\n")
+    cmd = [str(rllte_python(venv)), "-m", "pip", "install", "--quiet", "--constraint", str(constraints),
+           f"torch=={torch_version}", *RLLTE_REQUIREMENTS]
+    print("+", " ".join(cmd), file=sys.stderr, flush=True)
+    rc = subprocess.call(cmd)
+    if rc != 0:
+        raise SystemExit(f"pip failed (exit {rc}) installing {RLLTE_REQUIREMENTS} into {venv}")
+
+
+def rllte_version(venv: Path = RLLTE_VENV) -> str | None:
+    out = subprocess.run([str(rllte_python(venv)), "-c",
+                          "import importlib.metadata as m; print(m.version('rllte-core'))"],
+                         check=False, capture_output=True, text=True)
+    return out.stdout.strip() or None
+
+
+def rllte_available(venv: Path = RLLTE_VENV) -> bool:
+    py = rllte_python(venv)
+    return py.exists() and subprocess.call([str(py), "-c", "import rllte.xplore.reward"],
+                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) == 0
+
+
 # --install adds only the peers (imported lazily below), never explab, torch or numpy.
 import numpy as np
 import torch
@@ -200,6 +244,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--render", choices=("minigrid", "atlas"), default="minigrid",
                    help="explab's env.render for rgb (its limit too). The peers always use "
                         "minigrid's renderer, so only the default compares the same envs")
+    p.add_argument("--rllte-venv", type=Path, default=RLLTE_VENV,
+                   help="rllte's own venv (created by --install)")
     p.add_argument("--lean-reference", action="store_true",
                    help="CleanRL-style reference without CleanRL's second forward pass per step "
                         "and with its per-step bonus under no_grad")
@@ -499,6 +545,38 @@ class CleanRLContender(Contender):
         self.ref.close()
 
 
+class RLLTEContender(Contender):
+    """rllte's PPO + RND (benchmarks/rllte_peer.py) in its own venv, one process per timed chunk:
+    each builds, warms up one update untimed and times its updates itself."""
+
+    def __init__(self, cfg: Config, args: argparse.Namespace, threads: int) -> None:
+        ppo, rnd, env = cfg.ppo, cfg.intrinsic.rnd, cfg.env
+        self.label = "rllte PPO + RND"
+        self.threads = threads
+        self.env_desc = "Gymnasium" + (" (minigrid pixels)" if is_pixel_obs(env) else "")
+        self.steps_per_update = env.num_envs * ppo.num_steps
+        self.encoder = cfg.model.encoder
+        self.python = rllte_python(args.rllte_venv)
+        self.cmd = [
+            str(self.python), str(HERE / "rllte_peer.py"), "--env", args.env_name, "--obs", env.obs,
+            "--encoder", cfg.model.encoder, "--hidden", *map(str, cfg.model.hidden),
+            "--layout-seed", str(env.layout_seed), "--seed", str(cfg.seed), "--num-envs", str(env.num_envs),
+            "--rollout", str(ppo.num_steps), "--epochs", str(ppo.epochs), "--minibatches", str(ppo.num_minibatches),
+            "--lr", str(ppo.lr), "--gamma", str(ppo.gamma), "--gae-lambda", str(ppo.gae_lambda),
+            "--clip", str(ppo.clip_coef), "--ent-coef", str(ppo.ent_coef), "--vf-coef", str(ppo.vf_coef),
+            "--max-grad-norm", str(ppo.max_grad_norm), "--rnd-hidden", *map(str, rnd.hidden),
+            "--rnd-embed", str(rnd.embed_dim), "--rnd-lr", str(rnd.lr),
+            "--update-proportion", str(rnd.update_proportion), "--threads", str(threads),
+        ]
+
+    def run(self, n_updates: int) -> tuple[int, float]:
+        out = subprocess.run([*self.cmd, "--updates", str(n_updates)], check=False, capture_output=True, text=True)
+        if out.returncode != 0:
+            raise RuntimeError(f"rllte_peer.py failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+        res = json.loads(out.stdout.strip().splitlines()[-1])
+        return int(res["steps"]), float(res["seconds"])
+
+
 def race(
     a: Contender,
     b: Contender | None,
@@ -690,7 +768,7 @@ def _cpu_model() -> str:
 
 
 def run_case(
-    args: argparse.Namespace, mode: str, obs: str, encoder: str, have_sb3: bool,
+    args: argparse.Namespace, mode: str, obs: str, encoder: str, have_sb3: bool, have_rllte: bool,
     pairs: list[dict[str, Any]], limits: list[dict[str, Any]], log: Callable[[str], None],
 ) -> None:
     """Race both pairs of one mode and case, and the limit of that case's explab setup."""
@@ -700,6 +778,9 @@ def run_case(
     try:
         cfg_ppo = make_cfg(args, obs, "none", encoder, mode)
         cfg_rnd = make_cfg(args, obs, "rnd", encoder, mode)
+        # rllte's RND makes one pass over the rollout per update: explab does the same for it.
+        cfg_rnd1 = dataclasses.replace(cfg_rnd, intrinsic=dataclasses.replace(
+            cfg_rnd.intrinsic, rnd=dataclasses.replace(cfg_rnd.intrinsic.rnd, epochs=1)))
     except ConfigError as e:  # e.g. an id envpool does not have, in the fast mode
         log(f"{mode}: {case}: skipped: {e}")
         return
@@ -715,6 +796,9 @@ def run_case(
          lambda c=cfg_rnd: CleanRLContender(c, args, peer_threads, "envpool" if fast else "gymnasium"),
          "CleanRL-style PPO + RND" + (" (lean)" if args.lean_reference else "")),
     ]
+    if have_rllte:
+        runs.append(("PPO + RND, 1 RND epoch", cfg_rnd1, lambda c=cfg_rnd1: RLLTEContender(c, args, peer_threads),
+                     "rllte PPO + RND"))
     done = []
     try:
         for what, cfg, make_peer, peer_label in runs:
@@ -783,11 +867,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.install:
         install_peers()
+        install_rllte(args.rllte_venv)
         import importlib
 
         importlib.invalidate_caches()
     torch.set_num_threads(args.threads)
     have_sb3 = sb3_available()
+    have_rllte = rllte_available(args.rllte_venv)
+    if not have_rllte:
+        print(f"rllte is not installed in {args.rllte_venv} (run with --install): its rows are skipped",
+              file=sys.stderr)
     cpu_count = os.cpu_count()
     try:
         usable = len(os.sched_getaffinity(0))
@@ -799,6 +888,7 @@ def main(argv: list[str] | None = None) -> int:
         "explab": _version("explab"),
         "torch": torch.__version__,
         "stable-baselines3": _version("stable-baselines3"),
+        "rllte-core": rllte_version(args.rllte_venv) if have_rllte else None,
         "gymnasium": _version("gymnasium"),
         "minigrid": _version("minigrid"),
         "envpool": _version("envpool"),
@@ -827,14 +917,15 @@ def main(argv: list[str] | None = None) -> int:
 
     for mode in args.modes:
         for obs, encoder in args.cases:
-            run_case(args, mode, obs, encoder, have_sb3, pairs, limits, log)
+            run_case(args, mode, obs, encoder, have_sb3, have_rllte, pairs, limits, log)
 
     wall = time.perf_counter() - t_start
     print()
     usable_s = f" ({usable} usable)" if usable != cpu_count else ""
     print(
         f"`{args.env_name}` (layout seed 1 on Gymnasium), explab {meta['explab']}, torch {meta['torch']}, "
-        f"stable-baselines3 {meta['stable-baselines3'] or 'not installed'}, gymnasium {meta['gymnasium']}, "
+        f"stable-baselines3 {meta['stable-baselines3'] or 'not installed'}, "
+        f"rllte-core {meta['rllte-core'] or 'not installed'} (own venv), gymnasium {meta['gymnasium']}, "
         f"minigrid {meta['minigrid']}, envpool {meta['envpool'] or 'not installed'}, Python {meta['python']}; "
         f"{args.num_envs} envs x {args.rollout} steps ({args.num_envs * args.rollout} per update), "
         f"{args.epochs} epochs x {args.minibatches} minibatches; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
