@@ -28,7 +28,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info
+	rm -rf $(VENV) .bench runs build *.egg-info
 
 bench-peers: $(STAMP)
 	$(PY) benchmarks/peers.py --install

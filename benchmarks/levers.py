@@ -13,7 +13,8 @@
 - with ``--compile``: ``torch.compile`` of the policy's training forward against eager
   (compiling takes about 30 s here).
 
-All on one torch thread, in microseconds; the machine is noisy, so compare within a run.
+All on one torch thread, in microseconds: the median of 7 alternating rounds per lever (A B,
+B A, ...), since the machine's speed drifts; compare within a run.
 """
 
 from __future__ import annotations
@@ -35,13 +36,37 @@ from explab.core.rollout import Transitions
 from explab.intrinsic.rnd import RND
 
 
-def per_call_us(fn: Callable[[], object], n: int, warmup: int = 5) -> float:
-    for _ in range(warmup):
-        fn()
-    t0 = time.perf_counter()
-    for _ in range(n):
-        fn()
-    return (time.perf_counter() - t0) / n * 1e6
+class Bench:
+    """A and B of each lever timed in alternating rounds (A B, B A, ...), the median per
+    variant: the machine's speed drifts within minutes, and back-to-back blocks would catch
+    the drift as a difference."""
+
+    def __init__(self, rounds: int = 7) -> None:
+        self.rounds = rounds
+        self.groups: dict[str, list[tuple[str, Callable[[], object], int, float, int]]] = {}
+
+    def add(self, what: str, variant: str, fn: Callable[[], object], n: int, per: float = 1.0,
+            warmup: int = 5) -> None:
+        """``fn`` timed ``n`` calls at a time, reported in µs per call divided by ``per``."""
+        self.groups.setdefault(what, []).append((variant, fn, n, per, warmup))
+
+    def run(self) -> list[tuple[str, str, float]]:
+        rows = []
+        for what, variants in self.groups.items():
+            for _, fn, _, _, warmup in variants:
+                for _ in range(warmup):
+                    fn()
+            samples: list[list[float]] = [[] for _ in variants]
+            for r in range(self.rounds):
+                order = range(len(variants)) if r % 2 == 0 else reversed(range(len(variants)))
+                for i in order:
+                    _, fn, n, per, _ = variants[i]
+                    t0 = time.perf_counter()
+                    for _ in range(n):
+                        fn()
+                    samples[i].append((time.perf_counter() - t0) / n * 1e6 / per)
+            rows += [(what, v[0], float(np.median(x))) for v, x in zip(variants, samples)]
+        return rows
 
 
 class Conv2x2AsMatmul(nn.Module):
@@ -77,7 +102,7 @@ def main() -> None:
     p.add_argument("--compile", action="store_true")
     args = p.parse_args()
     torch.set_num_threads(1)
-    rows: list[tuple[str, str, float]] = []
+    bench = Bench()
 
     logits = torch.randn(8, 7)
 
@@ -90,8 +115,8 @@ def main() -> None:
         a = torch.multinomial(lsm.exp(), 1)
         lsm.gather(-1, a)
 
-    rows.append(("sample + log-prob, 8 actions", "torch.distributions", per_call_us(with_distribution, 2000)))
-    rows.append(("sample + log-prob, 8 actions", "by hand (explab)", per_call_us(by_hand, 2000)))
+    bench.add("sample + log-prob, 8 actions", "torch.distributions", with_distribution, 2000)
+    bench.add("sample + log-prob, 8 actions", "by hand (explab)", by_hand, 2000)
 
     B = 256
     x = torch.randn(B, 3, 7, 7)
@@ -104,8 +129,8 @@ def main() -> None:
     x_hwc = x.permute(0, 2, 3, 1).contiguous()
     for name, model, inp in (("conv2d NCHW (explab)", convs, x), ("conv2d channels-last", convs_cl, x_cl),
                              ("slices + matmul", as_matmul, x_hwc)):
-        rows.append(("GridCNN convs fwd+bwd, per sample at 256", name,
-                     per_call_us(lambda m=model, i=inp: m(i).sum().backward(), 40) / B))
+        bench.add("GridCNN convs fwd+bwd, per sample at 256", name,
+                  lambda m=model, i=inp: m(i).sum().backward(), 40, per=B)
 
     obs_space = gym.spaces.Box(0, 255, (7, 7, 3), np.uint8)
     act_space = gym.spaces.Discrete(7)
@@ -113,18 +138,18 @@ def main() -> None:
     batch = Transitions.from_next_obs(grids, grids)
     for hidden in ([256, 256], [64, 64]):
         rnd = RND(obs_space, act_space, 8, RNDConfig(hidden=hidden))
-        rows.append(("RND compute + update, per sample", f"hidden {hidden}",
-                     per_call_us(lambda r=rnd: r.process(batch), 5, warmup=1) / len(batch)))
+        bench.add("RND compute + update, per sample", f"hidden {hidden}",
+                  lambda r=rnd: r.process(batch), 5, per=len(batch), warmup=1)
 
     T, N = 128, 8
     r, v, lv, fv = torch.randn(T, N), torch.randn(T, N), torch.randn(N), torch.randn(T, N)
     term, trunc = (torch.rand(T, N) < 0.05).float(), (torch.rand(T, N) < 0.03).float()
     ref = gae_torch_loop(r, v, lv, term, trunc, fv, 0.99, 0.95)
     assert torch.equal(ref, gae(r, v, lv, term, trunc, fv, 0.99, 0.95)[0])  # the same bits
-    rows.append(("GAE, 128 x 8 rollout", "torch loop",
-                 per_call_us(lambda: gae_torch_loop(r, v, lv, term, trunc, fv, 0.99, 0.95), 100)))
-    rows.append(("GAE, 128 x 8 rollout", "vectorised deltas + numpy recursion (explab)",
-                 per_call_us(lambda: gae(r, v, lv, term, trunc, fv, 0.99, 0.95), 100)))
+    bench.add("GAE, 128 x 8 rollout", "torch loop",
+              lambda: gae_torch_loop(r, v, lv, term, trunc, fv, 0.99, 0.95), 50)
+    bench.add("GAE, 128 x 8 rollout", "vectorised deltas + numpy recursion (explab)",
+              lambda: gae(r, v, lv, term, trunc, fv, 0.99, 0.95), 50)
 
     obs = torch.randint(0, 10, (1, B, 7, 7, 3), dtype=torch.uint8)
     actions = torch.randint(0, 7, (1, B))
@@ -143,8 +168,9 @@ def main() -> None:
                 nn.utils.clip_grad_norm_(pol.parameters(), 0.5)
                 opt.step()
 
-            rows.append((f"PPO minibatch step at 256, {encoder}, per call",
-                         "fused Adam (explab)" if fused else "foreach Adam", per_call_us(step, 200, warmup=20)))
+            bench.add(f"PPO minibatch step at 256, {encoder}, per call",
+                      "fused Adam (explab)" if fused else "foreach Adam", step, 100 if encoder == "mlp" else 15,
+                      warmup=20)
 
     if args.compile:
         policy = ActorCritic(obs_space, act_space, ModelConfig(encoder="grid_cnn"), pixels=False)
@@ -153,18 +179,18 @@ def main() -> None:
             logp, ent, v_ext, v_int = fn(obs, actions, starts, None)
             (logp.mean() + ent.mean() + v_ext.mean() + v_int.mean()).backward()
 
-        rows.append(("policy fwd+bwd, per sample at 256", "eager (explab)",
-                     per_call_us(lambda: train_step(policy.evaluate), 40) / B))
+        bench.add("policy fwd+bwd, per sample at 256", "eager (explab)",
+                  lambda: train_step(policy.evaluate), 40, per=B)
         compiled = torch.compile(policy.evaluate)
         t0 = time.perf_counter()
         train_step(compiled)
         print(f"torch.compile took {time.perf_counter() - t0:.1f} s")
-        rows.append(("policy fwd+bwd, per sample at 256", "torch.compile",
-                     per_call_us(lambda: train_step(compiled), 40) / B))
+        bench.add("policy fwd+bwd, per sample at 256", "torch.compile",
+                  lambda: train_step(compiled), 40, per=B)
 
     print("| what | variant | µs |")
     print("|---|---|---:|")
-    for what, variant, us in rows:
+    for what, variant, us in bench.run():
         print(f"| {what} | {variant} | {us:.1f} |")
 
 
