@@ -6,8 +6,9 @@ MiniGrid:
 
 - environments: ``gymnasium.vector.SyncVectorEnv`` over ``explab.envs.minigrid.make_minigrid``
   (same wrappers and fixed layout seed as explab), each wrapped in
-  ``RecordEpisodeStatistics`` as CleanRL's Gymnasium scripts do (``backend="envpool"``: envpool's C++ MiniGrid, the envs CleanRL's script is written
-  for, through explab's vector env);
+  ``RecordEpisodeStatistics`` as CleanRL's Gymnasium scripts do; with ``backend="envpool"``,
+  envpool's C++ MiniGrid (the envs CleanRL's script is written for) through explab's vector
+  env;
 - network: explab's own encoder (``GridCNN`` for symbolic views, ``PixelCNN`` for pixels)
   with a linear actor and two linear value heads (extrinsic, intrinsic), as explab's
   ``ActorCritic``; RND target and predictor are explab's ``RNDNet`` for that observation, so
