@@ -46,6 +46,10 @@ def run_demo(
     with ctx.Pool(len(DEMO_PRESETS)) as pool:
         jobs = [pool.apply_async(_train_one, (name, overrides, i)) for i, name in enumerate(DEMO_PRESETS)]
         results = dict(zip(DEMO_PRESETS, (job.get() for job in jobs)))
+        # Let the workers exit on their own: the context manager's terminate() kills them,
+        # and the semaphores they made are then reported as leaked at shutdown.
+        pool.close()
+        pool.join()
 
     cfg = cfgs[DEMO_PRESETS[0]]
     where = f"{cfg.env.id.split(':', 1)[1]}, layout seed {cfg.env.layout_seed}"
