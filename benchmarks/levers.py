@@ -6,6 +6,8 @@
 - the GridCNN forward + backward: NCHW convolutions, channels-last, and the same 2x2
   convolutions as shifted slices + matmul;
 - RND compute + update per sample with [256, 256] and [64, 64] layers;
+- GAE over a 128 x 8 rollout: the recursion as a torch loop against explab's (the deltas in one
+  vectorised pass, the recursion on numpy rows);
 - a PPO minibatch step (forward, loss, backward, grad clip, Adam) at 256 with torch's
   foreach Adam against its fused CPU Adam (explab), for the MLP and the GridCNN policy;
 - with ``--compile``: ``torch.compile`` of the policy's training forward against eager
@@ -28,6 +30,7 @@ from torch.distributions import Categorical
 
 from explab.agents.policy import ActorCritic
 from explab.config import ModelConfig, RNDConfig
+from explab.core.advantage import gae
 from explab.core.rollout import Transitions
 from explab.intrinsic.rnd import RND
 
@@ -51,6 +54,22 @@ class Conv2x2AsMatmul(nn.Module):
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         patches = [h[:, :-1, :-1], h[:, :-1, 1:], h[:, 1:, :-1], h[:, 1:, 1:]]
         return self.lin(torch.cat(patches, dim=-1))
+
+
+def gae_torch_loop(rewards: torch.Tensor, values: torch.Tensor, last_value: torch.Tensor,
+                   terminated: torch.Tensor, truncated: torch.Tensor, final_values: torch.Tensor,
+                   gamma: float, lam: float) -> torch.Tensor:
+    """The same advantages, every step's arithmetic as torch ops on [N] rows (explab's first
+    version)."""
+    done = torch.clamp(terminated + truncated, max=1.0)
+    adv, next_adv = torch.zeros_like(values), torch.zeros_like(last_value)
+    for t in reversed(range(rewards.shape[0])):
+        next_v = last_value if t == rewards.shape[0] - 1 else values[t + 1]
+        bootstrap = (1.0 - done[t]) * next_v + truncated[t] * (1.0 - terminated[t]) * final_values[t]
+        delta = rewards[t] + gamma * bootstrap - values[t]
+        next_adv = delta + gamma * lam * (1.0 - done[t]) * next_adv
+        adv[t] = next_adv
+    return adv
 
 
 def main() -> None:
@@ -96,6 +115,16 @@ def main() -> None:
         rnd = RND(obs_space, act_space, 8, RNDConfig(hidden=hidden))
         rows.append(("RND compute + update, per sample", f"hidden {hidden}",
                      per_call_us(lambda r=rnd: r.process(batch), 5, warmup=1) / len(batch)))
+
+    T, N = 128, 8
+    r, v, lv, fv = torch.randn(T, N), torch.randn(T, N), torch.randn(N), torch.randn(T, N)
+    term, trunc = (torch.rand(T, N) < 0.05).float(), (torch.rand(T, N) < 0.03).float()
+    ref = gae_torch_loop(r, v, lv, term, trunc, fv, 0.99, 0.95)
+    assert torch.equal(ref, gae(r, v, lv, term, trunc, fv, 0.99, 0.95)[0])  # the same bits
+    rows.append(("GAE, 128 x 8 rollout", "torch loop",
+                 per_call_us(lambda: gae_torch_loop(r, v, lv, term, trunc, fv, 0.99, 0.95), 100)))
+    rows.append(("GAE, 128 x 8 rollout", "vectorised deltas + numpy recursion (explab)",
+                 per_call_us(lambda: gae(r, v, lv, term, trunc, fv, 0.99, 0.95), 100)))
 
     obs = torch.randint(0, 10, (1, B, 7, 7, 3), dtype=torch.uint8)
     actions = torch.randint(0, 7, (1, B))

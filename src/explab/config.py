@@ -30,7 +30,12 @@ class EnvConfig:
     # None draws a fresh layout per episode.
     layout_seed: int | None = 1
     num_envs: int = 8
-    vectorization: Literal["sync", "async"] = "sync"
+    # "split": a block of envs in this process and one in each of num_workers worker
+    # processes, stepped at the same time (explab.envs.workers); "async": Gymnasium's
+    # AsyncVectorEnv, a process per env.
+    vectorization: Literal["sync", "async", "split"] = "sync"
+    # Worker processes for vectorization=split; None: one per usable core beyond the first.
+    num_workers: int | None = None
     # "envpool" steps built-in MiniGrid ids in C++ (symbolic only, its own layouts per seed).
     backend: Literal["gymnasium", "envpool"] = "gymnasium"
     # How the rgb view is drawn: "atlas" paints the whole batch from the symbolic view with a
@@ -309,6 +314,8 @@ def validate(cfg: Config) -> Config:
         "eval.num_envs": cfg.eval.num_envs,
         "torch_threads": cfg.torch_threads,
     }
+    if cfg.env.num_workers is not None:
+        positive["env.num_workers"] = cfg.env.num_workers
     for key, value in positive.items():
         if value <= 0:
             raise ConfigError(f"config key '{key}' must be positive, got {value}")

@@ -126,8 +126,13 @@ def make_vector_env(
     else:
         step_cfg = dataclasses.replace(env_cfg, obs="symbolic") if atlas else env_cfg
         fns = [env_factory(step_cfg) for _ in range(n)]
-        if (mode or env_cfg.vectorization) == "async":
+        mode = mode or env_cfg.vectorization
+        if mode == "async":
             venv = AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
+        elif mode == "split":
+            from explab.envs.workers import SplitVectorEnv
+
+            venv = SplitVectorEnv(fns, num_workers=env_cfg.num_workers)
         else:
             venv = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
     if atlas:

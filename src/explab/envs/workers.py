@@ -1,0 +1,224 @@
+"""Python environments stepped on several cores: a share in this process, the rest in workers.
+
+Gymnasium's ``AsyncVectorEnv`` runs one process per environment, so with 8 envs on 2 cores
+every step pays 8 round trips and the context switches between them (it halves MiniGrid's
+env-only speed here). :class:`SplitVectorEnv` instead gives each of ``num_workers`` processes
+a contiguous block of envs, stepped there as a ``SyncVectorEnv``, and steps the first block
+itself while the workers step theirs: one round trip per worker and step, and the main
+process's share costs no IPC at all.
+
+Env ``i`` is seeded ``seed + i`` and autoresets on the same step, exactly as in the
+``SyncVectorEnv`` it replaces, so both give the same observations, rewards and infos
+(``tests/test_envs.py`` checks it). ``call``, ``get_attr`` and ``set_attr`` reach every env in
+order, which the trainer's exact resume (pickled env states) relies on.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+
+def default_num_workers() -> int:
+    """One worker per usable core beyond this process's."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, cores - 1)
+
+
+def _blocks(n: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` contiguous ``[start, stop)`` ranges covering ``range(n)``, sizes within one."""
+    bounds = np.linspace(0, n, parts + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _worker(conn: Any, fns: list[Callable[[], gym.Env]]) -> None:
+    # Ctrl-C reaches the whole process group; the trainer decides when to stop, then closes us.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    envs = None
+    try:
+        envs = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
+        conn.send(("ok", None))
+        while True:
+            cmd, arg = conn.recv()
+            if cmd == "step":
+                out: Any = envs.step(arg)
+            elif cmd == "reset":
+                out = envs.reset(**arg)
+            elif cmd == "call":
+                name, args, kwargs = arg
+                out = envs.call(name, *args, **kwargs)
+            elif cmd == "get_attr":
+                out = envs.get_attr(arg)
+            elif cmd == "set_attr":
+                envs.set_attr(*arg)
+                out = None
+            elif cmd == "close":
+                conn.send(("ok", None))
+                break
+            else:  # pragma: no cover - only this module sends commands
+                raise ValueError(f"unknown command {cmd!r}")
+            conn.send(("ok", out))
+    except (EOFError, KeyboardInterrupt, BrokenPipeError):
+        pass
+    except Exception:  # sent back, raised in the main process with the worker's traceback
+        try:
+            conn.send(("error", traceback.format_exc()))
+        except (BrokenPipeError, OSError):
+            pass
+    finally:
+        if envs is not None:
+            envs.close()
+        conn.close()
+
+
+def merge_infos(infos: Sequence[dict[str, Any]], sizes: Sequence[int]) -> dict[str, Any]:
+    """One vector info from the blocks' infos, in Gymnasium's layout: a key some blocks lack
+    gets zeros (``None`` for objects) there, and its ``_key`` mask ``False``."""
+    keys: list[str] = []
+    for info in infos:
+        keys += [k for k in info if k not in keys]
+    out: dict[str, Any] = {}
+    for k in keys:
+        parts = [info.get(k) for info in infos]
+        template = next(p for p in parts if p is not None)
+        if isinstance(template, dict):
+            out[k] = merge_infos([p if p is not None else {} for p in parts], sizes)
+            continue
+        template = np.asarray(template)
+        filled = []
+        for p, n in zip(parts, sizes):
+            if p is None:
+                p = np.zeros((n, *template.shape[1:]), dtype=template.dtype)
+                if template.dtype == object:
+                    p[...] = None
+            filled.append(np.asarray(p))
+        out[k] = np.concatenate(filled)
+    return out
+
+
+class SplitVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` envs in ``num_workers + 1`` contiguous blocks: block 0 here, one block per
+    worker process (see the module docstring)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(
+        self, env_fns: Sequence[Callable[[], gym.Env]], num_workers: int | None = None,
+        context: str | None = None,
+    ) -> None:
+        n = len(env_fns)
+        if num_workers is None:
+            num_workers = default_num_workers()
+        num_workers = max(0, min(int(num_workers), n - 1))
+        self.num_envs = n
+        self.blocks = _blocks(n, num_workers + 1)
+        self.sizes = [b - a for a, b in self.blocks]
+        a, b = self.blocks[0]
+        self.local = SyncVectorEnv(list(env_fns[a:b]), autoreset_mode=AutoresetMode.SAME_STEP)
+        self.single_observation_space = self.local.single_observation_space
+        self.single_action_space = self.local.single_action_space
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
+        self.metadata = {**self.local.metadata, "autoreset_mode": AutoresetMode.SAME_STEP}
+        self.render_mode = self.local.render_mode
+        if context is None:
+            context = "fork" if sys.platform.startswith("linux") else "spawn"
+        ctx = mp.get_context(context)
+        self.conns: list[Any] = []
+        self.procs: list[Any] = []
+        self.closed = False
+        try:
+            for a, b in self.blocks[1:]:
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker, args=(child, list(env_fns[a:b])), daemon=True)
+                proc.start()
+                child.close()
+                self.conns.append(parent)
+                self.procs.append(proc)
+            for conn in self.conns:
+                self._receive(conn)
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------------------ wire
+    def _receive(self, conn: Any) -> Any:
+        try:
+            status, out = conn.recv()
+        except EOFError:
+            raise RuntimeError("an environment worker process died; see its output above") from None
+        if status == "error":
+            raise RuntimeError(f"an environment worker failed:\n{out}")
+        return out
+
+    # ------------------------------------------------------------------------------- API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        args = [{"seed": None if seed is None else seed + a, "options": options} for a, _ in self.blocks[1:]]
+        for conn, arg in zip(self.conns, args):
+            conn.send(("reset", arg))
+        local = self.local.reset(seed=seed, options=options)
+        results = [local, *(self._receive(conn) for conn in self.conns)]
+        obs = np.concatenate([r[0] for r in results])
+        return obs, merge_infos([r[1] for r in results], self.sizes)
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        actions = np.asarray(actions)
+        for conn, (a, b) in zip(self.conns, self.blocks[1:]):
+            conn.send(("step", actions[a:b]))
+        a, b = self.blocks[0]
+        local = self.local.step(actions[a:b])
+        results = [local, *(self._receive(conn) for conn in self.conns)]
+        obs, rew, term, trunc = (np.concatenate([r[i] for r in results]) for i in range(4))
+        return obs, rew, term, trunc, merge_infos([r[4] for r in results], self.sizes)
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        for conn in self.conns:
+            conn.send(("call", (name, args, kwargs)))
+        local = self.local.call(name, *args, **kwargs)
+        return tuple(local) + tuple(x for conn in self.conns for x in self._receive(conn))
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        for conn in self.conns:
+            conn.send(("get_attr", name))
+        local = self.local.get_attr(name)
+        return tuple(local) + tuple(x for conn in self.conns for x in self._receive(conn))
+
+    def set_attr(self, name: str, values: Any) -> None:
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"set_attr needs one value per env ({self.num_envs}), got {len(values)}")
+        values = list(values)
+        for conn, (a, b) in zip(self.conns, self.blocks[1:]):
+            conn.send(("set_attr", (name, values[a:b])))
+        a, b = self.blocks[0]
+        self.local.set_attr(name, values[a:b])
+        for conn in self.conns:
+            self._receive(conn)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for conn in self.conns:
+            try:
+                conn.send(("close", None))
+                conn.recv()
+            except (BrokenPipeError, EOFError, OSError):
+                pass
+        for proc in self.procs:
+            proc.join(timeout=5)
+            if proc.is_alive():  # pragma: no cover - a worker stuck in an env
+                proc.terminate()
+        for conn in self.conns:
+            conn.close()
+        self.local.close()
