@@ -19,6 +19,7 @@ import multiprocessing as mp
 import os
 import signal
 import sys
+import time
 import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -37,6 +38,17 @@ def default_num_workers() -> int:
     return max(1, cores - 1)
 
 
+# How long a side polls its pipe before it blocks in recv(): a blocked reader costs a wake-up
+# (tens of microseconds on a VM) when the message comes; polling costs its core meanwhile.
+SPIN_S = 0.002
+
+
+def _spin(conn: Any, seconds: float) -> None:
+    deadline = time.perf_counter() + seconds
+    while not conn.poll() and time.perf_counter() < deadline:
+        pass
+
+
 def _blocks(n: int, parts: int) -> list[tuple[int, int]]:
     """``parts`` contiguous ``[start, stop)`` ranges covering ``range(n)``, sizes within one."""
     bounds = np.linspace(0, n, parts + 1).round().astype(int)
@@ -51,6 +63,7 @@ def _worker(conn: Any, fns: list[Callable[[], gym.Env]]) -> None:
         envs = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
         conn.send(("ok", None))
         while True:
+            _spin(conn, SPIN_S)
             cmd, arg = conn.recv()
             if cmd == "step":
                 out: Any = envs.step(arg)
@@ -156,6 +169,7 @@ class SplitVectorEnv(gym.vector.VectorEnv):
     # ------------------------------------------------------------------------------ wire
     def _receive(self, conn: Any) -> Any:
         try:
+            _spin(conn, 0.05)
             status, out = conn.recv()
         except EOFError:
             raise RuntimeError("an environment worker process died; see its output above") from None
