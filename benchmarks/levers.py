@@ -151,16 +151,6 @@ def main() -> None:
     bench.add("GAE, 128 x 8 rollout", "vectorised deltas + numpy recursion (explab)",
               lambda: gae(r, v, lv, term, trunc, fv, 0.99, 0.95), 50)
 
-    T, N = 128, 8
-    r, v, lv, fv = torch.randn(T, N), torch.randn(T, N), torch.randn(N), torch.randn(T, N)
-    term, trunc = (torch.rand(T, N) < 0.05).float(), (torch.rand(T, N) < 0.03).float()
-    ref = gae_torch_loop(r, v, lv, term, trunc, fv, 0.99, 0.95)
-    assert torch.equal(ref, gae(r, v, lv, term, trunc, fv, 0.99, 0.95)[0])  # the same bits
-    rows.append(("GAE, 128 x 8 rollout", "torch loop",
-                 per_call_us(lambda: gae_torch_loop(r, v, lv, term, trunc, fv, 0.99, 0.95), 100)))
-    rows.append(("GAE, 128 x 8 rollout", "vectorised deltas + numpy recursion (explab)",
-                 per_call_us(lambda: gae(r, v, lv, term, trunc, fv, 0.99, 0.95), 100)))
-
     obs = torch.randint(0, 10, (1, B, 7, 7, 3), dtype=torch.uint8)
     actions = torch.randint(0, 7, (1, B))
     starts = torch.zeros(1, B)

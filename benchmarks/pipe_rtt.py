@@ -1,19 +1,41 @@
-"""Pipe round trips to a forked process: an int, an action array, one step's arrays; and their pickling."""
-import multiprocessing as mp, time, numpy as np, pickle
-def w(c):
-    while True:
-        m = c.recv()
-        if m is None: break
-        c.send(m)
+"""Round trips through a multiprocessing pipe to a forked echo process, and the pickling they
+include: an int, one block's actions, and one block's step results (4 MiniGrid envs)::
+
+    python benchmarks/pipe_rtt.py
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import pickle
+import time
+from typing import Any
+
+import numpy as np
+
+
+def echo(conn: Any) -> None:
+    while (msg := conn.recv()) is not None:
+        conn.send(msg)
+
+
 if __name__ == "__main__":
     ctx = mp.get_context("fork")
-    a, b = ctx.Pipe(); p = ctx.Process(target=w, args=(b,)); p.start()
-    for payload in [1, np.zeros(4, int), (np.zeros((4,7,7,3),np.uint8), np.zeros(4), np.zeros(4,bool), np.zeros(4,bool), {"agent_pos": np.zeros((4,2),int), "_agent_pos": np.ones(4,bool)})]:
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=echo, args=(child,))
+    proc.start()
+    step = (np.zeros((4, 7, 7, 3), np.uint8), np.zeros(4), np.zeros(4, bool), np.zeros(4, bool),
+            {"agent_pos": np.zeros((4, 2), int), "_agent_pos": np.ones(4, bool)})
+    for name, payload in (("an int", 1), ("4 actions", np.zeros(4, int)), ("a step's arrays", step)):
         t0 = time.perf_counter()
         for _ in range(2000):
-            a.send(payload); a.recv()
-        print(type(payload), (time.perf_counter()-t0)/2000*1e6, "us round trip")
+            parent.send(payload)
+            parent.recv()
+        rtt = (time.perf_counter() - t0) / 2000 * 1e6
         t0 = time.perf_counter()
-        for _ in range(2000): pickle.loads(pickle.dumps(payload))
-        print("  pickle+unpickle", (time.perf_counter()-t0)/2000*1e6)
-    a.send(None); p.join()
+        for _ in range(2000):
+            pickle.loads(pickle.dumps(payload))
+        pick = (time.perf_counter() - t0) / 2000 * 1e6
+        print(f"{name}: round trip {rtt:.0f} us, of which pickling + unpickling {pick:.0f} us")
+    parent.send(None)
+    proc.join()

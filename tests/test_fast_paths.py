@@ -77,3 +77,11 @@ def test_fused_adam_trains_like_foreach_adam(overrides, tmp_path, monkeypatch):
     for key in slow_params:
         torch.testing.assert_close(fast_params[key], slow_params[key], rtol=1e-4, atol=1e-6)
     assert any(not torch.equal(slow_params[k], initial[k]) for k in initial)  # both really trained
+
+
+def test_split_vectorization_trains_exactly_like_sync(overrides, tmp_path):
+    fast_losses, fast_params = _train(overrides, tmp_path / "a", "env.vectorization=split")
+    slow_losses, slow_params = _train(overrides, tmp_path / "b", "env.vectorization=sync")
+    assert fast_losses == slow_losses
+    for key in slow_params:
+        torch.testing.assert_close(fast_params[key], slow_params[key], rtol=0, atol=0)

@@ -5,16 +5,21 @@ every step pays 8 round trips and the context switches between them (it halves M
 env-only speed here). :class:`SplitVectorEnv` instead gives each of ``num_workers`` processes
 a contiguous block of envs, stepped there as a ``SyncVectorEnv``, and steps the first block
 itself while the workers step theirs: one round trip per worker and step, and the main
-process's share costs no IPC at all.
+process's share costs no IPC at all. Each side polls its pipe for a moment before it blocks,
+since a blocked reader's wake-up costs tens of microseconds on a VM. On this project's 2-core
+VM it trains 1.10-1.19x faster than ``sync`` (``benchmarks/split_env.py``); a pipe round trip
+(75-300 us here, ``benchmarks/pipe_rtt.py``) and the VM's 1.6x for two cores
+(``benchmarks/two_cores.py``) keep it from 2x.
 
 Env ``i`` is seeded ``seed + i`` and autoresets on the same step, exactly as in the
 ``SyncVectorEnv`` it replaces, so both give the same observations, rewards and infos
-(``tests/test_envs.py`` checks it). ``call``, ``get_attr`` and ``set_attr`` reach every env in
+(``tests/test_workers.py`` checks it). ``call``, ``get_attr`` and ``set_attr`` reach every env in
 order, which the trainer's exact resume (pickled env states) relies on.
 """
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
 import os
 import signal
@@ -52,7 +57,7 @@ def _spin(conn: Any, seconds: float) -> None:
 def _blocks(n: int, parts: int) -> list[tuple[int, int]]:
     """``parts`` contiguous ``[start, stop)`` ranges covering ``range(n)``, sizes within one."""
     bounds = np.linspace(0, n, parts + 1).round().astype(int)
-    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
 
 def _worker(conn: Any, fns: list[Callable[[], gym.Env]]) -> None:
@@ -85,7 +90,7 @@ def _worker(conn: Any, fns: list[Callable[[], gym.Env]]) -> None:
             conn.send(("ok", out))
     except (EOFError, KeyboardInterrupt, BrokenPipeError):
         pass
-    except Exception:  # sent back, raised in the main process with the worker's traceback
+    except Exception:  # noqa: BLE001 - sent back, raised in the main process with its traceback
         try:
             conn.send(("error", traceback.format_exc()))
         except (BrokenPipeError, OSError):
@@ -124,8 +129,6 @@ def merge_infos(infos: Sequence[dict[str, Any]], sizes: Sequence[int]) -> dict[s
 class SplitVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` envs in ``num_workers + 1`` contiguous blocks: block 0 here, one block per
     worker process (see the module docstring)."""
-
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(
         self, env_fns: Sequence[Callable[[], gym.Env]], num_workers: int | None = None,
