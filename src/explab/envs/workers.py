@@ -229,7 +229,8 @@ class SplitVectorEnv(gym.vector.VectorEnv):
         for conn in self.conns:
             try:
                 conn.send(("close", None))
-                conn.recv()
+                if conn.poll(5):  # a worker stuck in an env is terminated below
+                    conn.recv()
             except (BrokenPipeError, EOFError, OSError):
                 pass
         for proc in self.procs:
