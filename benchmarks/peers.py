@@ -209,7 +209,7 @@ DEFAULT_THREADS = torch.get_num_threads()
 from explab.agents import ActorCritic
 from explab.config import Config, EnvConfig, build_config
 from explab.core.rollout import RolloutBuffer
-from explab.envs import env_factory, is_pixel_obs, make_vector_env, split_env_id
+from explab.envs import env_factory, is_pixel_obs, make_vector_env, split_env_id, usable_cores
 from explab.errors import ConfigError
 from explab.intrinsic import make_intrinsic
 from explab.training import Trainer
@@ -255,7 +255,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.pixel_steps is None:
         args.pixel_steps = max(1, round(0.3 * args.steps))
     if args.fast_threads is None:
-        args.fast_threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else DEFAULT_THREADS
+        args.fast_threads = usable_cores()
     for name in ("steps", "pixel_steps", "num_envs", "rollout", "epochs", "minibatches", "threads",
                  "fast_threads", "rounds"):
         if getattr(args, name) <= 0:
@@ -470,7 +470,7 @@ class SB3Contender(Contender):
         self.steps_per_update = cfg.env.num_envs * ppo.num_steps
         self.encoder = type(self.model.policy.features_extractor.encoder).__name__
         self.threads = threads
-        self.env_desc = "Gymnasium" + (" (minigrid pixels)" if is_pixel_obs(cfg.env) else "")
+        self.env_desc = _env_desc("gymnasium", dataclasses.replace(cfg.env, render="minigrid"))
 
     def prepare(self) -> None:
         self.model.learn(total_timesteps=self.steps_per_update)
@@ -553,7 +553,7 @@ class RLLTEContender(Contender):
         ppo, rnd, env = cfg.ppo, cfg.intrinsic.rnd, cfg.env
         self.label = "rllte PPO + RND"
         self.threads = threads
-        self.env_desc = "Gymnasium" + (" (minigrid pixels)" if is_pixel_obs(env) else "")
+        self.env_desc = _env_desc("gymnasium", dataclasses.replace(env, render="minigrid"))
         self.steps_per_update = env.num_envs * ppo.num_steps
         self.encoder = cfg.model.encoder
         self.python = rllte_python(args.rllte_venv)
@@ -878,10 +878,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rllte is not installed in {args.rllte_venv} (run with --install): its rows are skipped",
               file=sys.stderr)
     cpu_count = os.cpu_count()
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        usable = cpu_count
+    usable = usable_cores()
     meta = {
         "env": args.env_name,
         "layout_seed": 1,

@@ -40,7 +40,7 @@ import numpy as np
 import torch
 
 from explab.config import PPOConfig, build_config
-from explab.envs import make_vector_env
+from explab.envs import make_vector_env, usable_cores
 from explab.training import Trainer
 
 OBS_MODES = ("symbolic", "rgb")
@@ -178,10 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     torch.set_num_threads(args.threads)
     cpu_count = os.cpu_count()
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        usable = cpu_count
+    usable = usable_cores()
     meta = {
         "env": args.env,
         "torch": torch.__version__,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import os
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -32,6 +33,14 @@ def split_env_id(env_id: str) -> tuple[str, str]:
             f"config key 'env.id': unknown suite '{suite}'. Suites: {', '.join(SUITES)}"
         )
     return suite, name
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
 
 
 def is_pixel_obs(env_cfg: EnvConfig) -> bool:

@@ -64,7 +64,6 @@ What differs from the Gymnasium backend, and cannot be changed from Python:
 
 from __future__ import annotations
 
-import os
 import warnings
 from collections.abc import Sequence
 from functools import lru_cache
@@ -74,6 +73,8 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
+
+from explab.envs import usable_cores
 
 LAVA = 9  # minigrid OBJECT_TO_IDX["lava"]
 _LAVA_IDS = ("Lava", "DistShift")
@@ -148,7 +149,7 @@ class EnvpoolMiniGrid(VectorEnv):
         self.layout_seed = layout_seed
         self.max_episode_steps = max_episode_steps
         if num_threads is None:
-            num_threads = min(self.num_envs, len(os.sched_getaffinity(0)))
+            num_threads = min(self.num_envs, usable_cores())
         self.num_threads = int(num_threads)
         self._envpool = envpool
         self._check_lava = any(k in env_id for k in _LAVA_IDS)

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import itertools
 import multiprocessing as mp
-import os
 import signal
 import sys
 import time
@@ -33,19 +32,18 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
+from explab.envs import usable_cores
+
 
 def default_num_workers() -> int:
     """One worker per usable core beyond this process's."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        cores = os.cpu_count() or 1
-    return max(1, cores - 1)
+    return max(1, usable_cores() - 1)
 
 
 # How long a side polls its pipe before it blocks in recv(): a blocked reader costs a wake-up
 # (tens of microseconds on a VM) when the message comes; polling costs its core meanwhile.
-SPIN_S = 0.002
+SPIN_S = 0.002  # a worker, between commands (an update's learning takes far longer)
+REPLY_SPIN_S = 0.05  # this process, for a reply: it has nothing else to do meanwhile
 
 
 def _spin(conn: Any, seconds: float) -> None:
@@ -172,7 +170,7 @@ class SplitVectorEnv(gym.vector.VectorEnv):
     # ------------------------------------------------------------------------------ wire
     def _receive(self, conn: Any) -> Any:
         try:
-            _spin(conn, 0.05)
+            _spin(conn, REPLY_SPIN_S)
             status, out = conn.recv()
         except EOFError:
             raise RuntimeError("an environment worker process died; see its output above") from None
