@@ -1,19 +1,39 @@
 # Two commands set everything up on a fresh machine: `make demo` and `make test`.
+# Every package installs at the exact version in requirements.lock (what CI last tested);
+# `make lock` refreshes that file on purpose, from the newest releases that pyproject.toml admits.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+LOCK   := requirements.lock
+# The extras a lock covers: every one, so that any of them installs as tested.
+EXTRAS := dev,bench,vizdoom,mujoco
 
-.PHONY: demo test bench bench-peers lint clean
+.PHONY: demo test bench bench-peers lint clean lock
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "explab needs Python 3.11 or newer"'
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c $(LOCK) pip setuptools wheel
 	# torch first and pinned, so that no dependency pulls another (CUDA) build
-	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet -c $(LOCK) torch==2.13.0
+	$(PY) -m pip install --quiet -c $(LOCK) --no-build-isolation -e ".[dev]"
 	@touch $(STAMP)
+
+# Run after changing a dependency in pyproject.toml, or to take newer releases on purpose;
+# then run `make test` and commit requirements.lock with the change it tested.
+lock:
+	rm -rf .lock-venv
+	$(PYTHON) -m venv .lock-venv
+	.lock-venv/bin/python -m pip install --quiet --upgrade pip setuptools wheel
+	.lock-venv/bin/python -m pip install --quiet torch==2.13.0
+	.lock-venv/bin/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	@echo "# Exact versions of every package explab and its extras ($(EXTRAS)) install." > $(LOCK).tmp
+	@echo "# Written by 'make lock'; the Makefile installs with it as a pip constraints file." >> $(LOCK).tmp
+	.lock-venv/bin/python -m pip freeze --all --exclude-editable | grep -v '^explab' >> $(LOCK).tmp
+	mv $(LOCK).tmp $(LOCK)
+	rm -rf .lock-venv
+	rm -f $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/explab demo
@@ -28,7 +48,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
 
 clean:
-	rm -rf $(VENV) .bench runs build *.egg-info
+	rm -rf $(VENV) .bench .lock-venv runs build *.egg-info
 
 bench-peers: $(STAMP)
 	$(PY) benchmarks/peers.py --install

@@ -21,7 +21,7 @@ mode of ``--modes``:
 - ``same``: every trainer steps Gymnasium MiniGrid (every episode reset with layout seed 1,
   pixels from minigrid's renderer unless ``--render atlas``) on ``--threads`` torch threads.
   Only the training loops differ.
-- ``fast``: explab on its fastest path for that task (``env.backend=envpool``, pixels from the
+- ``fast``: explab on its fastest path for that task (``minigrid.backend=envpool``, pixels from the
   atlas, ``--fast-threads`` torch threads, by default one per usable core) against each peer
   as its authors ship it, on torch's default threads: SB3 on a ``DummyVecEnv`` of Gymnasium
   MiniGrid (SB3 has no envpool support), the CleanRL-style reference on envpool (CleanRL's
@@ -283,9 +283,9 @@ def explab_overrides(
     out = [
         f"model.encoder={encoder}",
         f"env.id=minigrid:{args.env_name}",
-        f"env.obs={obs}",
+        f"minigrid.obs={obs}",
         f"env.num_envs={args.num_envs}",
-        "env.layout_seed=1",
+        "minigrid.layout_seed=1",
         "env.vectorization=sync",
         f"ppo.num_steps={args.rollout}",
         f"ppo.epochs={args.epochs}",
@@ -304,14 +304,14 @@ def explab_overrides(
     # backend and (unless --render says otherwise) the same renderer, whatever its defaults.
     env_fields = {f.name for f in dataclasses.fields(EnvConfig)}
     if "backend" in env_fields:
-        out.append(f"env.backend={'envpool' if fast else 'gymnasium'}")
+        out.append(f"minigrid.backend={'envpool' if fast else 'gymnasium'}")
     if "render" in env_fields:
-        out.append(f"env.render={'atlas' if fast else args.render}")
+        out.append(f"minigrid.render={'atlas' if fast else args.render}")
     elif args.render != "minigrid":
         raise SystemExit("this explab has no env.render key; --render atlas needs one")
     if method == "rnd":
         out += [
-            "ppo.int_coef=1.0",
+            "intrinsic.int_coef=1.0",
             f"intrinsic.rnd.epochs={args.epochs}",
             f"intrinsic.rnd.num_minibatches={args.minibatches}",
         ]

@@ -30,7 +30,7 @@ args = json.loads(sys.argv[1])
 torch.set_num_threads(1)
 cfg = build_config(overrides=args["overrides"] + [
     "progress=false", "tensorboard=false", "eval.every_steps=0", "checkpoint_every_steps=0",
-    "total_steps=1e12", "intrinsic.method=rnd", "ppo.int_coef=1.0", "torch_threads=1"])
+    "total_steps=1e12", "intrinsic.method=rnd", "intrinsic.int_coef=1.0", "torch_threads=1"])
 with tempfile.TemporaryDirectory() as d:
     tr = Trainer(cfg, run_dir=d)
     tr.warmup()
@@ -74,7 +74,7 @@ def main() -> None:
         r = run_point([f"env.id={args.env}", f"env.num_envs={n}", "ppo.num_minibatches=4"], max(args.steps, 4 * 128 * n))
         rows.append({"sweep": "num_envs", "x": n, "obs": "symbolic 7x7x3", **r})
         print(f"num_envs={n:3d}  {r['sps']:8.0f} steps/s  peak RSS {r['rss_mb']:6.0f} MB", file=sys.stderr)
-    fast = ["env.backend=envpool", "model.encoder=mlp", "intrinsic.rnd.hidden=[64,64]",
+    fast = ["minigrid.backend=envpool", "model.encoder=mlp", "intrinsic.rnd.hidden=[64,64]",
             "intrinsic.rnd.embed_dim=64"]
     for n in (1, 2, 4, 8, 16, 32, 64):
         r = run_point([f"env.id={args.env}", f"env.num_envs={n}", "ppo.num_minibatches=4", *fast],
@@ -83,7 +83,7 @@ def main() -> None:
         print(f"envpool num_envs={n:3d}  {r['sps']:8.0f} steps/s  peak RSS {r['rss_mb']:6.0f} MB", file=sys.stderr)
     for tile in (8, 12, 16):
         side = 7 * tile
-        r = run_point([f"env.id={args.env}", "env.obs=rgb", f"env.tile_size={tile}", "env.num_envs=16"], args.steps // 2)
+        r = run_point([f"env.id={args.env}", "minigrid.obs=rgb", f"minigrid.tile_size={tile}", "env.num_envs=16"], args.steps // 2)
         rows.append({"sweep": "obs_size", "x": side, "obs": f"rgb {side}x{side}x3", **r})
         print(f"rgb {side}x{side}  {r['sps']:8.0f} steps/s  peak RSS {r['rss_mb']:6.0f} MB  "
               f"rollout {r['rollout_held_mb']:.1f} MB held / {r['rollout_raw_mb']:.1f} MB raw", file=sys.stderr)

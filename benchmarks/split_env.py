@@ -49,7 +49,7 @@ def main() -> None:
         v.close()
 
     for encoder, method in (("mlp", "none"), ("grid_cnn", "rnd")):
-        base = [f"env.id={args.env}", "env.obs=symbolic", f"env.num_envs={args.num_envs}", "ppo.num_steps=128",
+        base = [f"env.id={args.env}", "minigrid.obs=symbolic", f"env.num_envs={args.num_envs}", "ppo.num_steps=128",
                 f"model.encoder={encoder}", f"intrinsic.method={method}", "progress=false", "tensorboard=false",
                 "eval.every_steps=0", "checkpoint_every_steps=0", "total_steps=1e12", "torch_threads=1"]
         trainers = {m: Trainer(build_config(overrides=[*base, f"env.vectorization={m}"]),

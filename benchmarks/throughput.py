@@ -3,12 +3,12 @@
     python benchmarks/throughput.py [--env ID] [--steps N] [--num-envs 8] [--threads 1]
                                     [--pixel-steps N] [--json PATH]
 
-For each observation mode (``env.obs=symbolic`` and ``env.obs=rgb``) it measures
+For each observation mode (``minigrid.obs=symbolic`` and ``minigrid.obs=rgb``) it measures
 
 - **env-only**: random actions through the vector env explab trains on
   (``explab.envs.make_vector_env``), counting ``num_envs`` steps per vector step;
 - **PPO** (``intrinsic.method=none``) and **PPO + RND** (``intrinsic.method=rnd``,
-  ``ppo.int_coef=1.0``): whole updates (``Trainer.collect`` + ``Trainer.learn``, the body of
+  ``intrinsic.int_coef=1.0``): whole updates (``Trainer.collect`` + ``Trainer.learn``, the body of
   ``Trainer.train`` without logging, evaluation or checkpoints) of a real
   :class:`explab.training.Trainer`.
 
@@ -87,13 +87,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def base_overrides(args: argparse.Namespace, obs: str) -> list[str]:
     return [
         f"env.id={args.env}",
-        f"env.obs={obs}",
+        f"minigrid.obs={obs}",
         f"env.num_envs={args.num_envs}",
         f"env.vectorization={args.vectorization}",
         f"ppo.num_steps={args.rollout}",
         f"torch_threads={args.threads}",
         f"seed={args.seed}",
-        f"env.backend={args.backend}",
+        f"minigrid.backend={args.backend}",
         *args.set,
     ]
 
@@ -133,7 +133,7 @@ def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> 
         "total_steps=1_000_000_000_000",
     ]
     if method != "none":
-        overrides.append("ppo.int_coef=1.0")
+        overrides.append("intrinsic.int_coef=1.0")
     cfg = build_config(overrides=overrides)
     with tempfile.TemporaryDirectory(prefix="explab-bench-") as tmp:
         trainer = Trainer(cfg, run_dir=Path(tmp) / "run")

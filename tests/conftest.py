@@ -22,7 +22,7 @@ def tiny_overrides(root, *extra: str) -> list[str]:
         "intrinsic.rnd.hidden=[64]",
         "intrinsic.rnd.embed_dim=16",
         "intrinsic.rnd.epochs=1",
-        "intrinsic.rnd.warmup_steps=8",
+        "intrinsic.warmup_steps=8",
         "eval.num_envs=2",
         "eval.episodes=2",
         "eval.every_steps=0",

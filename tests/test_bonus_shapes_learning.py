@@ -87,7 +87,7 @@ def test_rollout_matches_a_replayed_reference_env(overrides):
 
 # ----------------------------------------------------------------------- the bonus shapes PPO
 def test_int_coef_changes_advantages_on_the_same_buffer(overrides):
-    tr = _trainer(overrides, "intrinsic.method=rnd", "ppo.int_coef=0.5")
+    tr = _trainer(overrides, "intrinsic.method=rnd", "intrinsic.int_coef=0.5")
     try:
         tr.warmup()
         tr.collect()
@@ -143,7 +143,7 @@ def test_learn_with_int_coef_changes_the_update(tmp_path, overrides):
             tr = trainers[coef] = _trainer(
                 overrides,
                 "intrinsic.method=rnd",
-                f"ppo.int_coef={coef}",
+                f"intrinsic.int_coef={coef}",
                 run_dir=tmp_path / f"coef_{coef}",
             )
             tr.warmup()
@@ -172,7 +172,7 @@ def test_rnd_predictor_loss_falls_during_training(overrides):
             "ppo.num_steps=64",
             "total_steps=2560",  # 10 updates of 4 envs x 64 steps
             "intrinsic.method=rnd",
-            "ppo.int_coef=0.5",
+            "intrinsic.int_coef=0.5",
             "intrinsic.rnd.hidden=[256,256]",
             "intrinsic.rnd.embed_dim=128",
             "intrinsic.rnd.epochs=4",

@@ -24,7 +24,7 @@ SCHEDULE = (
     "env.max_episode_steps=20",
 )
 VARIANTS = {
-    "ff_rnd": ("intrinsic.method=rnd", "ppo.int_coef=0.5"),
+    "ff_rnd": ("intrinsic.method=rnd", "intrinsic.int_coef=0.5"),
     "lstm": ("model.core=lstm", "ppo.num_minibatches=2"),
 }
 

@@ -10,7 +10,7 @@ from explab.training.metrics import read_csv
 
 
 def test_train_eval_plot_roundtrip(tmp_path, capsys):
-    args = tiny_overrides(tmp_path, "name=cli", "total_steps=256", "intrinsic.method=rnd", "ppo.int_coef=0.5")
+    args = tiny_overrides(tmp_path, "name=cli", "total_steps=256", "intrinsic.method=rnd", "intrinsic.int_coef=0.5")
     main(["train", *args])
     out = capsys.readouterr().out
     run_dir = tmp_path / "cli" / "seed_0"

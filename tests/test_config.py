@@ -41,8 +41,8 @@ def test_wrong_type_names_key():
 
 
 def test_bad_choice_lists_choices():
-    msg = _err(["env.obs=foo"])
-    assert "env.obs" in msg and "foo" in msg
+    msg = _err(["minigrid.obs=foo"])
+    assert "minigrid.obs" in msg and "foo" in msg
     for choice in ("symbolic", "rgb", "full", "full_rgb"):
         assert choice in msg
 
@@ -77,7 +77,7 @@ def test_valid_overrides_apply_with_types(tmp_path):
     cfg = build_config(
         overrides=[
             "ppo.lr=1e-3",
-            "env.layout_seed=none",
+            "minigrid.layout_seed=none",
             "model.hidden=[32,32]",
             "env.num_envs=16",
             "ppo.num_minibatches=8",
@@ -111,7 +111,7 @@ def test_file_then_overrides_precedence(tmp_path):
 
 
 def test_config_roundtrip_through_dict():
-    cfg = build_config(overrides=["model.hidden=[16]", "env.layout_seed=none"])
+    cfg = build_config(overrides=["model.hidden=[16]", "minigrid.layout_seed=none"])
     assert Config.from_dict(cfg.to_dict()) == cfg
 
 

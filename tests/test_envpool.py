@@ -11,7 +11,7 @@ import pytest
 
 envpool = pytest.importorskip("envpool")
 
-from explab.config import EnvConfig
+from explab.config import Config
 from explab.envs import make_vector_env
 from explab.envs.envpool_backend import EnvpoolMiniGrid, layout_is_fixed, registered_ids
 
@@ -92,7 +92,7 @@ def test_trajectories_match_gymnasium_backend_on_empty():
     step: obs, reward, terminated, truncated, positions, final obs and final info."""
     n, limit = 4, 12
     ep = make("MiniGrid-Empty-6x6-v0", n, max_episode_steps=limit)
-    cfg = EnvConfig(id="minigrid:MiniGrid-Empty-6x6-v0", num_envs=n, max_episode_steps=limit)
+    cfg = Config.for_env(id="minigrid:MiniGrid-Empty-6x6-v0", num_envs=n, max_episode_steps=limit)
     gy = make_vector_env(cfg)
     try:
         o1, i1 = ep.reset(seed=0)
@@ -246,7 +246,7 @@ def test_lava_on_last_step_is_terminated():
 
 def test_layout_matches_gymnasium_backend_on_empty():
     ep = make(n=2)
-    gy = make_vector_env(EnvConfig(id=f"minigrid:{EMPTY5}", num_envs=1))
+    gy = make_vector_env(Config.for_env(id=f"minigrid:{EMPTY5}", num_envs=1))
     try:
         _, info = ep.reset(seed=0)
         gy.reset(seed=0)

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from explab.config import EnvConfig
+from explab.config import Config
 from explab.envs import make_vector_env
 from explab.envs.minigrid import make_minigrid
 
@@ -22,7 +22,7 @@ STILL = np.array([0, 1, 3, 4, 5, 6])
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_vector_env_reset_step_and_same_step_autoreset(mode):
     n, limit = 3, 10
-    cfg = EnvConfig(id=EMPTY5, max_episode_steps=limit, num_envs=n)
+    cfg = Config.for_env(id=EMPTY5, max_episode_steps=limit, num_envs=n)
     env = make_vector_env(cfg, mode=mode)
     expected_cls = gym.vector.AsyncVectorEnv if mode == "async" else gym.vector.SyncVectorEnv
     assert isinstance(env, expected_cls)
@@ -80,7 +80,7 @@ def test_vector_env_reset_step_and_same_step_autoreset(mode):
 )
 def test_observation_modes(mode, tile, shape):
     env = make_vector_env(
-        EnvConfig(id="minigrid:MiniGrid-Empty-8x8-v0", obs=mode, num_envs=2, tile_size=tile)
+        Config.for_env(id="minigrid:MiniGrid-Empty-8x8-v0", obs=mode, num_envs=2, tile_size=tile)
     )
     try:
         assert env.single_observation_space.shape == shape
@@ -125,7 +125,7 @@ def _run(env, actions):
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_state_roundtrip_mid_episode(mode):
     # Random layouts at every reset, so the restored copy must also carry the env's RNG.
-    cfg = EnvConfig(
+    cfg = Config.for_env(
         id="minigrid:MiniGrid-DoorKey-5x5-v0", layout_seed=None, max_episode_steps=7, num_envs=2
     )
     rng = np.random.default_rng(1)
@@ -190,7 +190,7 @@ def test_full_symbolic_obs_on_large_grid_builds_policy_and_rnd(tmp_path, env_id,
     cfg = build_config(
         overrides=[
             f"env.id=minigrid:{env_id}",
-            "env.obs=full",
+            "minigrid.obs=full",
             "env.num_envs=2",
             "ppo.num_steps=4",
             "ppo.num_minibatches=2",

@@ -9,8 +9,8 @@ from explab.training import Trainer
 
 
 def _train(overrides, run_dir, *extra):
-    cfg = build_config(overrides=overrides("env.obs=rgb", "total_steps=256", "intrinsic.method=rnd",
-                                           "ppo.int_coef=0.5", *extra))
+    cfg = build_config(overrides=overrides("minigrid.obs=rgb", "total_steps=256", "intrinsic.method=rnd",
+                                           "intrinsic.int_coef=0.5", *extra))
     tr = Trainer(cfg, run_dir=run_dir)
     try:
         tr.warmup()
@@ -26,8 +26,8 @@ def _train(overrides, run_dir, *extra):
 
 
 def test_atlas_pixels_train_exactly_like_minigrid_rendering(overrides, tmp_path):
-    fast_losses, fast_params = _train(overrides, tmp_path / "a", "env.render=atlas")
-    slow_losses, slow_params = _train(overrides, tmp_path / "b", "env.render=minigrid")
+    fast_losses, fast_params = _train(overrides, tmp_path / "a", "minigrid.render=atlas")
+    slow_losses, slow_params = _train(overrides, tmp_path / "b", "minigrid.render=minigrid")
     for fast, slow in zip(fast_losses, slow_losses):
         for key in ("loss/pg", "loss/v_ext", "rnd/loss"):
             assert abs(fast[key] - slow[key]) <= 1e-6 * max(1.0, abs(slow[key])), key
@@ -63,14 +63,14 @@ def test_rnd_subset_update_equals_the_masked_full_batch():
 def test_fused_adam_trains_like_foreach_adam(overrides, tmp_path, monkeypatch):
     from explab.core import optim
 
-    cfg = build_config(overrides=overrides("env.obs=symbolic", "total_steps=256", "intrinsic.method=rnd"))
+    cfg = build_config(overrides=overrides("minigrid.obs=symbolic", "total_steps=256", "intrinsic.method=rnd"))
     tr = Trainer(cfg, run_dir=tmp_path / "init")
     initial = {k: v.clone() for k, v in tr.policy.state_dict().items()}
     tr.close()
     monkeypatch.setattr(optim, "FUSED", True)
-    fast_losses, fast_params = _train(overrides, tmp_path / "a", "env.obs=symbolic")
+    fast_losses, fast_params = _train(overrides, tmp_path / "a", "minigrid.obs=symbolic")
     monkeypatch.setattr(optim, "FUSED", False)
-    slow_losses, slow_params = _train(overrides, tmp_path / "b", "env.obs=symbolic")
+    slow_losses, slow_params = _train(overrides, tmp_path / "b", "minigrid.obs=symbolic")
     for fast, slow in zip(fast_losses, slow_losses):
         for key in ("loss/pg", "loss/v_ext", "loss/v_int", "rnd/loss"):
             assert abs(fast[key] - slow[key]) <= 1e-4 * max(1.0, abs(slow[key])), key

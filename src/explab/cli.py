@@ -1,4 +1,4 @@
-"""The ``explab`` command: train, eval, plot, list, demo."""
+"""The ``explab`` command: train, eval, render, plot, list, demo."""
 
 from __future__ import annotations
 
@@ -16,12 +16,21 @@ def _cmd_train(args: argparse.Namespace) -> None:
     from explab.training.trainer import resume_config
 
     if args.resume:
-        if args.source or args.overrides:
-            raise ExplabError("--resume takes the run directory only; its saved config.yaml is used")
-        cfg = resume_config(args.resume)
+        overrides = list(args.overrides)
+        if args.source is not None:
+            if "=" not in args.source:
+                raise ExplabError("--resume takes the run directory and key=value overrides only; "
+                                  "its saved config.yaml is used")
+            overrides.insert(0, args.source)
+        cfg = resume_config(args.resume, overrides)
         trainer = Trainer(cfg, run_dir=args.resume, resume=True)
     else:
         overrides = list(args.overrides)
+        if args.imports:
+            from explab.registry import load_components
+
+            load_components(args.imports)
+            overrides.append(f"imports={list(args.imports)!r}")
         preset, file = None, None
         if args.source is not None:
             if "=" in args.source:
@@ -68,25 +77,33 @@ def _cmd_plot(args: argparse.Namespace) -> None:
 
 
 def _cmd_list(args: argparse.Namespace) -> None:
-    from explab.agents import ALGORITHMS
+    from explab.config import Config
     from explab.envs import list_env_ids
     from explab.experiments.presets import DESCRIPTIONS
-    from explab.intrinsic import INTRINSIC_METHODS
+    from explab.registry import LEARNERS, METHODS, SUITES, load_components
 
+    load_components(args.imports or [])
     what = args.what
     if what in ("all", "envs"):
-        print("environments (any Gymnasium MiniGrid id, prefixed minigrid:):")
-        for env_id in list_env_ids():
-            print(f"  {env_id}")
+        for name, suite in SUITES.items():
+            print(f"environments of suite '{name}' ({suite.description}), prefixed {name}:")
+            for env_id in list_env_ids(name):
+                print(f"  {env_id}")
         try:
-            n = len(list_env_ids(backend="envpool"))
-            print(f"  ({n} of them also run on env.backend=envpool, in C++, symbolic view)")
+            cfg = Config()
+            cfg.minigrid.backend = "envpool"
+            n = len(list_env_ids("minigrid", cfg))
+            print(f"  ({n} MiniGrid ids also run on minigrid.backend=envpool, in C++, symbolic view)")
         except ExplabError:
-            print("  (env.backend=envpool needs `pip install 'explab[envpool]'`)")
+            print("  (minigrid.backend=envpool needs `pip install 'explab[envpool]'`)")
     if what in ("all", "algos"):
-        print("algorithms: " + ", ".join(ALGORITHMS) + " (feed-forward or model.core=lstm)")
+        print("algorithms (algo=):")
+        for name, cls in LEARNERS.items():
+            print(f"  {name:10s} {cls.description}")
     if what in ("all", "intrinsic"):
-        print("intrinsic methods: " + ", ".join(INTRINSIC_METHODS))
+        print("intrinsic methods (intrinsic.method=): none (no bonus)")
+        for name, cls in METHODS.items():
+            print(f"  {name:10s} {cls.description}")
     if what in ("all", "presets"):
         print("presets:")
         for name, text in DESCRIPTIONS.items():
@@ -94,9 +111,20 @@ def _cmd_list(args: argparse.Namespace) -> None:
 
 
 def _cmd_demo(args: argparse.Namespace) -> None:
+    import inspect
+
     from explab.experiments.demo import run_demo
 
-    run_demo(run_root=args.run_root, out_dir=Path(args.out), overrides=args.overrides)
+    kwargs = {"fresh": args.fresh} if "fresh" in inspect.signature(run_demo).parameters else {}
+    run_demo(run_root=args.run_root, out_dir=Path(args.out), overrides=args.overrides, **kwargs)
+
+
+def _cmd_render(args: argparse.Namespace) -> None:
+    from explab.training.loading import render_episodes
+
+    out = render_episodes(args.path, args.out, episodes=args.episodes, deterministic=args.deterministic,
+                          fps=args.fps, max_steps=args.max_steps, seed=args.seed)
+    print(f"{args.out}: {int(out['frames'])} frames, mean return {out['return']:.3f}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -107,7 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("source", nargs="?", help="preset name (see `explab list presets`) or a YAML file")
     p.add_argument("overrides", nargs="*", help="key=value, e.g. ppo.lr=3e-4 env.num_envs=16")
     p.add_argument("--run-dir", help="where to write the run (default runs/<name>/seed_<seed>)")
-    p.add_argument("--resume", metavar="RUN_DIR", help="continue an interrupted run")
+    p.add_argument("--resume", metavar="RUN_DIR",
+                   help="continue an interrupted run, or extend a finished one with total_steps=")
+    p.add_argument("--import", dest="imports", action="append", metavar="MODULE",
+                   help="a module or .py file that registers a suite, learner or bonus of your own")
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("eval", help="evaluate a run directory or checkpoint")
@@ -125,11 +156,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("list", help="environments, algorithms, intrinsic methods, presets")
     p.add_argument("what", nargs="?", default="all", choices=["all", "envs", "algos", "intrinsic", "presets"])
+    p.add_argument("--import", dest="imports", action="append", metavar="MODULE")
     p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser("render", help="record episodes of a trained policy as a GIF or MP4")
+    p.add_argument("path", help="a run directory or checkpoint")
+    p.add_argument("--out", required=True, help="FILE.gif or FILE.mp4")
+    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--deterministic", action="store_true", help="greedy actions")
+    p.add_argument("--fps", type=int, default=15)
+    p.add_argument("--max-steps", type=int, default=2_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("demo", help="train PPO and PPO + RND on a sparse-reward task and plot them")
     p.add_argument("--run-root", default="runs/demo")
     p.add_argument("--out", default="runs/demo/plots")
+    p.add_argument("--fresh", action="store_true", help="delete this invocation's earlier runs first")
     p.add_argument("overrides", nargs="*", help="key=value for both runs, e.g. total_steps=100000")
     p.set_defaults(func=_cmd_demo)
     return parser

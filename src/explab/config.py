@@ -7,28 +7,24 @@ unknown choice raises one :class:`ConfigError` that names the key and what it ac
 
 from __future__ import annotations
 
+import copy
 import dataclasses
-import difflib
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Union, get_args, get_origin
+from typing import Any, ClassVar, Literal, Union, get_args, get_origin
 
 import yaml
 
 from explab.errors import ConfigError
 
-ObsMode = Literal["symbolic", "rgb", "full", "full_rgb"]
-
 
 @dataclass
 class EnvConfig:
+    """What every suite shares; a suite's own keys live in its section (``minigrid.``, ``gym.``)."""
+
     id: str = "minigrid:MiniGrid-DoorKey-5x5-v0"
-    obs: ObsMode = "symbolic"
-    # Reset every episode with this seed so the layout never changes (the thesis uses 1).
-    # None draws a fresh layout per episode.
-    layout_seed: int | None = 1
     num_envs: int = 8
     # "split": a block of envs in this process and one in each of num_workers worker
     # processes, stepped at the same time (explab.envs.workers); "async": Gymnasium's
@@ -36,14 +32,7 @@ class EnvConfig:
     vectorization: Literal["sync", "async", "split"] = "sync"
     # Worker processes for vectorization=split; None: one per usable core beyond the first.
     num_workers: int | None = None
-    # "envpool" steps built-in MiniGrid ids in C++ (symbolic only, its own layouts per seed).
-    backend: Literal["gymnasium", "envpool"] = "gymnasium"
-    # How the rgb view is drawn: "atlas" paints the whole batch from the symbolic view with a
-    # tile atlas of minigrid's own tiles (identical pixels, tested); "minigrid" calls its
-    # renderer once per env and step. full_rgb always uses minigrid's renderer.
-    render: Literal["minigrid", "atlas"] = "atlas"
     max_episode_steps: int | None = None
-    tile_size: int = 8
 
 
 @dataclass
@@ -52,50 +41,57 @@ class ModelConfig:
     hidden: list[int] = field(default_factory=lambda: [64, 64])
     core: Literal["ff", "lstm"] = "ff"
     lstm_hidden: int = 128
+    # Box actions: the Gaussian head's learned, state-independent log-std starts here.
+    log_std_init: float = 0.0
+
+
+class _Sectioned:
+    """A config node whose sections include those of registered components.
+
+    ``_registry`` names the registry (in :mod:`explab.registry`) whose components' config
+    classes become sections of this node: every registered section is present, with its
+    defaults, and reads as an attribute (``cfg.ppo.lr``, ``cfg.intrinsic.rnd.lr``)."""
+
+    _registry: ClassVar[str]
+
+    def __post_init__(self) -> None:
+        for name, cls in _section_classes(type(self)).items():
+            self.sections.setdefault(name, cls())
+
+    def __getattr__(self, name: str) -> Any:
+        extra = self.__dict__.get("sections")
+        if extra is not None and name in extra:
+            return extra[name]
+        raise AttributeError(
+            f"'{type(self).__name__}' has no section '{name}'. Is its component registered?"
+        )
+
+
+def _registered_sections(registry: str) -> dict[str, type]:
+    from explab import registry as reg
+
+    reg.load_components()
+    return getattr(reg, registry).sections()
 
 
 @dataclass
-class PPOConfig:
-    num_steps: int = 128
-    lr: float = 2.5e-4
-    anneal_lr: bool = True
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    epochs: int = 4
-    num_minibatches: int = 4
-    clip_coef: float = 0.2
-    clip_vloss: bool = True
-    ent_coef: float = 0.01
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    norm_adv: bool = True
-    target_kl: float | None = None
-    # advantage = ext_coef * A_E + int_coef * A_I (Burda et al. 2018)
-    ext_coef: float = 1.0
-    int_coef: float = 0.0
-    int_gamma: float = 0.99
+class IntrinsicConfig(_Sectioned):
+    """What every intrinsic method shares: the trainer mixes, discounts and warms up all of
+    them the same way. A method's own keys are in its section (``intrinsic.rnd.``)."""
 
-
-@dataclass
-class RNDConfig:
-    lr: float = 1e-4
-    hidden: list[int] = field(default_factory=lambda: [256, 256])
-    embed_dim: int = 128
-    # Fraction of each batch the predictor trains on, so it does not overfit too fast.
-    update_proportion: float = 0.25
-    epochs: int = 4
-    num_minibatches: int = 4
-    # Random-action steps per environment that initialise the observation normaliser.
-    warmup_steps: int = 64
-    obs_clip: float = 5.0
-
-
-@dataclass
-class IntrinsicConfig:
+    _registry: ClassVar[str] = "METHODS"
     method: str = "none"
     # Divide the bonus by the running std of each environment's discounted intrinsic return.
     normalize: bool = True
-    rnd: RNDConfig = field(default_factory=RNDConfig)
+    # advantage = ext_coef * A_E + int_coef * A_I (Burda et al. 2018). Unset: 2 and 1 when a
+    # method is chosen (Burda et al.'s), so that a bonus counts by default; 1 and 0 without.
+    ext_coef: float | None = None
+    int_coef: float | None = None
+    gamma: float = 0.99
+    # Random-action steps per environment that initialise the bonus model's normalisers,
+    # for methods that want them. Unset: 50 rollouts' worth (Burda et al.'s 50 x 128).
+    warmup_steps: int | None = None
+    sections: dict[str, Any] = field(default_factory=dict, repr=False)
 
 
 @dataclass
@@ -107,28 +103,78 @@ class EvalConfig:
 
 
 @dataclass
-class Config:
+class Config(_Sectioned):
+    """The run. Learners (``ppo``, ``a2c``, ``dqn``) and suites (``minigrid``, ``gym``) add
+    their own sections; ``algo`` picks the learner, ``env.id``'s prefix the suite."""
+
+    _registry: ClassVar[str] = "LEARNERS+SUITES"
     name: str = "run"
     seed: int = 0
     total_steps: int = 100_000
+    algo: str = "ppo"
     device: str = "cpu"
     torch_threads: int = 1
     run_root: str = "runs"
     checkpoint_every_steps: int = 50_000
+    # Checkpoints kept besides latest.pt, so that one damaged file does not end a run.
+    keep_checkpoints: int = 3
     tensorboard: bool = True
     progress: bool = True
+    # Modules (or .py files) that register components of your own; a resume imports them too.
+    imports: list[str] = field(default_factory=list)
     env: EnvConfig = field(default_factory=EnvConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
-    ppo: PPOConfig = field(default_factory=PPOConfig)
     intrinsic: IntrinsicConfig = field(default_factory=IntrinsicConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    sections: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def suite(self) -> str:
+        from explab.envs.suite import split_env_id
+
+        return split_env_id(self.env.id)[0]
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return _to_dict(self)
+
+    @classmethod
+    def for_env(cls, **keys: Any) -> Config:
+        """A default config for one env: ``env.`` keys and the suite's own keys by name,
+        e.g. ``Config.for_env(id="minigrid:MiniGrid-Empty-5x5-v0", obs="rgb", num_envs=4)``."""
+        cfg = cls()
+        env_keys = {f.name for f in dataclasses.fields(EnvConfig)}
+        for key, value in keys.items():
+            if key in env_keys:
+                setattr(cfg.env, key, value)
+        section = getattr(cfg, cfg.suite)
+        for key, value in keys.items():
+            if key not in env_keys:
+                if not hasattr(section, key):
+                    raise ConfigError(f"unknown key '{key}' for env.* or {cfg.suite}.*")
+                setattr(section, key, value)
+        return cfg
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
+        if isinstance(data, dict) and isinstance(data.get("imports"), list):
+            from explab.registry import load_components
+
+            load_components([str(m) for m in data["imports"]])
         return _build(cls, data, prefix="")
+
+
+def _to_dict(obj: Any) -> Any:
+    """Nested plain dicts, registered sections flattened in beside the fixed fields."""
+    if not dataclasses.is_dataclass(obj):
+        return copy.deepcopy(obj)
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if f.name == "sections" and isinstance(obj, _Sectioned):
+            out.update({k: _to_dict(v) for k, v in value.items()})
+        else:
+            out[f.name] = _to_dict(value)
+    return out
 
 
 def _type_name(tp: Any) -> str:
@@ -232,28 +278,46 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
     raise ConfigError(f"config key '{key}': unsupported type {tp!r}")  # pragma: no cover
 
 
+def _section_classes(cls: type) -> dict[str, type]:
+    if not issubclass(cls, _Sectioned):
+        return {}
+    out: dict[str, type] = {}
+    for registry in cls._registry.split("+"):
+        out.update(_registered_sections(registry))
+    return out
+
+
 def _build(cls: type, data: Any, prefix: str) -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"config key '{prefix.rstrip('.') or '<root>'}' must be a mapping")
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = [k for k in data if k not in fields]
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "sections"}
+    sections = _section_classes(cls)
+    valid = [*fields, *sections]
+    unknown = [k for k in data if k not in fields and k not in sections]
     if unknown:
-        key = unknown[0]
-        close = difflib.get_close_matches(key, fields, n=1)
-        hint = f" Did you mean '{prefix}{close[0]}'?" if close else ""
+        from explab.registry import did_you_mean
+
         raise ConfigError(
-            f"unknown config key '{prefix}{key}'.{hint} Valid keys here: {', '.join(fields)}"
+            did_you_mean("config key", f"{prefix}{unknown[0]}", [f"{prefix}{k}" for k in valid],
+                         "Run `explab list` for algorithms and methods; a component of your "
+                         "own needs --import MODULE")
         )
-    kwargs = {}
+    kwargs: dict[str, Any] = {}
     for name, value in data.items():
+        if name in sections:
+            continue
         tp = hints[name]
         if dataclasses.is_dataclass(tp):
             kwargs[name] = _build(tp, value, prefix=f"{prefix}{name}.")
         else:
             kwargs[name] = _coerce(tp, value, f"{prefix}{name}")
-    obj = cls(**kwargs)
-    return obj
+    if sections:
+        kwargs["sections"] = {
+            name: _build(sec, data.get(name, {}), prefix=f"{prefix}{name}.")
+            for name, sec in sections.items()
+        }
+    return cls(**kwargs)
 
 
 def _deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
@@ -299,42 +363,82 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def validate(cfg: Config) -> Config:
-    """Checks across keys that the types alone cannot express."""
-    from explab.envs import check_env_config
+def check_positive(values: dict[str, float | int | None]) -> None:
+    """One line per key that must be positive; ``None`` means unset and passes."""
+    for key, value in values.items():
+        if value is not None and value <= 0:
+            raise ConfigError(f"config key '{key}' must be positive, got {value}")
 
-    check_env_config(cfg.env)
-    positive = {
+
+def validate(cfg: Config) -> Config:
+    """Checks across keys that the types alone cannot express. The common ones are here; the
+    suite, the learner and the intrinsic method check their own sections (each section
+    dataclass may define ``check(cfg)``), and fill in the defaults that depend on others."""
+    from explab.registry import LEARNERS, METHODS, SUITES
+
+    check_positive({
         "total_steps": cfg.total_steps,
         "env.num_envs": cfg.env.num_envs,
-        "ppo.num_steps": cfg.ppo.num_steps,
-        "ppo.epochs": cfg.ppo.epochs,
-        "ppo.num_minibatches": cfg.ppo.num_minibatches,
+        "env.num_workers": cfg.env.num_workers,
         "eval.episodes": cfg.eval.episodes,
         "eval.num_envs": cfg.eval.num_envs,
         "torch_threads": cfg.torch_threads,
-    }
-    if cfg.env.num_workers is not None:
-        positive["env.num_workers"] = cfg.env.num_workers
-    for key, value in positive.items():
-        if value <= 0:
-            raise ConfigError(f"config key '{key}' must be positive, got {value}")
-    batch = cfg.env.num_envs * cfg.ppo.num_steps
-    if cfg.model.core == "lstm":
-        if cfg.env.num_envs % cfg.ppo.num_minibatches:
-            raise ConfigError(
-                f"config key 'ppo.num_minibatches' ({cfg.ppo.num_minibatches}) must divide "
-                f"env.num_envs ({cfg.env.num_envs}) for an LSTM policy, which trains on whole "
-                "sequences per environment"
-            )
-    elif batch % cfg.ppo.num_minibatches:
-        raise ConfigError(
-            f"config key 'ppo.num_minibatches' ({cfg.ppo.num_minibatches}) must divide the batch "
-            f"env.num_envs * ppo.num_steps = {batch}"
-        )
-    if not 0.0 < cfg.intrinsic.rnd.update_proportion <= 1.0:
-        raise ConfigError("config key 'intrinsic.rnd.update_proportion' must lie in (0, 1]")
+        "keep_checkpoints": cfg.keep_checkpoints,
+    })
+    check_device(cfg.device)
+    suite = SUITES.get_or_raise(cfg.suite)
+    learner = LEARNERS.get_or_raise(cfg.algo)
+    method = None if cfg.intrinsic.method == "none" else METHODS.get_or_raise(cfg.intrinsic.method)
+    ic = cfg.intrinsic
+    if ic.ext_coef is None:
+        ic.ext_coef = 1.0 if method is None else 2.0
+    if ic.int_coef is None:
+        ic.int_coef = 0.0 if method is None else 1.0
+    for component, section in ((suite, cfg.suite), (learner, cfg.algo)):
+        if getattr(component, "config_class", None) is not None:
+            _check_section(getattr(cfg, section), cfg)
+    if ic.warmup_steps is None:
+        ic.warmup_steps = 50 * int(getattr(getattr(cfg, cfg.algo, None), "num_steps", 128))
+    check_positive({"intrinsic.warmup_steps": ic.warmup_steps or None})
+    if method is not None and getattr(method, "config_class", None) is not None:
+        _check_section(getattr(ic, ic.method), cfg)
     return cfg
+
+
+def _check_section(section: Any, cfg: Config) -> None:
+    check = getattr(section, "check", None)
+    if check is not None:
+        check(cfg)
+
+
+def check_device(device: str) -> None:
+    import torch
+
+    kind = device.split(":", 1)[0]
+    if kind not in ("cpu", "cuda"):
+        raise ConfigError(f"config key 'device': '{device}' is not a device. Use cpu, cuda or cuda:N")
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(
+            f"config key 'device': {device} was asked for, but torch sees no CUDA GPU here "
+            f"(torch {torch.__version__}). Use device=cpu, or a machine and torch build with CUDA"
+        )
+
+
+#: Keys a resume may change: they leave what is computed alone (total_steps extends the run).
+RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps")
+
+
+def resume_overrides(saved: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """A saved config with the overrides a resume accepts; one line naming any other."""
+    given = parse_overrides(overrides)
+    refused = [k for k in given if k not in RESUME_KEYS or isinstance(given[k], dict)]
+    if refused:
+        raise ConfigError(
+            f"--resume cannot change {', '.join(repr(k) for k in refused)}: it would change what the "
+            f"run computes. A resume accepts {', '.join(RESUME_KEYS)}; for anything else start a new "
+            "run (another name= or seed=)"
+        )
+    return _deep_merge(saved, given)
 
 
 def build_config(

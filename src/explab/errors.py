@@ -11,3 +11,7 @@ class ConfigError(ExplabError):
 
 class CheckpointError(ExplabError):
     """A checkpoint is missing, truncated or from an incompatible run."""
+
+
+class DivergenceError(ExplabError):
+    """Training produced NaN or Inf (a loss, a bonus or the weights)."""

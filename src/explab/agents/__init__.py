@@ -1,8 +1,11 @@
-"""Learners: actor-critic policies and the PPO update."""
+"""Learners: importing this registers the built-in ones (ppo, a2c, dqn, random)."""
 
+from explab.agents.a2c import A2C
+from explab.agents.base import ActorCriticLearner, Learner
+from explab.agents.dqn import DQN
 from explab.agents.policy import ActorCritic
 from explab.agents.ppo import PPO
+from explab.agents.random_agent import RandomAgent
+from explab.registry import LEARNERS
 
-ALGORITHMS = ("ppo",)
-
-__all__ = ["ALGORITHMS", "PPO", "ActorCritic"]
+__all__ = ["A2C", "DQN", "LEARNERS", "PPO", "ActorCritic", "ActorCriticLearner", "Learner", "RandomAgent"]

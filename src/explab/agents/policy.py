@@ -1,34 +1,33 @@
-"""Actor-critic with an optional LSTM core and two value heads (extrinsic and intrinsic)."""
+"""Actor-critic with an optional LSTM core, a head chosen from the action space, and two
+value heads (extrinsic and intrinsic)."""
 
 from __future__ import annotations
 
 import gymnasium as gym
+import numpy as np
 import torch
 from torch import nn
 
 from explab.config import ModelConfig
 from explab.nets import LSTMCore, build_encoder, layer_init
+from explab.nets.heads import build_head
 
 State = tuple[torch.Tensor, torch.Tensor] | None
 
 
 class ActorCritic(nn.Module):
-    """One network for every intrinsic method: the intrinsic value head is always there and
-    simply trains on zeros when no bonus is used, so checkpoints keep one shape."""
+    """One network for every intrinsic method: the intrinsic value head is always built, so
+    checkpoints keep one shape, and it is trained only when a bonus is used."""
 
-    def __init__(
-        self, obs_space: gym.spaces.Box, action_space: gym.spaces.Discrete, cfg: ModelConfig, pixels: bool
-    ) -> None:
+    def __init__(self, obs_space: gym.spaces.Box, action_space: gym.Space, cfg: ModelConfig, pixels: bool) -> None:
         super().__init__()
-        if not isinstance(action_space, gym.spaces.Discrete):
-            raise TypeError(f"ActorCritic needs a Discrete action space, got {action_space}")
         self.encoder = build_encoder(cfg.encoder, tuple(obs_space.shape), cfg.hidden, pixels)
         feat = self.encoder.out_dim
         self.core: LSTMCore | None = None
         if cfg.core == "lstm":
             self.core = LSTMCore(feat, cfg.lstm_hidden)
             feat = cfg.lstm_hidden
-        self.actor = layer_init(nn.Linear(feat, int(action_space.n)), gain=0.01)
+        self.actor = build_head(feat, action_space, cfg.log_std_init)
         self.critic_ext = layer_init(nn.Linear(feat, 1), gain=1.0)
         self.critic_int = layer_init(nn.Linear(feat, 1), gain=1.0)
 
@@ -53,18 +52,8 @@ class ActorCritic(nn.Module):
         """One step for N envs: action, log-prob, V_ext, V_int, next state."""
         feat, state = self._features(obs.unsqueeze(0), starts.unsqueeze(0), state)
         feat = feat[0]
-        logp_all = torch.log_softmax(self.actor(feat), dim=-1)
-        if deterministic:
-            action = logp_all.argmax(-1)
-        else:
-            action = torch.multinomial(logp_all.exp(), 1).squeeze(-1)
-        return (
-            action,
-            logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1),
-            self.critic_ext(feat).squeeze(-1),
-            self.critic_int(feat).squeeze(-1),
-            state,
-        )
+        action, logp = self.actor.sample(feat, deterministic)
+        return action, logp, self.critic_ext(feat).squeeze(-1), self.critic_int(feat).squeeze(-1), state
 
     def values(self, obs: torch.Tensor, starts: torch.Tensor, state: State) -> tuple[torch.Tensor, torch.Tensor]:
         feat, _ = self._features(obs.unsqueeze(0), starts.unsqueeze(0), state)
@@ -76,12 +65,8 @@ class ActorCritic(nn.Module):
         """For [T, B] sequences (T = 1 for a shuffled feed-forward minibatch): log-prob,
         entropy, V_ext, V_int, each [T, B]."""
         feat, _ = self._features(obs, starts, state)
-        logp_all = torch.log_softmax(self.actor(feat), dim=-1)
-        # By hand rather than torch.distributions.Categorical: the same numbers without its
-        # argument checks, which cost more than the small network itself at these sizes.
-        return (
-            logp_all.gather(-1, actions.unsqueeze(-1)).squeeze(-1),
-            -(logp_all.exp() * logp_all).sum(-1),
-            self.critic_ext(feat).squeeze(-1),
-            self.critic_int(feat).squeeze(-1),
-        )
+        logp, ent = self.actor.log_prob_entropy(feat, actions)
+        return logp, ent, self.critic_ext(feat).squeeze(-1), self.critic_int(feat).squeeze(-1)
+
+    def env_action(self, action: torch.Tensor) -> np.ndarray:
+        return self.actor.env_action(action)

@@ -2,54 +2,80 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
 
-from explab.agents.policy import ActorCritic, State
-from explab.config import PPOConfig
-from explab.core.advantage import gae
+from explab.agents.base import ActorCriticLearner
+from explab.agents.policy import State
 from explab.core.optim import adam
 from explab.core.rollout import RolloutBuffer
+from explab.errors import ConfigError
+from explab.registry import LEARNERS
 
 
-class PPO:
-    """The learner: advantages from a filled :class:`RolloutBuffer`, then epochs of minibatch
-    updates. The intrinsic stream is non-episodic (Burda et al. 2018): its advantages ignore
-    episode ends, and ``advantage = ext_coef * A_E + int_coef * A_I``."""
+@dataclass
+class PPOConfig:
+    num_steps: int = 128
+    lr: float = 2.5e-4
+    anneal_lr: bool = True
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    epochs: int = 4
+    num_minibatches: int = 4
+    clip_coef: float = 0.2
+    clip_vloss: bool = True
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    norm_adv: bool = True
+    target_kl: float | None = None
 
-    def __init__(self, policy: ActorCritic, cfg: PPOConfig, use_intrinsic: bool, seed: int = 0) -> None:
-        self.policy = policy
-        self.cfg = cfg
-        self.use_intrinsic = use_intrinsic
-        self.optimizer = adam(policy.parameters(), lr=cfg.lr, eps=1e-5)
-        self.rng = np.random.default_rng(seed)
+    def check(self, cfg: Any) -> None:
+        from explab.config import check_positive
 
-    def set_lr_fraction(self, frac: float) -> None:
-        for group in self.optimizer.param_groups:
-            group["lr"] = self.cfg.lr * frac
+        check_positive({"ppo.num_steps": self.num_steps, "ppo.epochs": self.epochs,
+                        "ppo.num_minibatches": self.num_minibatches})
+        check_minibatches("ppo", self.num_minibatches, self.num_steps, cfg)
 
-    def compute_advantages(self, buf: RolloutBuffer, last_ext: torch.Tensor, last_int: torch.Tensor) -> None:
-        cfg = self.cfg
-        adv_e, buf.returns_ext = gae(
-            buf.rewards, buf.values_ext, last_ext, buf.terminated, buf.truncated,
-            buf.final_values_ext, cfg.gamma, cfg.gae_lambda,
-        )
-        buf.advantages = cfg.ext_coef * adv_e
-        if self.use_intrinsic:
-            never = torch.zeros_like(buf.rewards)
-            adv_i, buf.returns_int = gae(
-                buf.int_rewards, buf.values_int, last_int, never, never, never,
-                cfg.int_gamma, cfg.gae_lambda,
+
+def check_minibatches(section: str, k: int, num_steps: int, cfg: Any) -> None:
+    N = cfg.env.num_envs
+    if cfg.model.core == "lstm":
+        if N % k:
+            raise ConfigError(
+                f"config key '{section}.num_minibatches' ({k}) must divide env.num_envs ({N}) "
+                "for an LSTM policy, which trains on whole sequences per environment"
             )
-            buf.advantages = buf.advantages + cfg.int_coef * adv_i
+    elif (N * num_steps) % k:
+        raise ConfigError(
+            f"config key '{section}.num_minibatches' ({k}) must divide the batch "
+            f"env.num_envs * {section}.num_steps = {N * num_steps}"
+        )
+
+
+@LEARNERS.register()
+class PPO(ActorCriticLearner):
+    """Advantages from a filled rollout, then epochs of clipped minibatch updates."""
+
+    name = "ppo"
+    config_class = PPOConfig
+    description = "PPO (Schulman et al. 2017), feed-forward or model.core=lstm; Discrete or Box actions"
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Any, pixels: bool,
+                 use_intrinsic: bool, int_episodic: bool = False) -> None:
+        super().__init__(obs_space, action_space, cfg, pixels, use_intrinsic, int_episodic)
+        self.optimizer = adam(self.policy.parameters(), lr=self.section.lr, eps=1e-5)
+        self.rng = np.random.default_rng(cfg.seed)
 
     def _minibatches(self, T: int, N: int) -> list[tuple[slice | torch.Tensor, torch.Tensor]]:
         """Index sets into the [T, N] rollout. Feed-forward: random transitions. Recurrent:
         whole per-environment sequences, so the LSTM sees its history."""
-        k = self.cfg.num_minibatches
+        k = self.section.num_minibatches
         if self.policy.recurrent:
             envs = self.rng.permutation(N)
             return [(slice(None), torch.from_numpy(c)) for c in np.array_split(envs, k)]
@@ -57,23 +83,25 @@ class PPO:
         return [(chunk // N, chunk % N) for chunk in torch.chunk(flat, k)]
 
     def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
-        cfg, policy = self.cfg, self.policy
+        cfg, policy = self.section, self.policy
         T, N = buf.num_steps, buf.num_envs
         obs = buf.obs[:-1]
         starts = buf.episode_starts[:-1]
+        vclip = cfg.clip_coef if cfg.clip_vloss else None
         stats: dict[str, list[torch.Tensor]] = {k: [] for k in ("pg", "v_ext", "v_int", "ent", "kl", "clip")}
         for _epoch in range(cfg.epochs):
             stop = False
             for t_idx, e_idx in self._minibatches(T, N):
+                e_idx = e_idx.to(self.device)
                 if policy.recurrent:
                     sel = (slice(None), e_idx)
                     state = (state0[0][:, e_idx], state0[1][:, e_idx])
                     mb_obs, mb_starts = obs[sel], starts[sel]
                 else:
-                    sel = (t_idx, e_idx)
+                    sel = (t_idx.to(self.device), e_idx)
                     state = None
                     mb_obs, mb_starts = obs[sel].unsqueeze(0), starts[sel].unsqueeze(0)
-                mb_act = buf.actions[sel].reshape(mb_obs.shape[:2])
+                mb_act = buf.actions[sel].reshape(*mb_obs.shape[:2], *buf.actions.shape[2:])
                 logp, ent, v_ext, v_int = policy.evaluate(mb_obs, mb_act, mb_starts, state)
                 shape = logp.shape
                 old_logp = buf.logprobs[sel].reshape(shape)
@@ -85,11 +113,11 @@ class PPO:
                 pg_loss = torch.max(
                     -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
                 ).mean()
-                v_loss_ext = self._value_loss(v_ext, buf.values_ext[sel].reshape(shape), buf.returns_ext[sel].reshape(shape))
+                v_loss_ext = self.value_loss(v_ext, buf.values_ext[sel].reshape(shape), buf.returns_ext[sel].reshape(shape), vclip)
                 loss = pg_loss - cfg.ent_coef * ent.mean() + cfg.vf_coef * v_loss_ext
-                v_loss_int = torch.zeros(())
+                v_loss_int = torch.zeros((), device=self.device)
                 if self.use_intrinsic:
-                    v_loss_int = self._value_loss(v_int, buf.values_int[sel].reshape(shape), buf.returns_int[sel].reshape(shape))
+                    v_loss_int = self.value_loss(v_int, buf.values_int[sel].reshape(shape), buf.returns_int[sel].reshape(shape), vclip)
                     loss = loss + cfg.vf_coef * v_loss_int
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
@@ -113,15 +141,11 @@ class PPO:
         out["ppo/clip_frac"] = float(torch.stack(stats["clip"]).mean())
         return out
 
-    def _value_loss(self, v: torch.Tensor, old_v: torch.Tensor, ret: torch.Tensor) -> torch.Tensor:
-        if not self.cfg.clip_vloss:
-            return 0.5 * ((v - ret) ** 2).mean()
-        clipped = old_v + (v - old_v).clamp(-self.cfg.clip_coef, self.cfg.clip_coef)
-        return 0.5 * torch.max((v - ret) ** 2, (clipped - ret) ** 2).mean()
-
     def state_dict(self) -> dict[str, Any]:
-        return {"optimizer": self.optimizer.state_dict(), "rng": self.rng.bit_generator.state}
+        return {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "rng": self.rng.bit_generator.state}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.rng.bit_generator.state = state["rng"]

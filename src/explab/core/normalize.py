@@ -59,15 +59,18 @@ class DiscountedReturnNormalizer:
         self.returns = torch.zeros(num_envs, dtype=torch.float64)
         self.rms = RunningMeanStd(())
 
-    def __call__(self, rewards: torch.Tensor) -> torch.Tensor:
-        """Update the statistics with ``rewards`` [T, N] and return them normalised."""
+    def __call__(self, rewards: torch.Tensor, valid: torch.Tensor | None = None) -> torch.Tensor:
+        """Update the statistics with ``rewards`` [T, N] and return them normalised. Where
+        ``valid`` is 0 there is no reward: it counts as 0 and stays out of the statistics."""
+        if valid is not None:
+            rewards = rewards * valid
         discounted = torch.empty(rewards.shape, dtype=torch.float64)
         running = self.returns
         for t in range(rewards.shape[0]):
             running = running * self.gamma + rewards[t].to(torch.float64)
             discounted[t] = running
         self.returns = running
-        self.rms.update(discounted.reshape(-1))
+        self.rms.update(discounted.reshape(-1) if valid is None else discounted[valid.bool()])
         return (rewards / torch.sqrt(self.rms.var + 1e-8)).to(rewards.dtype)
 
     def state_dict(self) -> dict[str, Any]:

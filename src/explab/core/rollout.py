@@ -18,8 +18,10 @@ class Transitions:
     without materialising a second copy of the rollout's observations, which for pixels would
     double the rollout's memory; :attr:`next_obs` builds the whole ``[T, N, ...]`` tensor for
     methods that want it. ``episode_starts[t]`` is 1 where ``obs[t]`` opens an episode.
-    ``env_state`` holds per-environment state a method keeps across rollouts (a recurrent
-    belief, an episodic memory), keyed by the method.
+    ``actions`` are in the env's own space: ``[T, N]`` indices for Discrete, ``[T, N, A]``
+    floats for Box (the policy's unclipped sample). A method that keeps per-environment state
+    across rollouts (a recurrent belief, an episodic memory) holds it itself, resets an env's
+    part where ``episode_starts`` says, and saves it in its ``state_dict``.
     """
 
     obs: torch.Tensor
@@ -28,7 +30,6 @@ class Transitions:
     dones: torch.Tensor | None
     successors: torch.Tensor | None = None
     finals: dict[tuple[int, int], torch.Tensor] = field(default_factory=dict)
-    env_state: dict[str, Any] | None = None
     next_obs_given: torch.Tensor | None = None
 
     @classmethod
@@ -82,16 +83,20 @@ class RolloutBuffer:
         obs_shape: tuple[int, ...],
         obs_dtype: torch.dtype,
         device: torch.device | str = "cpu",
+        action_shape: tuple[int, ...] = (),
+        action_dtype: torch.dtype = torch.long,
     ) -> None:
         T, N = num_steps, num_envs
         self.num_steps, self.num_envs = T, N
         kw: dict[str, Any] = {"device": device}
         # obs[T] is the observation after the last step, the start of the next rollout.
         self.obs = torch.zeros((T + 1, N, *obs_shape), dtype=obs_dtype, **kw)
-        self.actions = torch.zeros((T, N), dtype=torch.long, **kw)
+        self.actions = torch.zeros((T, N, *action_shape), dtype=action_dtype, **kw)
         self.logprobs = torch.zeros((T, N), **kw)
         self.rewards = torch.zeros((T, N), **kw)
         self.int_rewards = torch.zeros((T, N), **kw)
+        # 0 where the intrinsic method gave no valid bonus (e.g. SGEM's first steps).
+        self.int_valid = torch.ones((T, N), **kw)
         self.terminated = torch.zeros((T, N), **kw)
         self.truncated = torch.zeros((T, N), **kw)
         self.episode_starts = torch.zeros((T + 1, N), **kw)
@@ -118,7 +123,7 @@ class RolloutBuffer:
         """Successor observations with episode ends patched to their true final observation."""
         return self.transitions().next_obs
 
-    def transitions(self, env_state: dict[str, Any] | None = None) -> Transitions:
+    def transitions(self) -> Transitions:
         return Transitions(
             obs=self.obs[:-1],
             actions=self.actions,
@@ -126,5 +131,19 @@ class RolloutBuffer:
             dones=self.dones,
             successors=self.obs[1:],
             finals=dict(self.final_obs),
-            env_state=env_state,
         )
+
+    _TENSORS = ("obs", "actions", "logprobs", "rewards", "int_rewards", "int_valid", "terminated",
+                "truncated", "episode_starts", "values_ext", "values_int", "final_values_ext",
+                "advantages", "returns_ext", "returns_int")
+
+    def to(self, device: torch.device | str) -> RolloutBuffer:
+        """This rollout on ``device``, moved once per update (itself where it already is)."""
+        if torch.device(device) == self.obs.device:
+            return self
+        out = object.__new__(RolloutBuffer)
+        out.__dict__.update(self.__dict__)
+        for name in self._TENSORS:
+            setattr(out, name, getattr(self, name).to(device))
+        out.final_obs = {k: v.to(device) for k, v in self.final_obs.items()}
+        return out

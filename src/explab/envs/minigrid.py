@@ -3,10 +3,18 @@
 from __future__ import annotations
 
 import pickle
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
+
+from explab.envs.probe import GridProbe, Probe
+from explab.envs.suite import Suite, split_env_id, vectorize
+from explab.errors import ConfigError
+from explab.registry import SUITES
 
 OBS_MODES = ("symbolic", "rgb", "full", "full_rgb")
 
@@ -98,6 +106,7 @@ def make_minigrid(
     layout_seed: int | None = 1,
     max_episode_steps: int | None = None,
     tile_size: int = 8,
+    render_mode: str | None = None,
 ) -> gym.Env:
     import minigrid  # noqa: F401
     from minigrid.wrappers import (
@@ -107,7 +116,9 @@ def make_minigrid(
         RGBImgPartialObsWrapper,
     )
 
-    kwargs = {} if max_episode_steps is None else {"max_steps": max_episode_steps}
+    kwargs: dict[str, Any] = {} if max_episode_steps is None else {"max_steps": max_episode_steps}
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
     env = gym.make(env_id, **kwargs)
     if obs == "rgb":
         env = RGBImgPartialObsWrapper(env, tile_size=tile_size)
@@ -117,3 +128,104 @@ def make_minigrid(
         env = RGBImgObsWrapper(env, tile_size=tile_size)
     env = ImgObsWrapper(env)
     return MiniGridAdapter(env, layout_seed=layout_seed)
+
+
+@dataclass
+class MiniGridConfig:
+    """The ``minigrid.`` section."""
+
+    obs: Literal["symbolic", "rgb", "full", "full_rgb"] = "symbolic"
+    # An int resets every episode with that seed, so the layout never changes (the thesis
+    # uses 1); None draws a new layout every episode, as MiniGrid's benchmarks do.
+    layout_seed: int | None = None
+    # "envpool" steps built-in MiniGrid ids in C++ (symbolic only, its own layouts per seed).
+    backend: Literal["gymnasium", "envpool"] = "gymnasium"
+    # How the rgb view is drawn: "atlas" paints the whole batch from the symbolic view with a
+    # tile atlas of minigrid's own tiles (identical pixels, tested); "minigrid" calls its
+    # renderer once per env and step. full_rgb always uses minigrid's renderer.
+    render: Literal["minigrid", "atlas"] = "atlas"
+    tile_size: int = 8
+
+    def check(self, cfg: Any) -> None:
+        if self.backend == "envpool" and not (
+            self.obs == "symbolic" or (self.obs == "rgb" and self.render == "atlas")
+        ):
+            raise ConfigError(
+                f"config key 'minigrid.obs': envpool's MiniGrid gives the symbolic view only, so "
+                f"minigrid.obs={self.obs} with minigrid.render={self.render} cannot run on it. Use "
+                "minigrid.obs=symbolic, or minigrid.obs=rgb with minigrid.render=atlas, or "
+                "minigrid.backend=gymnasium"
+            )
+
+
+def env_factory(cfg: Any, render_mode: str | None = None, obs: str | None = None) -> Callable[[], gym.Env]:
+    """A picklable zero-argument constructor, as vector envs need."""
+    mg = cfg.minigrid
+    return partial(
+        make_minigrid,
+        split_env_id(cfg.env.id)[1],
+        obs=obs or mg.obs,
+        layout_seed=mg.layout_seed,
+        max_episode_steps=cfg.env.max_episode_steps,
+        tile_size=mg.tile_size,
+        render_mode=render_mode,
+    )
+
+
+@SUITES.register()
+class MiniGridSuite(Suite):
+    """Gymnasium MiniGrid and BabyAI; envpool's C++ MiniGrid as a second backend."""
+
+    name = "minigrid"
+    config_class = MiniGridConfig
+    description = "any Gymnasium MiniGrid / BabyAI id"
+
+    def ids(self, cfg: Any = None) -> list[str]:
+        backend = cfg.minigrid.backend if cfg is not None else "gymnasium"
+        if backend == "envpool":
+            try:
+                from explab.envs.envpool_backend import registered_ids as envpool_ids
+            except ImportError:
+                raise ConfigError(
+                    "config key 'minigrid.backend': envpool is not installed. Install it with "
+                    "`pip install 'explab[envpool]'`, or use minigrid.backend=gymnasium"
+                ) from None
+            return envpool_ids()
+        return registered_ids()
+
+    def where(self, cfg: Any) -> str:
+        return " on the envpool backend" if cfg.minigrid.backend == "envpool" else ""
+
+    def pixels(self, cfg: Any) -> bool:
+        return cfg.minigrid.obs in ("rgb", "full_rgb")
+
+    def snapshot(self, cfg: Any) -> bool:
+        return cfg.minigrid.backend == "gymnasium"
+
+    def make_vector_env(self, cfg: Any, num_envs: int, mode: str | None = None) -> gym.vector.VectorEnv:
+        mg = cfg.minigrid
+        # With the atlas, the envs step on the symbolic view and the whole batch's pixels are
+        # painted from it in one gather (the same pixels as minigrid's renderer, tested).
+        atlas = mg.render == "atlas" and mg.obs == "rgb"
+        if mg.backend == "envpool":
+            from explab.envs.envpool_backend import EnvpoolMiniGrid
+
+            # envpool runs its own C++ threads: env.vectorization does not apply.
+            venv: gym.vector.VectorEnv = EnvpoolMiniGrid(
+                split_env_id(cfg.env.id)[1], num_envs, layout_seed=mg.layout_seed,
+                max_episode_steps=cfg.env.max_episode_steps,
+            )
+        else:
+            fn = env_factory(cfg, obs="symbolic" if atlas else None)
+            venv = vectorize([fn] * num_envs, mode or cfg.env.vectorization, cfg.env.num_workers)
+        if atlas:
+            from explab.envs.atlas import AtlasPixels
+
+            venv = AtlasPixels(venv, tile_size=mg.tile_size, view="partial")
+        return venv
+
+    def make_env(self, cfg: Any, render_mode: str | None = None) -> gym.Env:
+        return env_factory(cfg, render_mode=render_mode)()
+
+    def probe(self, cfg: Any, envs: gym.vector.VectorEnv) -> Probe | None:
+        return GridProbe(envs.call("layout")[0])

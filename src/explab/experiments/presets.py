@@ -18,7 +18,8 @@ _DEMO_ENV = "minigrid:MiniGrid-MultiRoom-N4-S5-v1"
 
 _DEMO_COMMON: dict[str, Any] = {
     "total_steps": 300_000,
-    "env": {"id": _DEMO_ENV, "obs": "symbolic", "layout_seed": 1, "num_envs": 16},
+    "env": {"id": _DEMO_ENV, "num_envs": 16},
+    "minigrid": {"obs": "symbolic", "layout_seed": 1},
     "ppo": {"num_steps": 128, "lr": 5e-4, "ent_coef": 0.01, "num_minibatches": 4, "epochs": 4},
     "eval": {"every_steps": 25_000, "episodes": 50, "num_envs": 10},
 }
@@ -27,14 +28,15 @@ _DEMO_COMMON: dict[str, Any] = {
 def _thesis(env_id: str, rnd: bool, steps: int = 800_000) -> dict[str, Any]:
     preset: dict[str, Any] = {
         "total_steps": steps,
-        "env": {"id": env_id, "obs": "rgb", "layout_seed": 1, "num_envs": 8},
+        "env": {"id": env_id, "num_envs": 8},
+        "minigrid": {"obs": "rgb", "layout_seed": 1},
         "model": {"encoder": "pixel_cnn", "hidden": [64, 64]},
         "ppo": {"gamma": 0.99, "gae_lambda": 0.95, "clip_coef": 0.2, "lr": 3e-4},
         "eval": {"every_steps": 20_000, "episodes": 50},
     }
     if rnd:
-        preset["intrinsic"] = {"method": "rnd", "rnd": {"lr": 1e-4, "hidden": [64, 64]}}
-        preset["ppo"].update({"ext_coef": 0.8, "int_coef": 0.2})
+        preset["intrinsic"] = {"method": "rnd", "ext_coef": 0.8, "int_coef": 0.2,
+                               "rnd": {"lr": 1e-4, "hidden": [64, 64]}}
     return preset
 
 
@@ -43,8 +45,8 @@ def _thesis(env_id: str, rnd: bool, steps: int = 800_000) -> dict[str, Any]:
 # on this backend, as envpool draws it from each env's own random stream.
 _FAST: dict[str, Any] = {
     "total_steps": 2_000_000,
-    "env": {"id": "minigrid:MiniGrid-DoorKey-6x6-v0", "backend": "envpool", "obs": "symbolic",
-            "layout_seed": None, "num_envs": 32},
+    "env": {"id": "minigrid:MiniGrid-DoorKey-6x6-v0", "num_envs": 32},
+    "minigrid": {"backend": "envpool", "obs": "symbolic", "layout_seed": None},
     "model": {"encoder": "mlp", "hidden": [64, 64]},
     "ppo": {"num_steps": 128, "lr": 5e-4, "num_minibatches": 4, "epochs": 4},
     "eval": {"every_steps": 100_000, "episodes": 50, "num_envs": 10},
@@ -55,17 +57,19 @@ PRESETS: dict[str, dict[str, Any]] = {
     "minigrid-rnd": {
         **_FAST,
         "name": "minigrid-rnd",
-        "intrinsic": {"method": "rnd", "rnd": {"hidden": [64, 64], "embed_dim": 64}},
-        "ppo": {**_FAST["ppo"], "int_coef": 0.5},
+        "intrinsic": {"method": "rnd", "ext_coef": 1.0, "int_coef": 0.5,
+                      "rnd": {"hidden": [64, 64], "embed_dim": 64}},
     },
     "demo-ppo": {**_DEMO_COMMON, "name": "demo-ppo"},
     "demo-rnd": {
         **_DEMO_COMMON,
         "name": "demo-rnd",
-        "intrinsic": {"method": "rnd"},
         # int_coef 1.0 (Burda et al.'s): with 0.5, one training seed in three never found the
-        # goal in 300k steps; with 1.0 seeds 0, 2 and 3 all solved it by 127k.
-        "ppo": {**_DEMO_COMMON["ppo"], "int_coef": 1.0},
+        # goal in 300k steps; with 1.0 seeds 0, 2 and 3 all solved it by 127k. The other
+        # settings are those the demo was measured with: ext_coef 1, 64 warm-up steps, a
+        # quarter of each batch for the predictor.
+        "intrinsic": {"method": "rnd", "ext_coef": 1.0, "int_coef": 1.0, "warmup_steps": 64,
+                      "rnd": {"update_proportion": 0.25}},
     },
     "thesis-multiroom-n6-ppo": {**_thesis("minigrid:MiniGrid-MultiRoom-N6-v0", False), "name": "thesis-multiroom-n6-ppo"},
     "thesis-multiroom-n6-rnd": {**_thesis("minigrid:MiniGrid-MultiRoom-N6-v0", True), "name": "thesis-multiroom-n6-rnd"},

@@ -1,38 +1,45 @@
-"""Intrinsic-reward methods behind one interface, looked up by name."""
+"""Intrinsic-reward methods behind one interface, looked up by name in :data:`METHODS`.
+
+A new bonus subclasses :class:`IntrinsicReward` and registers here (``METHODS["count"] =
+Count``, or ``@METHODS.register()``); its ``config_class`` becomes ``intrinsic.<name>.``.
+"""
 
 from __future__ import annotations
 
-import difflib
 from typing import Any
 
 import gymnasium as gym
 
-from explab.errors import ConfigError
-from explab.intrinsic.base import IntrinsicReward
-from explab.intrinsic.rnd import RND
+from explab.intrinsic.base import Bonus, IntrinsicReward
+from explab.registry import METHODS
 
-METHODS: dict[str, type[IntrinsicReward]] = {"rnd": RND}
-INTRINSIC_METHODS = ("none", *METHODS)
+
+def intrinsic_methods() -> tuple[str, ...]:
+    """``none`` and every registered method, read live (so later registrations count)."""
+    return ("none", *METHODS)
 
 
 def check_method(name: str) -> None:
-    if name not in INTRINSIC_METHODS:
-        close = difflib.get_close_matches(name, INTRINSIC_METHODS, n=1)
-        hint = f" Did you mean '{close[0]}'?" if close else ""
-        raise ConfigError(
-            f"config key 'intrinsic.method': unknown method '{name}'.{hint} "
-            f"Choices: {', '.join(INTRINSIC_METHODS)}"
-        )
+    if name != "none":
+        METHODS.get_or_raise(name)
 
 
 def make_intrinsic(
-    name: str, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any, pixels: bool = False
+    name: str, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any,
+    pixels: bool = False, device: str = "cpu",
 ) -> IntrinsicReward | None:
-    """``cfg`` is the whole IntrinsicConfig; each method reads its own section."""
+    """``cfg`` is the whole ``intrinsic.`` section; each method gets its own part."""
     check_method(name)
     if name == "none":
         return None
-    return METHODS[name](obs_space, action_space, num_envs, getattr(cfg, name), pixels=pixels)
+    cls = METHODS[name]
+    section = getattr(cfg, name) if cls.config_class is not None else None
+    return cls(obs_space, action_space, num_envs, section, pixels=pixels, device=device)
 
 
-__all__ = ["INTRINSIC_METHODS", "METHODS", "RND", "IntrinsicReward", "check_method", "make_intrinsic"]
+from explab.intrinsic.rnd import RND  # noqa: E402
+
+METHODS.setdefault("rnd", RND)
+
+__all__ = ["METHODS", "RND", "Bonus", "IntrinsicReward", "check_method", "intrinsic_methods",
+           "make_intrinsic"]

@@ -1,17 +1,32 @@
-"""The interface every intrinsic-reward method implements.
+"""The interface every intrinsic-reward method implements (version 2).
 
 A method sees whole rollouts as :class:`~explab.core.rollout.Transitions` (``[T, N]``
-tensors). ``compute`` scores each transition with the model as it is; ``update`` then trains
-the model on the same batch. The trainer calls :meth:`IntrinsicReward.process`, which does
-both in that order, so a bonus can never be computed by a model that is never trained.
-Scaling (by the running std of the discounted intrinsic return) happens outside, in the
-trainer, so every method gets it the same way.
+tensors, actions in the env's own space). ``compute`` scores each transition with the model
+as it is; ``update`` then trains the model on the same batch. The trainer calls
+:meth:`IntrinsicReward.score`, which does both in that order, so a bonus can never be
+computed by a model that is never trained.
+
+What a method may declare:
+
+- ``config_class``: a dataclass, its config section ``intrinsic.<name>.``;
+- ``needs_warmup``: feed it random-action observations first (:meth:`warmup`);
+- ``episodic``: its return stream is episodic, so its GAE is cut at episode ends (Episodic
+  Curiosity's is; RND's is not);
+- a validity mask: ``compute`` may return a :class:`Bonus` whose ``valid`` is 0 where there
+  is no bonus (SGEM's first δ steps of an episode); those steps get 0 and stay out of the
+  normaliser's statistics;
+- per-environment state (an episodic memory, a recurrent belief plus the last δ steps) that
+  persists across rollouts: the method keeps it, resets an env's part where
+  ``batch.episode_starts`` is 1, and saves it in ``state_dict`` so that a resume is exact.
+
+Scaling (by the running std of the discounted intrinsic return) and the mixing coefficients
+are the trainer's, shared by every method (the ``intrinsic.`` section).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
 import torch
@@ -19,13 +34,21 @@ import torch
 from explab.core.rollout import Transitions
 
 
+class Bonus(NamedTuple):
+    values: torch.Tensor  # [T, N]
+    valid: torch.Tensor | None = None  # [T, N], 1 where ``values`` holds a bonus
+
+
 class IntrinsicReward(ABC):
-    name: str = "base"
-    #: Whether the trainer should feed random-action observations to :meth:`warmup` first.
-    needs_warmup: bool = False
+    name: ClassVar[str] = "base"
+    config_class: ClassVar[type | None] = None
+    needs_warmup: ClassVar[bool] = False
+    episodic: ClassVar[bool] = False
+    description: ClassVar[str] = ""
 
     def __init__(
-        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any, pixels: bool = False
+        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any,
+        pixels: bool = False, device: str | torch.device = "cpu",
     ) -> None:
         """``pixels`` says whether observations are images (the env knows, not the shape)."""
         self.obs_space = obs_space
@@ -33,21 +56,29 @@ class IntrinsicReward(ABC):
         self.action_space = action_space
         self.num_envs = num_envs
         self.cfg = cfg
+        self.device = torch.device(device)
 
     def warmup(self, obs: torch.Tensor) -> None:
         """Observe ``[B, ...]`` observations before training (e.g. for normalisers)."""
 
     @abstractmethod
-    def compute(self, batch: Transitions) -> torch.Tensor:
-        """One raw bonus per transition, ``[T, N]``, without training."""
+    def compute(self, batch: Transitions) -> torch.Tensor | Bonus:
+        """One raw bonus per transition, ``[T, N]`` (or a :class:`Bonus` with a mask),
+        without training."""
 
     @abstractmethod
     def update(self, batch: Transitions) -> dict[str, float]:
         """Train on the batch; returns metrics to log."""
 
-    def process(self, batch: Transitions) -> tuple[torch.Tensor, dict[str, float]]:
-        bonus = self.compute(batch)
+    def score(self, batch: Transitions) -> tuple[Bonus, dict[str, float]]:
+        """Compute, then train: what the trainer calls once per rollout."""
+        out = self.compute(batch)
+        bonus = out if isinstance(out, Bonus) else Bonus(out)
         return bonus, self.update(batch)
+
+    def process(self, batch: Transitions) -> tuple[torch.Tensor, dict[str, float]]:
+        bonus, metrics = self.score(batch)
+        return bonus.values, metrics
 
     @abstractmethod
     def state_dict(self) -> dict[str, Any]: ...

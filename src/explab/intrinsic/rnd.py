@@ -8,6 +8,7 @@ it is new.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -15,12 +16,42 @@ import numpy as np
 import torch
 from torch import nn
 
-from explab.config import RNDConfig
 from explab.core.normalize import RunningMeanStd
 from explab.core.optim import adam
 from explab.core.rollout import Transitions
+from explab.errors import ConfigError
 from explab.intrinsic.base import IntrinsicReward
 from explab.nets import layer_init, mlp
+
+#: Burda et al. keep a quarter of 128 envs' samples: 32 envs' worth per update.
+REFERENCE_KEPT_ENVS = 32
+
+
+@dataclass
+class RNDConfig:
+    """The ``intrinsic.rnd.`` section."""
+
+    lr: float = 1e-4
+    hidden: list[int] = field(default_factory=lambda: [256, 256])
+    embed_dim: int = 128
+    # Fraction of each batch the predictor trains on, so it does not overfit too fast.
+    # Unset: 32 envs' worth of each rollout (Burda et al.'s 0.25 of 128 envs), that is
+    # min(1, 32 / env.num_envs): all of it with 8 envs, a quarter with 128.
+    update_proportion: float | None = None
+    epochs: int = 4
+    num_minibatches: int = 4
+    obs_clip: float = 5.0
+
+    def check(self, cfg: Any) -> None:
+        from explab.config import check_positive
+
+        if self.update_proportion is None:
+            self.update_proportion = min(1.0, REFERENCE_KEPT_ENVS / cfg.env.num_envs)
+        if not 0.0 < self.update_proportion <= 1.0:
+            raise ConfigError("config key 'intrinsic.rnd.update_proportion' must lie in (0, 1]")
+        check_positive({"intrinsic.rnd.epochs": self.epochs,
+                        "intrinsic.rnd.num_minibatches": self.num_minibatches,
+                        "intrinsic.rnd.lr": self.lr, "intrinsic.rnd.embed_dim": self.embed_dim})
 
 CHUNK = 1024  # samples per forward pass when scoring a whole rollout
 
@@ -64,16 +95,23 @@ class RNDNet(nn.Module):
 
 class RND(IntrinsicReward):
     name = "rnd"
+    config_class = RNDConfig
     needs_warmup = True
+    description = "Random Network Distillation (Burda et al. 2018)"
 
     def __init__(
-        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: RNDConfig, pixels: bool = False
+        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: RNDConfig,
+        pixels: bool = False, device: str | torch.device = "cpu",
     ) -> None:
-        super().__init__(obs_space, action_space, num_envs, cfg, pixels)
+        super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
+        if cfg.update_proportion is None:  # built outside a validated config
+            cfg.update_proportion = min(1.0, REFERENCE_KEPT_ENVS / num_envs)
         shape = tuple(obs_space.shape)
         self.obs_rms = RunningMeanStd(shape)
         self.target = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=False, pixels=pixels)
         self.predictor = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=True, pixels=pixels)
+        self.target.to(self.device)
+        self.predictor.to(self.device)
         for p in self.target.parameters():
             p.requires_grad_(False)
         self.optimizer = adam(self.predictor.parameters(), lr=cfg.lr)
@@ -86,7 +124,7 @@ class RND(IntrinsicReward):
         self.obs_rms.update(obs)
 
     def _error(self, obs: torch.Tensor) -> torch.Tensor:
-        x = self._norm(obs)
+        x = self._norm(obs).to(self.device)
         return (self.predictor(x) - self.target(x)).pow(2).mean(-1)
 
     @torch.no_grad()
@@ -99,7 +137,7 @@ class RND(IntrinsicReward):
         return list(torch.arange(len(batch)).split(CHUNK))
 
     def compute(self, batch: Transitions) -> torch.Tensor:
-        bonus = torch.cat([self.bonus(batch.gather_next(idx)) for idx in self._chunks(batch)])
+        bonus = torch.cat([self.bonus(batch.gather_next(idx)).cpu() for idx in self._chunks(batch)])
         return bonus.view(batch.num_steps, batch.num_envs)
 
     def update(self, batch: Transitions) -> dict[str, float]:
@@ -122,7 +160,8 @@ class RND(IntrinsicReward):
                 loss.backward()
                 self.optimizer.step()
                 losses.append(loss.detach())
-        return {"rnd/loss": float(torch.stack(losses).mean())}
+        # A small batch or proportion may keep no sample at all: then nothing trained.
+        return {"rnd/loss": float(torch.stack(losses).mean())} if losses else {}
 
     def state_dict(self) -> dict[str, Any]:
         return {

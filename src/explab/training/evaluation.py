@@ -2,62 +2,54 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 
-from explab.agents.policy import ActorCritic
-from explab.config import EnvConfig
 from explab.envs import make_vector_env
+from explab.training.episodes import EpisodeStats
 
 
 class Evaluator:
     """Runs exactly ``episodes`` episodes, a fixed quota per environment so short episodes
-    are not over-represented, and reports mean extrinsic return, success rate and length."""
+    are not over-represented, and reports mean extrinsic return, success rate (where the
+    suite defines success) and length."""
 
-    def __init__(self, env_cfg: EnvConfig, num_envs: int, seed: int) -> None:
-        self.envs = make_vector_env(env_cfg, num_envs=num_envs, mode="sync")
+    def __init__(self, cfg: Any, num_envs: int, seed: int) -> None:
+        self.envs = make_vector_env(cfg, num_envs=num_envs, mode="sync")
         self.num_envs = num_envs
         self.seed = seed
 
-    def run(self, policy: ActorCritic, episodes: int, deterministic: bool, round_: int = 0) -> dict[str, float]:
+    def run(self, learner: Any, episodes: int, deterministic: bool, round_: int = 0) -> dict[str, float]:
+        """``learner`` is anything with ``predict``, ``env_action`` and ``initial_state``."""
         n = self.num_envs
         quota = np.full(n, episodes // n)
         quota[: episodes % n] += 1
         seed = self.seed + 7919 * round_
-        returns: list[float] = []
-        lengths: list[int] = []
-        successes: list[float] = []
+        done_eps = []
         with torch.random.fork_rng(), torch.inference_mode():
             torch.manual_seed(seed)
             obs, _ = self.envs.reset(seed=seed)
             starts = torch.ones(n)
-            state = policy.initial_state(n)
-            ep_ret = np.zeros(n)
-            ep_len = np.zeros(n, dtype=np.int64)
+            state = learner.initial_state(n)
+            book = EpisodeStats(n)
             done_count = np.zeros(n, dtype=np.int64)
             while (done_count < quota).any():
-                action, _, _, _, state = policy.act(torch.from_numpy(obs), starts, state, deterministic)
-                obs, reward, term, trunc, info = self.envs.step(action.numpy())
-                ep_ret += reward
-                ep_len += 1
-                done = term | trunc
-                for i in np.flatnonzero(done):
-                    if done_count[i] < quota[i]:
-                        returns.append(float(ep_ret[i]))
-                        lengths.append(int(ep_len[i]))
-                        final = info.get("final_info", {})
-                        flag = final.get("is_success")
-                        successes.append(float(flag[i]) if flag is not None else float(term[i] and reward[i] > 0))
-                    done_count[i] += 1
-                ep_ret[done] = 0.0
-                ep_len[done] = 0
-                starts = torch.from_numpy(done.astype(np.float32))
-        return {
-            "eval/return": float(np.mean(returns)),
-            "eval/success": float(np.mean(successes)),
-            "eval/length": float(np.mean(lengths)),
-            "eval/episodes": float(len(returns)),
-        }
+                action, state = learner.predict(torch.from_numpy(obs), starts, state, deterministic)
+                obs, reward, term, trunc, info = self.envs.step(learner.env_action(action))
+                for ep in book.step(reward, term, trunc, info):
+                    if done_count[ep.env] < quota[ep.env]:
+                        done_eps.append(ep)
+                    done_count[ep.env] += 1
+                starts = torch.from_numpy((term | trunc).astype(np.float32))
+        out = {"eval/return": float(np.mean([e.ret for e in done_eps]))}
+        known = [e.success for e in done_eps if e.success is not None]
+        if known:
+            out["eval/success"] = float(np.mean(known))
+        out["eval/length"] = float(np.mean([e.length for e in done_eps]))
+        out["eval/episodes"] = float(len(done_eps))
+        return out
 
     def close(self) -> None:
         self.envs.close()

@@ -46,8 +46,9 @@ class VisitTracker:
         self.first_visit = state["first_visit"].copy()
         self.counts = state["counts"].copy()
 
-    def save(self, path: str | Path, layout: dict[str, Any]) -> None:
-        """Arrays plus the layout they belong to, in one ``.npz`` a plot can be drawn from."""
+    def save(self, path: str | Path, background: dict[str, Any]) -> None:
+        """Arrays plus what they are drawn over (the probe's background: a grid's picture,
+        start and goals, or a binned map's extent and axis labels), in one ``.npz``."""
 
         def write(tmp: str) -> None:
             with open(tmp, "wb") as fh:
@@ -56,10 +57,7 @@ class VisitTracker:
                     first_visit=self.first_visit,
                     counts=self.counts,
                     reachable=self.reachable,
-                    image=layout["image"],
-                    tile_size=layout["tile_size"],
-                    start=np.asarray(layout["start"]),
-                    goals=np.asarray(layout["goals"], dtype=np.int64).reshape(-1, 2),
+                    **background,
                 )
 
         atomic_write(path, write)

@@ -1,13 +1,17 @@
-"""The trainer: rollouts, intrinsic bonus, PPO update, evaluation, logging, checkpoints.
+"""The trainer: the collection loop, the intrinsic bonus, the learner's update, evaluation,
+logging, checkpoints and signals.
 
-Read it top to bottom: ``collect`` fills a rollout, ``learn`` turns it into an update, and
-``train`` schedules the two with evaluation and checkpoints. Everything a run needs to go on
-exactly where it stopped (weights, optimisers, normalisers, RNGs, the environments'
-own state, the recurrent state and the exploration maps) goes into one checkpoint.
+Read it top to bottom: ``collect`` fills a rollout (a segment, for off-policy learners) with
+the learner's actions, ``learn`` scores it with the intrinsic method and hands it to the
+learner, and ``train`` schedules the two with evaluation and checkpoints. Everything a run
+needs to go on exactly where it stopped (weights, optimisers, normalisers, RNGs, the
+environments' own state where the suite can save it, the recurrent state and the
+exploration maps) goes into one checkpoint.
 """
 
 from __future__ import annotations
 
+import math
 import signal
 import threading
 import time
@@ -17,15 +21,17 @@ from typing import Any
 import numpy as np
 import torch
 
-from explab.agents import PPO, ActorCritic
 from explab.config import Config, save_config
 from explab.core.normalize import DiscountedReturnNormalizer
 from explab.core.rollout import RolloutBuffer
 from explab.core.seeding import rng_state, seed_everything, set_rng_state
-from explab.envs import is_pixel_obs, make_vector_env
-from explab.errors import ExplabError
-from explab.intrinsic import check_method, make_intrinsic
+from explab.envs import get_suite
+from explab.errors import DivergenceError, ExplabError
+from explab.intrinsic import make_intrinsic
+from explab.nets.heads import action_layout, random_actions
+from explab.registry import LEARNERS, load_components
 from explab.training.checkpoint import load_checkpoint, save_checkpoint
+from explab.training.episodes import EpisodeStats
 from explab.training.evaluation import Evaluator
 from explab.training.exploration import VisitTracker
 from explab.training.metrics import MetricsLogger
@@ -47,10 +53,11 @@ class Trainer:
                 f"run directory '{self.run_dir}' already holds a run. Resume it with "
                 f"`explab train --resume {self.run_dir}`, or pick another name= or seed="
             )
-        check_method(cfg.intrinsic.method)
+        load_components(cfg.imports)
         torch.set_num_threads(cfg.torch_threads)
         seed_everything(cfg.seed)
-        self.envs = make_vector_env(cfg.env)
+        self.suite = get_suite(cfg)
+        self.envs = self.suite.make_vector_env(cfg, cfg.env.num_envs)
         self.evaluator: Evaluator | None = None
         try:
             self._setup(resume)
@@ -65,31 +72,42 @@ class Trainer:
         self.num_envs = N = cfg.env.num_envs
         self.obs_space = self.envs.single_observation_space
         self.action_space = self.envs.single_action_space
-        pixels = is_pixel_obs(cfg.env)
+        pixels = self.suite.pixels(cfg)
         self.intrinsic = make_intrinsic(
-            cfg.intrinsic.method, self.obs_space, self.action_space, N, cfg.intrinsic, pixels=pixels
+            cfg.intrinsic.method, self.obs_space, self.action_space, N, cfg.intrinsic,
+            pixels=pixels, device=cfg.device,
         )
-        self.policy = ActorCritic(self.obs_space, self.action_space, cfg.model, pixels)
-        self.ppo = PPO(self.policy, cfg.ppo, use_intrinsic=self.intrinsic is not None, seed=cfg.seed)
-        self.int_norm = DiscountedReturnNormalizer(N, cfg.ppo.int_gamma)
+        self.learner = LEARNERS.get_or_raise(cfg.algo)(
+            self.obs_space, self.action_space, cfg, pixels, use_intrinsic=self.intrinsic is not None,
+            int_episodic=bool(self.intrinsic is not None and self.intrinsic.episodic),
+        )
+        self.policy = getattr(self.learner, "policy", None)
+        self.int_norm = DiscountedReturnNormalizer(N, cfg.intrinsic.gamma)
+        act_shape, act_dtype = action_layout(self.action_space)
         self.buffer = RolloutBuffer(
-            cfg.ppo.num_steps, N, self.obs_space.shape, torch.from_numpy(np.zeros(0, self.obs_space.dtype)).dtype
+            self.learner.num_steps, N, self.obs_space.shape,
+            torch.from_numpy(np.zeros(0, self.obs_space.dtype)).dtype,
+            action_shape=act_shape, action_dtype=act_dtype,
         )
-        self.steps_per_update = N * cfg.ppo.num_steps
+        self.steps_per_update = N * self.learner.num_steps
         self.num_updates = max(1, cfg.total_steps // self.steps_per_update)
-        self.evaluator = Evaluator(cfg.env, cfg.eval.num_envs, seed=cfg.seed + 100_000)
+        self.evaluator = Evaluator(cfg, cfg.eval.num_envs, seed=cfg.seed + 100_000)
 
         obs, info = self.envs.reset(seed=cfg.seed)
-        self.layout = self.envs.call("layout")[0]
-        self.visits = VisitTracker(self.layout["reachable"])
+        self.suite.ready(self.envs)
+        self.probe = self.suite.probe(cfg, self.envs)
+        self.visits = None
+        if self.probe is not None:
+            reachable = self.probe.reachable
+            self.visits = VisitTracker(np.ones(self.probe.shape, bool) if reachable is None else reachable)
+            self.visits.record(self.probe.cells(obs, info), 0)
         self.obs = torch.from_numpy(obs)
         self.starts = torch.ones(N)
-        self.state = self.policy.initial_state(N)
-        self.visits.record(info["agent_pos"], 0)
+        self.state = self.learner.initial_state(N)
         self.global_step = 0
         self.update_idx = 0
         self.eval_round = 0
-        self.ep_return = np.zeros(N)
+        self.episodes = EpisodeStats(N)
         self.last_eval: dict[str, float] = {}
         self.warmed_up = False
 
@@ -101,96 +119,121 @@ class Trainer:
             save_config(cfg, self.run_dir / "config.yaml")
         self.logger = MetricsLogger(self.run_dir, resume_step, tensorboard=cfg.tensorboard)
 
+    def note(self, text: str) -> None:
+        """A line for the user, kept in the run's log.txt too."""
+        print(f"explab: {text}")
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        with open(self.run_dir / "log.txt", "a") as fh:
+            fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} step {self.global_step}: {text}\n")
+
     # ----------------------------------------------------------------------------- rollout
     def warmup(self) -> None:
         """Random-action steps that initialise the bonus model's observation normaliser
         (Burda et al.'s M steps). They train nothing and count no training steps."""
-        steps = self.cfg.intrinsic.rnd.warmup_steps
-        n_act = int(self.action_space.n)
+        steps = int(self.cfg.intrinsic.warmup_steps)
         rng = np.random.default_rng(self.cfg.seed + 1)
         chunk = []
         for t in range(steps):
-            obs, _, term, trunc, _ = self.envs.step(rng.integers(n_act, size=self.num_envs))
+            obs, _, term, trunc, _ = self.envs.step(random_actions(self.action_space, rng, self.num_envs))
             chunk.append(torch.from_numpy(obs))
-            if len(chunk) == self.cfg.ppo.num_steps or t == steps - 1:
+            if len(chunk) == self.learner.num_steps or t == steps - 1:
                 self.intrinsic.warmup(torch.cat(chunk))
                 chunk = []
             self.obs = torch.from_numpy(obs)
             self.starts = torch.from_numpy((term | trunc).astype(np.float32))
-        self.ep_return[:] = 0.0
+        self.episodes.reset()
         self.warmed_up = True
 
     def collect(self) -> dict[str, float]:
-        buf, policy, N = self.buffer, self.policy, self.num_envs
+        buf, learner, N = self.buffer, self.learner, self.num_envs
         buf.start(self.obs, self.starts)
-        finished_returns: list[float] = []
-        finished_success: list[float] = []
-        # Positions go to the visit tracker once per rollout, each with its own step.
-        positions: list[np.ndarray] = []
-        pos_steps: list[int] = []
+        finished = []
+        # Probe cells go to the visit tracker once per rollout, each with its own step.
+        cells: list[np.ndarray] = []
+        cell_steps: list[int] = []
         for t in range(buf.num_steps):
             with torch.inference_mode():
-                action, logp, v_ext, v_int, self.state = policy.act(self.obs, self.starts, self.state)
+                action, extras, self.state = learner.act(self.obs, self.starts, self.state)
             buf.actions[t] = action
-            buf.logprobs[t] = logp
-            buf.values_ext[t] = v_ext
-            buf.values_int[t] = v_int
+            for name, value in extras.items():
+                getattr(buf, name)[t] = value
 
-            obs, reward, term, trunc, info = self.envs.step(action.numpy())
+            obs, reward, term, trunc, info = self.envs.step(learner.env_action(action))
             self.global_step += N
             done = term | trunc
             buf.rewards[t] = torch.from_numpy(reward)
             buf.terminated[t] = torch.from_numpy(term)
             buf.truncated[t] = torch.from_numpy(trunc)
-            self.ep_return += reward
-            positions.append(info["agent_pos"])
-            pos_steps.append(self.global_step)
+            if self.probe is not None:
+                cells.append(self.probe.cells(obs, info))
+                cell_steps.append(self.global_step)
+            finished += self.episodes.step(reward, term, trunc, info)
             if done.any():
                 idx = np.flatnonzero(done)
-                final = info["final_info"]
-                positions.append(final["agent_pos"][idx])
-                pos_steps.append(self.global_step)
+                if self.probe is not None:
+                    cells.append(self.probe.final_cells(info, idx))
+                    cell_steps.append(self.global_step)
                 for i in idx:
                     buf.final_obs[(t, int(i))] = torch.from_numpy(np.asarray(info["final_obs"][i]))
-                    finished_returns.append(float(self.ep_return[i]))
-                    finished_success.append(float(final["is_success"][i]))
                 tr = np.flatnonzero(trunc & ~term)
                 if len(tr):
                     final_obs = torch.stack([buf.final_obs[(t, int(i))] for i in tr])
                     st = None if self.state is None else (self.state[0][:, tr], self.state[1][:, tr])
                     with torch.inference_mode():
-                        v_final, _ = policy.values(final_obs, torch.zeros(len(tr)), st)
-                    buf.final_values_ext[t, torch.from_numpy(tr)] = v_final
-                self.ep_return[done] = 0.0
+                        v_final = learner.final_values(final_obs, st)
+                    if v_final is not None:
+                        buf.final_values_ext[t, torch.from_numpy(tr)] = v_final
             self.obs = torch.from_numpy(obs)
             self.starts = torch.from_numpy(done.astype(np.float32))
             buf.obs[t + 1] = self.obs
             buf.episode_starts[t + 1] = self.starts
-        self.visits.record(np.concatenate(positions),
-                           np.repeat(np.asarray(pos_steps, dtype=np.int64), [len(p) for p in positions]))
+        if self.visits is not None:
+            self.visits.record(np.concatenate(cells),
+                               np.repeat(np.asarray(cell_steps, dtype=np.int64), [len(c) for c in cells]))
         stats: dict[str, float] = {}
-        if finished_returns:
-            stats["train/episode_return"] = float(np.mean(finished_returns))
-            stats["train/success"] = float(np.mean(finished_success))
-            stats["train/episodes"] = float(len(finished_returns))
+        if finished:
+            stats["train/episode_return"] = float(np.mean([e.ret for e in finished]))
+            known = [e.success for e in finished if e.success is not None]
+            if known:
+                stats["train/success"] = float(np.mean(known))
+            stats["train/episodes"] = float(len(finished))
         return stats
 
     def learn(self, state0: Any) -> dict[str, float]:
         buf, cfg = self.buffer, self.cfg
         metrics: dict[str, float] = {}
         if self.intrinsic is not None:
-            raw, m = self.intrinsic.process(buf.transitions())
+            bonus, m = self.intrinsic.score(buf.transitions())
             metrics.update(m)
-            metrics["intrinsic/raw_mean"] = float(raw.mean())
-            buf.int_rewards = self.int_norm(raw) if cfg.intrinsic.normalize else raw
+            raw, valid = bonus.values, bonus.valid
+            self._check_finite("the intrinsic bonus", raw)
+            metrics["intrinsic/raw_mean"] = float(raw.mean() if valid is None else raw[valid.bool()].mean())
+            buf.int_valid = torch.ones_like(raw) if valid is None else valid.to(raw.dtype)
+            if cfg.intrinsic.normalize:
+                buf.int_rewards = self.int_norm(raw, valid)
+            else:
+                buf.int_rewards = raw if valid is None else raw * valid
             metrics["intrinsic/norm_mean"] = float(buf.int_rewards.mean())
-        with torch.inference_mode():
-            last_ext, last_int = self.policy.values(self.obs, self.starts, self.state)
-        self.ppo.compute_advantages(buf, last_ext.clone(), last_int.clone())
-        if cfg.ppo.anneal_lr:
-            self.ppo.set_lr_fraction(1.0 - self.update_idx / self.num_updates)
-        metrics.update(self.ppo.update(buf, state0))
+        metrics.update(self.learner.learn(buf, self.obs, self.starts, self.state, state0,
+                                          progress=self.update_idx / self.num_updates))
+        for key, value in metrics.items():
+            if not math.isfinite(value) and not key.startswith("intrinsic/raw"):
+                self._diverged(key, value)
+        for p in self.learner.parameters():
+            if not bool(torch.isfinite(p).all()):
+                self._diverged("the network's weights", math.nan)
         return metrics
+
+    def _check_finite(self, what: str, x: torch.Tensor) -> None:
+        if not bool(torch.isfinite(x).all()):
+            self._diverged(what, float(x[~torch.isfinite(x)].flatten()[0]))
+
+    def _diverged(self, quantity: str, value: float) -> None:
+        raise DivergenceError(
+            f"training diverged at step {self.global_step}: {quantity} is {value}. Nothing of this "
+            f"update was written; the last finite checkpoint is in {self.run_dir / 'checkpoints'}. "
+            "Lower the learning rate (or the bonus scale) and start again"
+        )
 
     # ------------------------------------------------------------------------- schedule
     def train(self, stop_at_step: int | None = None, bar_position: int = 0) -> dict[str, float]:
@@ -236,7 +279,8 @@ class Trainer:
                 row.update(self.learn(state0))
                 self.update_idx += 1
                 row["train/steps_per_s"] = (self.global_step - before) / (time.perf_counter() - t0)
-                row["explore/coverage"] = self.visits.coverage
+                if self.visits is not None:
+                    row["explore/coverage"] = self.visits.coverage
                 self.logger.log("train", self.global_step, row)
                 last = self.update_idx == self.num_updates
                 if last or self._crossed(before, cfg.eval.every_steps):
@@ -248,7 +292,8 @@ class Trainer:
                     post = {"sps": f"{row['train/steps_per_s']:.0f}"}
                     if self.last_eval:
                         post["eval_return"] = f"{self.last_eval['eval/return']:.3f}"
-                        post["success"] = f"{self.last_eval['eval/success']:.2f}"
+                        if "eval/success" in self.last_eval:
+                            post["success"] = f"{self.last_eval['eval/success']:.2f}"
                     bar.set_postfix(post, refresh=False)
         finally:
             if in_main:
@@ -262,7 +307,7 @@ class Trainer:
 
     def evaluate(self) -> dict[str, float]:
         self.last_eval = self.evaluator.run(
-            self.policy, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round
+            self.learner, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round
         )
         self.eval_round += 1
         self.logger.log("eval", self.global_step, self.last_eval)
@@ -271,52 +316,60 @@ class Trainer:
     # ------------------------------------------------------------------------ persistence
     def save(self) -> None:
         """One atomic checkpoint plus the exploration arrays of this moment."""
+        snapshot = self.suite.snapshot(self.cfg)
         payload = {
             "global_step": self.global_step,
             "update_idx": self.update_idx,
             "eval_round": self.eval_round,
             "warmed_up": self.warmed_up,
-            "policy": self.policy.state_dict(),
-            "ppo": self.ppo.state_dict(),
+            "algo": self.cfg.algo,
+            "learner": self.learner.state_dict(),
             "intrinsic": self.intrinsic.state_dict() if self.intrinsic is not None else None,
             "int_norm": self.int_norm.state_dict(),
             "rng": rng_state(),
-            "env_states": list(self.envs.get_attr("state")),
+            "env_states": list(self.envs.get_attr("state")) if snapshot else None,
             "obs": self.obs.clone(),
             "starts": self.starts.clone(),
             "state": self.state,
-            "ep_return": self.ep_return.copy(),
-            "visits": self.visits.state_dict(),
+            "episodes": self.episodes.state_dict(),
+            "visits": self.visits.state_dict() if self.visits is not None else None,
             "last_eval": dict(self.last_eval),
             "config": self.cfg.to_dict(),
         }
-        save_checkpoint(self.run_dir / CHECKPOINT, payload)
-        self.visits.save(self.run_dir / "exploration" / "visits.npz", self.layout)
+        save_checkpoint(self.run_dir / CHECKPOINT, payload, keep=self.cfg.keep_checkpoints)
+        if self.visits is not None:
+            self.visits.save(self.run_dir / "exploration" / "visits.npz", self.probe.background())
         if self.logger.tb is not None:
             self.logger.tb.flush()
 
     def _load(self, ck: dict[str, Any]) -> None:
+        if ck.get("algo", "ppo") != self.cfg.algo:
+            raise ExplabError(f"the checkpoint was trained with algo={ck.get('algo')}; the config asks for {self.cfg.algo}")
         self.global_step = ck["global_step"]
         self.update_idx = ck["update_idx"]
         self.eval_round = ck["eval_round"]
         self.warmed_up = ck["warmed_up"]
-        self.policy.load_state_dict(ck["policy"])
-        self.ppo.load_state_dict(ck["ppo"])
+        self.learner.load_state_dict(ck["learner"])
         if self.intrinsic is not None:
             if ck["intrinsic"] is None:
                 raise ExplabError("the checkpoint was trained without an intrinsic method; the config asks for one")
             self.intrinsic.load_state_dict(ck["intrinsic"])
         self.int_norm.load_state_dict(ck["int_norm"])
         set_rng_state(ck["rng"])
-        if all(state is None for state in ck["env_states"]):
-            # A backend that cannot save its envs (envpool): go on from the fresh reset, as new
-            # episodes; the run continues, but not bit for bit as an unbroken one would.
-            self.ep_return[:] = 0.0
+        states = ck["env_states"]
+        if states is None or all(state is None for state in states):
+            # Envs that cannot be saved (envpool, ViZDoom, MuJoCo): go on from the fresh
+            # reset, as new episodes; the run continues, but not bit for bit as an unbroken
+            # one would.
+            self.episodes.reset()
+            self.note(f"resumed at step {self.global_step} from fresh episodes: {self.cfg.env.id}'s "
+                      "environments cannot be saved, so their episodes restart")
         else:
-            self.envs.set_attr("state", ck["env_states"])
+            self.envs.set_attr("state", states)
             self.obs, self.starts, self.state = ck["obs"], ck["starts"], ck["state"]
-            self.ep_return = ck["ep_return"]
-        self.visits.load_state_dict(ck["visits"])
+            self.episodes.load_state_dict(ck["episodes"])
+        if self.visits is not None and ck["visits"] is not None:
+            self.visits.load_state_dict(ck["visits"])
         self.last_eval = ck["last_eval"]
 
     def close(self) -> None:
@@ -325,11 +378,14 @@ class Trainer:
         self.evaluator.close()
 
 
-def resume_config(run_dir: str | Path) -> Config:
-    from explab.config import load_yaml, validate
+def resume_config(run_dir: str | Path, overrides: list[str] | None = None) -> Config:
+    """The run's saved config, with only the overrides that leave what is computed alone."""
+    from explab.config import load_yaml, resume_overrides, validate
 
     path = Path(run_dir) / "config.yaml"
     if not path.is_file():
         raise ExplabError(f"'{run_dir}' is not a run directory (no config.yaml). Pass the directory `explab train` printed")
-    return validate(Config.from_dict(load_yaml(path)))
-
+    data = load_yaml(path)
+    if overrides:
+        data = resume_overrides(data, overrides)
+    return validate(Config.from_dict(data))

@@ -1,0 +1,85 @@
+"""Synchronous n-step advantage actor-critic: the counterpart of A3C (Mnih et al. 2016) with
+the asynchronous workers replaced by parallel environments, feed-forward or LSTM."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import torch
+from torch import nn
+
+from explab.agents.base import ActorCriticLearner
+from explab.agents.policy import State
+from explab.core.optim import adam
+from explab.core.rollout import RolloutBuffer
+from explab.registry import LEARNERS
+
+
+@dataclass
+class A2CConfig:
+    # Pathak et al.'s A3C settings for the ICM experiments: 20-step rollouts, entropy 0.01,
+    # gradient norm clipped at 40. gae_lambda 1 makes the advantages n-step returns.
+    num_steps: int = 20
+    lr: float = 7e-4
+    optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    anneal_lr: bool = False
+    gamma: float = 0.99
+    gae_lambda: float = 1.0
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    max_grad_norm: float = 40.0
+    norm_adv: bool = False
+
+    def check(self, cfg: Any) -> None:
+        from explab.config import check_positive
+
+        check_positive({"a2c.num_steps": self.num_steps, "a2c.lr": self.lr})
+
+
+@LEARNERS.register()
+class A2C(ActorCriticLearner):
+    """One gradient step per rollout on the whole ``[T, N]`` batch (whole sequences for an
+    LSTM, from the state the rollout began with)."""
+
+    name = "a2c"
+    config_class = A2CConfig
+    description = "synchronous n-step advantage actor-critic (A3C's counterpart), feed-forward or LSTM"
+
+    def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Any, pixels: bool,
+                 use_intrinsic: bool, int_episodic: bool = False) -> None:
+        super().__init__(obs_space, action_space, cfg, pixels, use_intrinsic, int_episodic)
+        sec = self.section
+        if sec.optimizer == "rmsprop":
+            self.optimizer = torch.optim.RMSprop(self.policy.parameters(), lr=sec.lr, alpha=0.99, eps=1e-5)
+        else:
+            self.optimizer = adam(self.policy.parameters(), lr=sec.lr, eps=1e-5)
+
+    def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
+        cfg = self.section
+        obs, starts = buf.obs[:-1], buf.episode_starts[:-1]
+        logp, ent, v_ext, v_int = self.policy.evaluate(obs, buf.actions, starts, state0)
+        adv = buf.advantages
+        if cfg.norm_adv:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        pg_loss = -(adv.detach() * logp).mean()
+        v_loss_ext = self.value_loss(v_ext, buf.values_ext, buf.returns_ext, None)
+        loss = pg_loss - cfg.ent_coef * ent.mean() + cfg.vf_coef * v_loss_ext
+        v_loss_int = torch.zeros((), device=self.device)
+        if self.use_intrinsic:
+            v_loss_int = self.value_loss(v_int, buf.values_int, buf.returns_int, None)
+            loss = loss + cfg.vf_coef * v_loss_int
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.max_grad_norm)
+        self.optimizer.step()
+        return {"loss/pg": float(pg_loss), "loss/v_ext": float(v_loss_ext), "loss/v_int": float(v_loss_int),
+                "loss/ent": float(ent.mean()), "a2c/grad_norm": float(grad_norm)}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.policy.load_state_dict(state["policy"])
+        self.optimizer.load_state_dict(state["optimizer"])

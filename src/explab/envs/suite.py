@@ -1,0 +1,112 @@
+"""The suite protocol: everything the trainer needs to know about a family of environments.
+
+``env.id`` is ``suite:EnvId``. A suite owns its config section, its ids, how its vectorised
+envs are made (same-step autoreset, the true last observation in ``info["final_obs"]``),
+whether observations are pixels, whether envs can be snapshotted for exact resume, what
+counts as success (``info["is_success"]`` at an episode's end) and its exploration probe.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import gymnasium as gym
+
+from explab.errors import ConfigError
+from explab.registry import SUITES, did_you_mean
+
+if TYPE_CHECKING:
+    from explab.config import Config
+    from explab.envs.probe import Probe
+
+
+def split_env_id(env_id: str) -> tuple[str, str]:
+    """``"minigrid:MiniGrid-Empty-5x5-v0"`` -> ``("minigrid", "MiniGrid-Empty-5x5-v0")``."""
+    from explab.registry import load_components
+
+    load_components()
+    if ":" in env_id:
+        suite, name = env_id.split(":", 1)
+    elif env_id.startswith(("MiniGrid-", "BabyAI-")):
+        suite, name = "minigrid", env_id
+    else:
+        raise ConfigError(
+            f"config key 'env.id': '{env_id}' has no suite prefix. Write it as suite:EnvId, "
+            f"e.g. minigrid:MiniGrid-DoorKey-5x5-v0 or gym:CartPole-v1 (suites: {', '.join(SUITES)})"
+        )
+    if suite not in SUITES:
+        raise ConfigError("config key 'env.id': " + did_you_mean("suite", suite, SUITES))
+    return suite, name
+
+
+class Suite(ABC):
+    """One family of environments. Subclasses register with ``@SUITES.register()``."""
+
+    name: ClassVar[str]
+    config_class: ClassVar[type | None] = None
+    description: ClassVar[str] = ""
+
+    @abstractmethod
+    def ids(self, cfg: Config | None = None) -> list[str]:
+        """The ids this suite can make (without the prefix)."""
+
+    def check(self, cfg: Config) -> None:
+        """Raise a ConfigError for an id or setting this suite cannot run."""
+        name = split_env_id(cfg.env.id)[1]
+        ids = self.ids(cfg)
+        if name not in ids:
+            import difflib
+
+            close = difflib.get_close_matches(name, ids, n=3)
+            hint = f" Did you mean {', '.join(f'{self.name}:{c}' for c in close)}?" if close else ""
+            raise ConfigError(
+                f"config key 'env.id': unknown environment '{cfg.env.id}'{self.where(cfg)}.{hint} "
+                "Run `explab list envs` for all ids."
+            )
+
+    def where(self, cfg: Config) -> str:
+        """Words placing an id (a backend, say) in an unknown-id message."""
+        return ""
+
+    def pixels(self, cfg: Config) -> bool:
+        """Whether observations are images: encoders and bonus models treat them so."""
+        return False
+
+    def snapshot(self, cfg: Config) -> bool:
+        """Whether ``envs.get_attr("state")`` saves the envs for a bit-exact resume."""
+        return False
+
+    @abstractmethod
+    def make_vector_env(self, cfg: Config, num_envs: int, mode: str | None = None) -> gym.vector.VectorEnv:
+        """``num_envs`` envs with same-step autoreset; ``mode`` overrides env.vectorization."""
+
+    @abstractmethod
+    def make_env(self, cfg: Config, render_mode: str | None = None) -> gym.Env:
+        """One env as the vectorised ones are built, for rendering a trained policy."""
+
+    def probe(self, cfg: Config, envs: gym.vector.VectorEnv) -> Probe | None:
+        """What maps a step to a cell of the exploration maps; None: no maps for this env."""
+        return None
+
+    def ready(self, envs: gym.vector.VectorEnv) -> None:
+        """Called after the first reset (a suite may read the layout then)."""
+
+
+def get_suite(cfg: Config) -> Suite:
+    return SUITES.get_or_raise(cfg.suite)()
+
+
+def vectorize(fns: list[Any], mode: str, num_workers: int | None = None) -> gym.vector.VectorEnv:
+    """Gymnasium's vector envs (or explab's split workers) in same-step autoreset mode, so the
+    observation after a done is the next episode's first and the true last observation is in
+    ``info["final_obs"]``: truncations can bootstrap from it."""
+    from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
+
+    if mode == "async":
+        return AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
+    if mode == "split":
+        from explab.envs.workers import SplitVectorEnv
+
+        return SplitVectorEnv(fns, num_workers=num_workers)
+    return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
