@@ -1,0 +1,242 @@
+"""Intrinsic Curiosity Module (Pathak et al. 2017, "Curiosity-driven Exploration by
+Self-supervised Prediction").
+
+An encoder ``phi`` maps observations to features. An inverse model predicts the action from
+``[phi(s), phi(s')]``; a forward model predicts ``phi(s')`` from ``[phi(s), action]``. The
+bonus of a transition is the forward model's error in feature space,
+``eta / 2 * ||phi_hat(s') - phi(s')||^2``. The inverse loss shapes the features towards what
+the agent's actions control, so noise the agent cannot affect does not keep the bonus high.
+
+Actions may be discrete (one-hot for the forward model, cross-entropy for the inverse model)
+or continuous ``Box`` (the vector clipped to the space's bounds for both, mean squared error
+for the inverse model), as in the continuous-control ICM-PPO variant.
+
+Differences from the reference code (pathak22/noreward-rl, ``src/model.py``
+``StateActionPredictor`` and ``src/a3c.py``):
+
+* The reference does not stop gradients anywhere: its forward loss trains the encoder, through
+  both ``phi(s)`` (the forward model's input) and ``phi(s')`` (its target). Here, by default
+  (``forward_trains_encoder=False``), the forward loss sees detached features, so only the
+  inverse loss shapes the encoder and the forward model cannot shrink the features to make its
+  own task easy; ``forward_trains_encoder=True`` gives the reference's gradients.
+* The reference's heads have one hidden layer of 256 units; here ``hidden`` sets them.
+* The reference scales its forward loss by the constant 288 (its feature count) over a mean;
+  here the squared error is summed over however many features there are, which is the same
+  thing at 288 features.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from explab.core.optim import adam
+from explab.core.rollout import Transitions
+from explab.intrinsic.base import IntrinsicReward
+from explab.nets import layer_init, mlp
+
+CHUNK = 1024  # transitions per forward pass when scoring a whole rollout
+
+
+@dataclass
+class ICMConfig:
+    lr: float = 1e-3
+    # Feature size of the MLP encoder (non-pixel observations); for pixels the conv stack's
+    # output size decides (288 for 42 x 42 inputs, as in the paper).
+    feature_dim: int = 288
+    # Hidden layers of the MLP encoder (non-pixel observations only).
+    encoder_hidden: list[int] = field(default_factory=lambda: [256])
+    # Hidden layers of the inverse and forward models.
+    hidden: list[int] = field(default_factory=lambda: [256, 256])
+    # Loss = (1 - beta) * inverse loss + beta * forward loss.
+    beta: float = 0.2
+    # Bonus scale: bonus = eta / 2 * ||phi_hat(s') - phi(s')||^2.
+    eta: float = 1.0
+    epochs: int = 1
+    num_minibatches: int = 4
+    # False: the forward loss does not train the encoder (its features are detached).
+    # True: it does, through phi(s) and phi(s'), as in Pathak's reference code.
+    forward_trains_encoder: bool = False
+
+
+class PixelEncoder(nn.Module):
+    """Pathak's "universe head": four 3x3 stride-2 convs of 32 filters with ELUs, flattened."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        super().__init__()
+        h, w, c = shape
+        layers: list[nn.Module] = []
+        for i in range(4):
+            layers += [
+                layer_init(nn.Conv2d(c if i == 0 else 32, 32, 3, stride=2, padding=1)),
+                nn.ELU(),
+            ]
+        self.conv = nn.Sequential(*layers, nn.Flatten())
+        with torch.no_grad():
+            self.out_dim = int(self.conv(torch.zeros(1, c, h, w)).shape[1])
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.conv(obs.float().permute(0, 3, 1, 2) / 255.0)
+
+
+class VectorEncoder(nn.Module):
+    """An MLP on the flattened float observation (vectors and symbolic grids alike)."""
+
+    def __init__(self, shape: tuple[int, ...], hidden: list[int], feature_dim: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(mlp(math.prod(shape), hidden, feature_dim, act=nn.ELU), nn.ELU())
+        self.out_dim = feature_dim
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs.flatten(1).float())
+
+
+class ICMNet(nn.Module):
+    def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: ICMConfig, pixels: bool) -> None:
+        super().__init__()
+        self.encoder: nn.Module = (
+            PixelEncoder(shape)
+            if pixels
+            else VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim)
+        )
+        d = self.encoder.out_dim
+        self.feature_dim = d
+        self.inverse = mlp(2 * d, cfg.hidden, act_dim)
+        self.forward_model = mlp(d + act_dim, cfg.hidden, d)
+
+
+class ICM(IntrinsicReward):
+    name = "icm"
+    config_class = ICMConfig
+    needs_warmup = False
+    episodic = False
+
+    def __init__(
+        self,
+        obs_space: gym.Space,
+        action_space: gym.Space,
+        num_envs: int,
+        cfg: ICMConfig,
+        pixels: bool = False,
+        *,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        super().__init__(obs_space, action_space, num_envs, cfg, pixels)
+        self.device = torch.device(device)
+        if isinstance(action_space, gym.spaces.Discrete):
+            self.discrete = True
+            self.act_dim = int(action_space.n)
+            self.act_start = int(action_space.start)
+        elif isinstance(action_space, gym.spaces.Box):
+            self.discrete = False
+            self.act_dim = math.prod(action_space.shape)
+            self.act_low = torch.as_tensor(
+                action_space.low, dtype=torch.float32, device=self.device
+            ).flatten()
+            self.act_high = torch.as_tensor(
+                action_space.high, dtype=torch.float32, device=self.device
+            ).flatten()
+        else:
+            raise TypeError(f"ICM supports Discrete and Box action spaces, not {action_space}")
+        self.net = ICMNet(tuple(obs_space.shape), self.act_dim, cfg, pixels).to(self.device)
+        self.optimizer = adam(self.net.parameters(), lr=cfg.lr)
+        self.rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
+
+    # -- pieces ---------------------------------------------------------------------------
+
+    def _actions(self, actions: torch.Tensor) -> torch.Tensor:
+        """``[B]`` action indices (discrete) or ``[B, A]`` clipped vectors (Box), on device."""
+        actions = actions.to(self.device)
+        if self.discrete:
+            return actions.reshape(-1).long() - self.act_start
+        a = actions.reshape(actions.shape[0], -1).float()
+        return torch.maximum(torch.minimum(a, self.act_high), self.act_low)
+
+    def _encode_action(self, a: torch.Tensor) -> torch.Tensor:
+        return F.one_hot(a, self.act_dim).float() if self.discrete else a
+
+    def _losses(
+        self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-sample inverse and forward losses, ``[B]`` each."""
+        B = obs.shape[0]
+        phi = self.net.encoder(torch.cat([obs, next_obs]).to(self.device))
+        phi_s, phi_next = phi[:B], phi[B:]
+        a = self._actions(actions)
+        pred_a = self.net.inverse(torch.cat([phi_s, phi_next], dim=1))
+        if self.discrete:
+            inv = F.cross_entropy(pred_a, a, reduction="none")
+        else:
+            inv = (pred_a - a).pow(2).mean(1)
+        if not self.cfg.forward_trains_encoder:
+            phi_s, phi_next = phi_s.detach(), phi_next.detach()
+        phi_hat = self.net.forward_model(torch.cat([phi_s, self._encode_action(a)], dim=1))
+        fwd = 0.5 * (phi_hat - phi_next).pow(2).sum(1)
+        return inv, fwd
+
+    def _gather(self, batch: Transitions, idx: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        if batch.actions is None:
+            raise ValueError("ICM needs the actions of the transitions")
+        obs = batch.obs.reshape(-1, *batch.obs.shape[2:])[idx]
+        actions = batch.actions.reshape(len(batch), *batch.actions.shape[2:])[idx]
+        return obs, batch.gather_next(idx), actions
+
+    @torch.no_grad()
+    def bonus(
+        self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor
+    ) -> torch.Tensor:
+        """Bonus of ``[B]`` transitions: ``eta / 2 * ||phi_hat(s') - phi(s')||^2``."""
+        return self.cfg.eta * self._losses(obs, next_obs, actions)[1]
+
+    # -- the interface --------------------------------------------------------------------
+
+    def compute(self, batch: Transitions) -> torch.Tensor:
+        chunks = torch.arange(len(batch)).split(CHUNK)
+        bonus = torch.cat([self.bonus(*self._gather(batch, idx)) for idx in chunks])
+        return bonus.view(batch.num_steps, batch.num_envs).to(batch.obs.device)
+
+    def update(self, batch: Transitions) -> dict[str, float]:
+        cfg = self.cfg
+        B = len(batch)
+        inv_losses, fwd_losses = [], []
+        for _ in range(cfg.epochs):
+            order = torch.from_numpy(self.rng.permutation(B))
+            for idx in torch.chunk(order, cfg.num_minibatches):
+                inv, fwd = self._losses(*self._gather(batch, idx))
+                inv, fwd = inv.mean(), fwd.mean()
+                # A head whose weight is zero gets no gradient at all (rather than a zero one),
+                # so Adam leaves its parameters exactly as they are.
+                terms = []
+                if cfg.beta < 1:
+                    terms.append((1 - cfg.beta) * inv)
+                if cfg.beta > 0:
+                    terms.append(cfg.beta * fwd)
+                loss = torch.stack(terms).sum()
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                self.optimizer.step()
+                inv_losses.append(inv.detach())
+                fwd_losses.append(fwd.detach())
+        return {
+            "icm/inverse_loss": float(torch.stack(inv_losses).mean()),
+            "icm/forward_loss": float(torch.stack(fwd_losses).mean()),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "net": self.net.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.rng.bit_generator.state = state["rng"]
