@@ -42,7 +42,7 @@ def test_rnd_subset_update_equals_the_masked_full_batch():
     import gymnasium as gym
     import numpy as np
 
-    from explab.config import RNDConfig
+    from explab.intrinsic.rnd import RNDConfig
     from explab.intrinsic.rnd import RND
 
     torch.manual_seed(0)

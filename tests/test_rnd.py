@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from explab.config import RNDConfig
+from explab.intrinsic.rnd import RNDConfig
 from explab.core.rollout import Transitions
 from explab.envs.minigrid import make_minigrid
 from explab.intrinsic.rnd import RND

@@ -37,9 +37,11 @@ def make_intrinsic(
     return cls(obs_space, action_space, num_envs, section, pixels=pixels, device=device)
 
 
+from explab.intrinsic.icm import ICM  # noqa: E402
 from explab.intrinsic.rnd import RND  # noqa: E402
 
 METHODS.setdefault("rnd", RND)
+METHODS.setdefault("icm", ICM)
 
-__all__ = ["METHODS", "RND", "Bonus", "IntrinsicReward", "check_method", "intrinsic_methods",
+__all__ = ["ICM", "METHODS", "RND", "Bonus", "IntrinsicReward", "check_method", "intrinsic_methods",
            "make_intrinsic"]
