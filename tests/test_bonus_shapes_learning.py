@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from explab.agents.base import two_stream_advantages
 from explab.config import build_config
 from explab.core.advantage import gae
 from explab.envs.minigrid import make_minigrid
@@ -100,12 +101,12 @@ def test_int_coef_changes_advantages_on_the_same_buffer(overrides):
 
         adv = {}
         for coef in (0.0, 0.5, 1.0):
-            tr.ppo.cfg.int_coef = coef
-            tr.ppo.compute_advantages(buf, last_ext.clone(), last_int.clone())
+            tr.cfg.intrinsic.int_coef = coef
+            two_stream_advantages(tr.learner, buf, last_ext.clone(), last_int.clone(), tr.learner.gae_lambda)
             adv[coef] = buf.advantages.clone()
         assert not torch.allclose(adv[0.0], adv[0.5])
 
-        cfg = tr.ppo.cfg
+        cfg, ic = tr.cfg.ppo, tr.cfg.intrinsic
         a_ext, _ = gae(
             buf.rewards,
             buf.values_ext,
@@ -116,14 +117,14 @@ def test_int_coef_changes_advantages_on_the_same_buffer(overrides):
             cfg.gamma,
             cfg.gae_lambda,
         )
-        torch.testing.assert_close(adv[0.0], cfg.ext_coef * a_ext)
+        torch.testing.assert_close(adv[0.0], ic.ext_coef * a_ext)
         a_int = adv[1.0] - adv[0.0]
         torch.testing.assert_close(adv[0.5] - adv[0.0], 0.5 * a_int, rtol=1e-4, atol=1e-5)
         torch.testing.assert_close(buf.returns_int, a_int + buf.values_int, rtol=1e-4, atol=1e-5)
 
         # The intrinsic stream is non-episodic: its GAE runs straight through episode ends.
         assert buf.dones.sum() > 0
-        gi, lam = cfg.int_gamma, cfg.gae_lambda
+        gi, lam = ic.gamma, cfg.gae_lambda
         nxt_adv = torch.zeros(buf.num_envs)
         for t in reversed(range(buf.num_steps)):
             next_v = last_int if t == buf.num_steps - 1 else buf.values_int[t + 1]
