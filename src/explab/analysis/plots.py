@@ -1,4 +1,5 @@
-"""Figures from run directories: learning curves across seeds and first-visit heatmaps.
+"""Figures from run directories: learning curves across seeds, first-visit and visit-count
+heatmaps.
 
 Everything is drawn on a bare ``matplotlib.figure.Figure`` with the Agg canvas, so plotting
 works headless and never touches pyplot's global state or the user's backend choice.
@@ -8,11 +9,14 @@ from __future__ import annotations
 
 import math
 import re
+from collections import Counter
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any, Literal, get_args
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
@@ -22,7 +26,8 @@ from explab.training.metrics import read_csv
 DPI = 120
 _RUN_FILES = ("eval.csv", "metrics.csv", "config.yaml")
 _VISITS = Path("exploration") / "visits.npz"
-_VISIT_KEYS = ("first_visit", "reachable", "image", "start", "goals")
+_GRID_KEYS = ("first_visit", "reachable", "image", "start", "goals")  # a MiniGrid layout
+_BINNED_KEYS = ("first_visit", "reachable", "extent", "labels")  # binned continuous axes
 
 
 # ---------------------------------------------------------------------------------------------
@@ -44,33 +49,34 @@ def _seed_dirs(path: Path) -> list[Path]:
 
 
 def group_runs(run_dirs: Iterable[str | Path]) -> dict[str, list[Path]]:
-    """Group seed directories by run name, so curves can average over seeds.
+    """Group seed directories into curves: the seeds of a run folder are averaged, while a
+    seed directory named on its own is a curve of its own.
 
     Each entry may be a seed directory (holding eval.csv / metrics.csv / config.yaml), a run's
-    directory holding ``seed_*`` subdirectories, or a run root holding several such runs. A
-    seed directory's group is its parent's name (the ``name=`` it was trained under); a run
-    directory not called ``seed_*`` is its own group. Order of first appearance is kept and a
-    directory given twice counts once. Runs from different places that share a name are told
-    apart by their parent's name too, so unrelated experiments are never averaged together.
+    directory holding ``seed_*`` subdirectories, or a run root holding several such runs.
+
+    * A run folder (``runs/x``), or a run root above it, averages all its seeds, as one curve
+      labelled ``x``. A seed directory of that run given as well joins it and counts once.
+    * A seed directory (``runs/x/seed_0``) given explicitly, without its run folder, is its
+      own curve: seeds the user picked one by one may not even overlap in steps, and picking
+      them is how one looks at a single seed. It is labelled ``x`` when it is the only curve of
+      run ``x``, else ``x/seed_0``.
+    * A run directory not called ``seed_*`` is its own curve.
+
+    Labels are the shortest that tell the curves apart: runs from different places that share
+    a name get their parent's name too, so unrelated experiments are never merged. Order of
+    first appearance is kept and a directory given twice counts once.
     """
-    by_parent: dict[Path, list[Path]] = {}
-    seen: set[Path] = set()
-
-    def add(seed_dir: Path) -> None:
-        resolved = seed_dir.resolve()
-        if resolved in seen:
-            return
-        seen.add(resolved)
-        parent = resolved.parent if seed_dir.name.startswith("seed_") else resolved
-        by_parent.setdefault(parent, []).append(seed_dir)
-
+    # (seed_dir, named explicitly) per entry, then which run folders were asked for whole.
+    entries: list[tuple[Path, bool]] = []
+    averaged: set[Path] = set()
     for raw in run_dirs:
         path = Path(raw)
         if not path.is_dir():
             raise ExplabError(f"'{path}' is not a directory. Pass run directories such as "
                               f"runs/<name> or runs/<name>/seed_0")
         if _is_run_dir(path):
-            add(path)
+            entries.append((path, True))
             continue
         seeds = _seed_dirs(path)
         if not seeds:  # maybe a run root: runs/<name>/seed_*
@@ -80,14 +86,47 @@ def group_runs(run_dirs: Iterable[str | Path]) -> dict[str, list[Path]]:
             raise ExplabError(f"'{path}' holds no runs: no eval.csv/metrics.csv in it and no "
                               f"seed_* directories below it")
         for seed in seeds:
-            add(seed)
+            entries.append((seed, False))
+            averaged.add(seed.resolve().parent)
 
-    names = [p.name for p in by_parent]
-    groups: dict[str, list[Path]] = {}
-    for parent, seeds in by_parent.items():
-        label = parent.name if names.count(parent.name) == 1 else f"{parent.parent.name}/{parent.name}"
-        groups[label] = seeds
-    return groups
+    # key: the resolved folder a curve stands for (a run folder, or one seed directory)
+    curves: dict[Path, list[Path]] = {}
+    candidates: dict[Path, list[str]] = {}
+    seen: set[Path] = set()
+    for seed_dir, explicit in entries:
+        resolved = seed_dir.resolve()
+        if resolved in seen:
+            continue
+        seen.add(resolved)
+        is_seed = seed_dir.name.startswith("seed_")
+        parent = resolved.parent if is_seed else resolved
+        if is_seed and explicit and parent not in averaged:
+            key = resolved
+            names = [parent.name, f"{parent.name}/{resolved.name}",
+                     f"{parent.parent.name}/{parent.name}/{resolved.name}", str(resolved)]
+        else:
+            key = parent
+            names = [parent.name, f"{parent.parent.name}/{parent.name}", str(parent)]
+        curves.setdefault(key, []).append(seed_dir)
+        candidates.setdefault(key, names)
+
+    return {label: curves[key] for key, label in _distinct_labels(candidates).items()}
+
+
+def _distinct_labels(candidates: dict[Path, list[str]]) -> dict[Path, str]:
+    """Give each key the first of its candidate labels (shortest first) that no other key
+    shares, moving every key of a clash one step longer until none is left; the last
+    candidate is a full path, so the loop ends."""
+    level = dict.fromkeys(candidates, 0)
+    while True:
+        labels = {key: names[level[key]] for key, names in candidates.items()}
+        counts = Counter(labels.values())
+        clashing = [k for k, label in labels.items()
+                    if counts[label] > 1 and level[k] < len(candidates[k]) - 1]
+        if not clashing:
+            return labels
+        for key in clashing:
+            level[key] += 1
 
 
 # ---------------------------------------------------------------------------------------------
@@ -129,7 +168,8 @@ def _common_grid(series: list[tuple[np.ndarray, np.ndarray]], label: str) -> tup
     hi = min(s[-1] for s, _ in series)
     if lo > hi:
         raise ExplabError(f"the seeds of '{label}' cover disjoint step ranges, so they cannot be "
-                          f"averaged; plot them as separate runs")
+                          f"averaged; to plot them as separate curves, pass their seed "
+                          f"directories ({label}/seed_<k>) instead of the run's folder")
     grid = np.unique(np.concatenate([s for s, _ in series]))
     grid = grid[(grid >= lo) & (grid <= hi)]
     return grid, np.stack([np.interp(grid, s, v) for s, v in series])
@@ -171,10 +211,21 @@ def plot_curves(
 
 
 # ---------------------------------------------------------------------------------------------
-# first-visit heatmaps
+# heatmaps: first-visit steps and visit counts, over a MiniGrid layout or binned axes
+
+HeatmapKind = Literal["first_visit", "counts"]
+_KINDS: tuple[str, ...] = get_args(HeatmapKind)
 
 
-def _load_visits(run_dir: Path) -> dict[str, np.ndarray]:
+def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, np.ndarray]:
+    """The arrays of ``visits.npz``, checked for one of the two layouts it comes in.
+
+    A MiniGrid file holds ``image`` (the top-down rendering), ``start`` and ``goals``; a file
+    from a binned probe (e.g. MountainCar's position x velocity) holds ``extent``
+    ([xmin, xmax, ymin, ymax]) and ``labels`` ([xlabel, ylabel]) instead. Both hold
+    ``first_visit``, ``counts`` and ``reachable`` indexed [x, y]."""
+    if kind not in _KINDS:
+        raise ExplabError(f"heatmap kind '{kind}' is not one of {', '.join(_KINDS)}")
     path = run_dir / _VISITS
     if not path.is_file():
         raise ExplabError(f"'{run_dir}' has no {_VISITS.as_posix()}. It is written at each "
@@ -183,13 +234,48 @@ def _load_visits(run_dir: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path) as data:
             visits = {k: data[k] for k in data.files}
-    except Exception as exc:  # truncated or not an npz at all
+    except Exception as exc:  # truncated, not an npz at all, or pickled objects inside
         raise ExplabError(f"'{path}' cannot be read ({exc}); it may be corrupt") from exc
-    missing = [k for k in _VISIT_KEYS if k not in visits]
+    if "image" in visits:
+        needed = _GRID_KEYS
+    elif "extent" in visits:
+        needed = _BINNED_KEYS
+    else:
+        raise ExplabError(f"'{path}' has neither 'image' (a MiniGrid layout) nor 'extent' (the "
+                          f"axes of a binned map), so there is nothing to draw the map over; it "
+                          f"was not written by this version of explab")
+    needed = needed + (("counts",) if kind == "counts" else ())
+    missing = [k for k in needed if k not in visits]
     if missing:
         raise ExplabError(f"'{path}' lacks {', '.join(missing)}; it was not written by this "
                           f"version of explab")
+    shape = np.shape(visits["first_visit"])
+    for key in ("first_visit", "reachable", "counts"):
+        if key in visits and (np.ndim(visits[key]) != 2 or np.shape(visits[key]) != shape):
+            raise ExplabError(f"'{path}': '{key}' has shape {np.shape(visits[key])}, but a 2-D "
+                              f"array shaped like first_visit {shape} is needed")
+    if "extent" in visits:
+        visits["extent"] = _check_extent(path, visits["extent"])
+        visits["labels"] = _check_labels(path, visits["labels"])
     return visits
+
+
+def _check_extent(path: Path, extent: np.ndarray) -> np.ndarray:
+    try:
+        ext = np.asarray(extent, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        ext = np.asarray([])
+    if ext.shape != (4,) or not np.isfinite(ext).all() or not (ext[0] < ext[1] and ext[2] < ext[3]):
+        raise ExplabError(f"'{path}': 'extent' must be 4 finite numbers [xmin, xmax, ymin, ymax] "
+                          f"with xmin < xmax and ymin < ymax, got {np.asarray(extent).tolist()}")
+    return ext
+
+
+def _check_labels(path: Path, labels: np.ndarray) -> list[str]:
+    items = np.asarray(labels).reshape(-1).tolist()
+    if len(items) != 2:
+        raise ExplabError(f"'{path}': 'labels' must be 2 strings [xlabel, ylabel], got {items}")
+    return [s.decode() if isinstance(s, bytes) else str(s) for s in items]
 
 
 def _default_title(run_dir: Path) -> str:
@@ -197,19 +283,47 @@ def _default_title(run_dir: Path) -> str:
     return f"{run_dir.parent.name} / {run_dir.name}" if run_dir.name.startswith("seed_") else run_dir.name
 
 
-def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None) -> Path:
-    """When the agent first reached each cell, over the grid's own rendering: shows how
-    exploration spread out from the start (red outline) towards the goal(s) (green outline).
-    Unvisited cells stay as plain rendering; the title gives the coverage of reachable cells."""
-    run_dir, out = Path(run_dir), Path(out)
-    v = _load_visits(run_dir)
+def _overlay(v: dict[str, np.ndarray], kind: str) -> tuple[np.ma.MaskedArray, dict[str, Any], str]:
+    """The values to colour (rows = y, cells never visited masked), the imshow colour
+    arguments and the colour bar's label. Counts span orders of magnitude (the start cell
+    is visited thousands of times, the far rooms a few), hence the log scale."""
+    first_visit = np.asarray(v["first_visit"])
+    visited = first_visit >= 0
+    if kind == "first_visit":
+        vmax = float(first_visit.max()) if visited.any() else 1.0
+        values = np.ma.masked_where(~visited.T, first_visit.T.astype(np.float64))
+        return values, {"vmin": 0.0, "vmax": max(vmax, 1.0)}, "training step of first visit"
+    counts = np.asarray(v["counts"])
+    seen = counts > 0
+    vmax = float(counts.max()) if seen.any() else 1.0
+    values = np.ma.masked_where(~seen.T, counts.T.astype(np.float64))
+    return values, {"norm": LogNorm(vmin=1.0, vmax=max(vmax, 2.0))}, "visits (log scale)"
+
+
+def _coverage_line(v: dict[str, np.ndarray], what: str) -> str:
+    visited = np.asarray(v["first_visit"]) >= 0
+    reachable = np.asarray(v["reachable"], dtype=bool)
+    n_reach = int(reachable.sum())
+    n_cov = int((visited & reachable).sum())
+    coverage = n_cov / n_reach if n_reach else 0.0
+    return f"coverage {coverage:.1%} ({n_cov}/{n_reach} reachable {what})"
+
+
+def _add_colorbar(fig: Figure, ax: Any, im: Any, label: str) -> None:
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
+    cbar = fig.colorbar(im, cax=cax)  # as tall as the (cropped) map
+    cbar.set_label(label)
+
+
+def _grid_figure(v: dict[str, np.ndarray], head: str, kind: str) -> Figure:
+    """A MiniGrid map: the values over the grid's own rendering, start (red outline) and
+    goal(s) (green outline), cropped to the reachable part."""
     first_visit = np.asarray(v["first_visit"])  # [W, H], x first
     reachable = np.asarray(v["reachable"], dtype=bool)
     width, height = first_visit.shape
     visited = first_visit >= 0
-    n_reach = int(reachable.sum())
-    n_cov = int((visited & reachable).sum())
-    coverage = n_cov / n_reach if n_reach else 0.0
 
     fig = Figure(figsize=(5.6, 4.8))
     FigureCanvasAgg(fig)
@@ -217,11 +331,9 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None)
     # One data unit per cell: cell (x, y) spans [x, x+1] x [y, y+1], y growing downwards.
     extent = (0.0, float(width), float(height), 0.0)
     ax.imshow(np.asarray(v["image"]), extent=extent, interpolation="nearest")
-    overlay = np.ma.masked_where(~visited.T, first_visit.T.astype(np.float64))  # rows = y
-    vmax = float(first_visit.max()) if visited.any() else 1.0
+    overlay, colour, bar_label = _overlay(v, kind)
     im = ax.imshow(overlay, extent=extent, interpolation="nearest", cmap="viridis", alpha=0.7,
-                   vmin=0.0, vmax=max(vmax, 1.0))
-    colorbar_im = im
+                   **colour)
 
     def outline(x: float, y: float, colour: str) -> None:
         ax.add_patch(Rectangle((x + 0.06, y + 0.06), 0.88, 0.88, fill=False, edgecolor=colour,
@@ -242,29 +354,78 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None)
         x0, x1, y0, y1 = 0, width, 0, height
     ax.set_xlim(x0, x1)
     ax.set_ylim(y1, y0)
-    from mpl_toolkits.axes_grid1 import make_axes_locatable
-
-    cax = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.08)
-    cbar = fig.colorbar(colorbar_im, cax=cax)  # as tall as the (cropped) grid
-    cbar.set_label("training step of first visit")
+    _add_colorbar(fig, ax, im, bar_label)
     ax.set_xticks([])
     ax.set_yticks([])
-    head = title if title is not None else _default_title(run_dir)
-    ax.set_title(f"{head}\ncoverage {coverage:.1%} ({n_cov}/{n_reach} reachable cells)")
+    ax.set_title(f"{head}\n{_coverage_line(v, 'cells')}")
     fig.tight_layout()
+    return fig
+
+
+def _binned_figure(v: dict[str, np.ndarray], head: str, kind: str) -> Figure:
+    """A map over binned continuous quantities (bin [i, j] spans the i-th x and j-th y
+    interval of ``extent``), y growing upwards as on any plot; unvisited bins stay blank."""
+    xmin, xmax, ymin, ymax = (float(e) for e in v["extent"])
+    xlabel, ylabel = v["labels"]
+    fig = Figure(figsize=(5.6, 4.8))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    overlay, colour, bar_label = _overlay(v, kind)
+    im = ax.imshow(overlay, extent=(xmin, xmax, ymin, ymax), origin="lower", aspect="auto",
+                   interpolation="nearest", cmap="viridis", **colour)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    _add_colorbar(fig, ax, im, bar_label)
+    ax.set_title(f"{head}\n{_coverage_line(v, 'bins')}")
+    fig.tight_layout()
+    return fig
+
+
+def heatmap_figure(run_dir: str | Path, title: str | None = None,
+                   kind: HeatmapKind = "first_visit") -> Figure:
+    """The figure ``plot_heatmap`` saves, for callers that want to add to it or inspect it."""
+    run_dir = Path(run_dir)
+    v = _load_visits(run_dir, kind)
+    head = title if title is not None else _default_title(run_dir)
+    draw = _grid_figure if "image" in v else _binned_figure
+    return draw(v, head, kind)
+
+
+def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None,
+                 kind: HeatmapKind = "first_visit") -> Path:
+    """A map of how exploration spread: ``kind='first_visit'`` colours each cell (or bin) by
+    the training step it was first reached at, ``kind='counts'`` by how often it was visited
+    (log scale). A MiniGrid file is drawn over the grid's own rendering, start outlined red,
+    goal(s) green; a binned file (``extent`` and ``labels`` instead of ``image``) over its
+    labelled axes. Unvisited cells stay blank; the title gives the coverage of reachable
+    cells. Returns ``out``."""
+    out = Path(out)
+    fig = heatmap_figure(run_dir, title=title, kind=kind)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=DPI, bbox_inches="tight")
     return out
 
 
-def plot_heatmaps(run_dirs: Iterable[str | Path], out_dir: str | Path) -> list[Path]:
+def plot_visit_counts(run_dir: str | Path, out: str | Path, title: str | None = None) -> Path:
+    """``plot_heatmap(..., kind='counts')``: how often each cell or bin was visited."""
+    return plot_heatmap(run_dir, out, title=title, kind="counts")
+
+
+def plot_heatmaps(run_dirs: Iterable[str | Path], out_dir: str | Path,
+                  kind: HeatmapKind = "first_visit") -> list[Path]:
     """A heatmap per seed directory found in ``run_dirs`` (see ``group_runs``), named
-    ``<name>_<seed>_heatmap.png`` in ``out_dir``. Returns the written paths in order."""
+    ``<name>_<seed>_heatmap.png`` (``..._counts.png`` for counts) in ``out_dir``. Returns the
+    written paths in order."""
     out_dir = Path(out_dir)
+    suffix = "heatmap" if kind == "first_visit" else kind
     written = []
     for label, seeds in group_runs(run_dirs).items():
-        stem = re.sub(r"[^\w.-]+", "_", label)
         for seed in seeds:
-            name = f"{stem}_{seed.name}" if seed.name.startswith("seed_") else stem
-            written.append(plot_heatmap(seed, out_dir / f"{name}_heatmap.png"))
+            name = label
+            if seed.name.startswith("seed_"):  # a lone seed's label may already end in it
+                name = label.removesuffix(f"/{seed.name}") + f"/{seed.name}"
+            stem = re.sub(r"[^\w.-]+", "_", name)
+            written.append(plot_heatmap(seed, out_dir / f"{stem}_{suffix}.png", kind=kind))
     return written
