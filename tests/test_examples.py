@@ -35,7 +35,8 @@ def test_multiroom_rnd_is_ppo_plus_rnd_on_multiroom() -> None:
 
 
 def test_readme_snippets_build(tmp_path: Path) -> None:
-    snippets = re.findall(r"```yaml\n(.*?)```", (EXAMPLES / "README.md").read_text(), re.S)
+    readme = (EXAMPLES / "README.md").read_text()
+    snippets = re.findall(r"```yaml\n(.*?)```", readme, re.DOTALL)
     assert snippets
     for i, text in enumerate(snippets):
         path = tmp_path / f"snippet_{i}.yaml"

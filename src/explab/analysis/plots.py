@@ -217,7 +217,7 @@ HeatmapKind = Literal["first_visit", "counts"]
 _KINDS: tuple[str, ...] = get_args(HeatmapKind)
 
 
-def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, np.ndarray]:
+def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, Any]:
     """The arrays of ``visits.npz``, checked for one of the two layouts it comes in.
 
     A MiniGrid file holds ``image`` (the top-down rendering), ``start`` and ``goals``; a file
@@ -283,7 +283,7 @@ def _default_title(run_dir: Path) -> str:
     return f"{run_dir.parent.name} / {run_dir.name}" if run_dir.name.startswith("seed_") else run_dir.name
 
 
-def _overlay(v: dict[str, np.ndarray], kind: str) -> tuple[np.ma.MaskedArray, dict[str, Any], str]:
+def _overlay(v: dict[str, Any], kind: str) -> tuple[np.ma.MaskedArray, dict[str, Any], str]:
     """The values to colour (rows = y, cells never visited masked), the imshow colour
     arguments and the colour bar's label. Counts span orders of magnitude (the start cell
     is visited thousands of times, the far rooms a few), hence the log scale."""
@@ -300,7 +300,7 @@ def _overlay(v: dict[str, np.ndarray], kind: str) -> tuple[np.ma.MaskedArray, di
     return values, {"norm": LogNorm(vmin=1.0, vmax=max(vmax, 2.0))}, "visits (log scale)"
 
 
-def _coverage_line(v: dict[str, np.ndarray], what: str) -> str:
+def _coverage_line(v: dict[str, Any], what: str) -> str:
     visited = np.asarray(v["first_visit"]) >= 0
     reachable = np.asarray(v["reachable"], dtype=bool)
     n_reach = int(reachable.sum())
@@ -317,7 +317,7 @@ def _add_colorbar(fig: Figure, ax: Any, im: Any, label: str) -> None:
     cbar.set_label(label)
 
 
-def _grid_figure(v: dict[str, np.ndarray], head: str, kind: str) -> Figure:
+def _grid_figure(v: dict[str, Any], head: str, kind: str) -> Figure:
     """A MiniGrid map: the values over the grid's own rendering, start (red outline) and
     goal(s) (green outline), cropped to the reachable part."""
     first_visit = np.asarray(v["first_visit"])  # [W, H], x first
@@ -362,7 +362,7 @@ def _grid_figure(v: dict[str, np.ndarray], head: str, kind: str) -> Figure:
     return fig
 
 
-def _binned_figure(v: dict[str, np.ndarray], head: str, kind: str) -> Figure:
+def _binned_figure(v: dict[str, Any], head: str, kind: str) -> Figure:
     """A map over binned continuous quantities (bin [i, j] spans the i-th x and j-th y
     interval of ``extent``), y growing upwards as on any plot; unvisited bins stay blank."""
     xmin, xmax, ymin, ymax = (float(e) for e in v["extent"])
