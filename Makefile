@@ -36,7 +36,7 @@ lock:
 	rm -f $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/explab demo
+	$(VENV)/bin/explab demo --fresh
 
 test: $(STAMP)
 	$(PY) -m pytest -q

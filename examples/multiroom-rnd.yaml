@@ -13,11 +13,15 @@ seed: 0
 total_steps: 300000          # environment steps, summed over all envs
 run_root: runs
 
+algo: ppo                    # ppo, a2c, dqn or random (`explab list algos`)
+
 env:
   id: minigrid:MiniGrid-MultiRoom-N4-S5-v1
+  num_envs: 16
+
+minigrid:                    # the suite's own section
   obs: symbolic              # the 7x7x3 partial view; rgb for pixels
   layout_seed: 1             # the same layout every episode; null draws a new one each time
-  num_envs: 16
 
 model:
   hidden: [64, 64]           # the encoder is picked from the observation's shape
@@ -29,17 +33,17 @@ ppo:
   num_minibatches: 4
   ent_coef: 0.01
   gamma: 0.99                # extrinsic (episodic) discount
-  int_gamma: 0.99            # intrinsic (non-episodic) discount
+
+intrinsic:                   # what every bonus shares
+  method: rnd                # none, rnd, icm, or one you register (`explab list intrinsic`)
+  normalize: true            # scale the bonus by the running std of its discounted return
+  gamma: 0.99                # intrinsic (non-episodic for RND) discount
   ext_coef: 1.0              # advantage = ext_coef * A_E + int_coef * A_I
   int_coef: 1.0
-
-intrinsic:
-  method: rnd
-  normalize: true            # scale the bonus by the running std of its discounted return
-  rnd:
+  warmup_steps: 64           # random steps per env that initialise observation normalisation
+  rnd:                       # the method's own section
     lr: 1.0e-4
     update_proportion: 0.25  # the predictor trains on a quarter of each batch
-    warmup_steps: 64         # random steps per env that initialise observation normalisation
 
 eval:
   every_steps: 25000

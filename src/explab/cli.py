@@ -111,12 +111,9 @@ def _cmd_list(args: argparse.Namespace) -> None:
 
 
 def _cmd_demo(args: argparse.Namespace) -> None:
-    import inspect
-
     from explab.experiments.demo import run_demo
 
-    kwargs = {"fresh": args.fresh} if "fresh" in inspect.signature(run_demo).parameters else {}
-    run_demo(run_root=args.run_root, out_dir=Path(args.out), overrides=args.overrides, **kwargs)
+    run_demo(run_root=args.run_root, out_dir=Path(args.out), overrides=args.overrides, fresh=args.fresh)
 
 
 def _cmd_render(args: argparse.Namespace) -> None:
