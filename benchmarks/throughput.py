@@ -8,9 +8,14 @@ For each observation mode (``minigrid.obs=symbolic`` and ``minigrid.obs=rgb``) i
 - **env-only**: random actions through the vector env explab trains on
   (``explab.envs.make_vector_env``), counting ``num_envs`` steps per vector step;
 - **PPO** (``intrinsic.method=none``) and **PPO + RND** (``intrinsic.method=rnd``,
-  ``intrinsic.int_coef=1.0``): whole updates (``Trainer.collect`` + ``Trainer.learn``, the body of
+  ``intrinsic.int_coef=1.0``, ``intrinsic.ext_coef=1.0``, ``intrinsic.warmup_steps=64``,
+  ``intrinsic.rnd.update_proportion=0.25``): whole updates (``Trainer.collect`` + ``Trainer.learn``, the body of
   ``Trainer.train`` without logging, evaluation or checkpoints) of a real
   :class:`explab.training.Trainer`.
+
+Every run keeps one layout per env (``minigrid.layout_seed=1``). These are the settings the
+published numbers were measured with (explab's defaults then), pinned so that a rerun measures
+the same thing; ``--set`` can change them.
 
 What is not timed: building the trainer, RND's observation-normaliser warm-up (random-action
 steps that count no training steps) and one first update (JIT and allocation warm-up).
@@ -33,17 +38,33 @@ import platform
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from explab.config import PPOConfig, build_config
+from explab.agents.ppo import PPOConfig
+from explab.config import build_config
 from explab.envs import make_vector_env, usable_cores
 from explab.training import Trainer
 
 OBS_MODES = ("symbolic", "rgb")
+
+# The settings the published numbers (README, docs/performance.md, and the A/B runs against
+# earlier commits there) were measured with, which were explab's defaults until the config
+# sections were split: every episode on one layout (seed 1), and for RND ext_coef 1, 64
+# warm-up steps and a quarter of each batch for the predictor (unset, update_proportion is
+# now min(1, 32 / num_envs), which at 8 envs trains the predictor on 4x as many samples).
+# ``--set`` comes after them, so it can still change any of them.
+PINNED = ["minigrid.layout_seed=1"]
+PINNED_RND = [
+    "intrinsic.int_coef=1.0",
+    "intrinsic.ext_coef=1.0",
+    "intrinsic.warmup_steps=64",
+    "intrinsic.rnd.update_proportion=0.25",
+]
 
 
 def _version(dist: str) -> str:
@@ -84,7 +105,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def base_overrides(args: argparse.Namespace, obs: str) -> list[str]:
+def base_overrides(args: argparse.Namespace, obs: str, extra: Sequence[str] = ()) -> list[str]:
+    """The overrides every measurement shares, then ``extra``, then ``--set``."""
     return [
         f"env.id={args.env}",
         f"minigrid.obs={obs}",
@@ -94,6 +116,8 @@ def base_overrides(args: argparse.Namespace, obs: str) -> list[str]:
         f"torch_threads={args.threads}",
         f"seed={args.seed}",
         f"minigrid.backend={args.backend}",
+        *PINNED,
+        *extra,
         *args.set,
     ]
 
@@ -101,7 +125,7 @@ def base_overrides(args: argparse.Namespace, obs: str) -> list[str]:
 def bench_env(args: argparse.Namespace, obs: str, steps: int) -> dict[str, Any]:
     """Random actions through explab's vector env; ``num_envs`` steps per vector step."""
     cfg = build_config(overrides=base_overrides(args, obs))
-    envs = make_vector_env(cfg.env)
+    envs = make_vector_env(cfg)
     try:
         envs.reset(seed=cfg.seed)
         n_act = int(envs.single_action_space.n)
@@ -122,7 +146,7 @@ def bench_env(args: argparse.Namespace, obs: str, steps: int) -> dict[str, Any]:
 
 def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> dict[str, Any]:
     """Whole PPO updates of a real Trainer, after RND warm-up and one untimed update."""
-    overrides = base_overrides(args, obs) + [
+    overrides = base_overrides(args, obs, [
         f"intrinsic.method={method}",
         "progress=false",
         "tensorboard=false",
@@ -131,9 +155,8 @@ def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> 
         # Huge, so the trainer never reaches its last update (which evaluates) and the
         # learning rate stays at ~its initial value throughout.
         "total_steps=1_000_000_000_000",
-    ]
-    if method != "none":
-        overrides.append("intrinsic.int_coef=1.0")
+        *(PINNED_RND if method != "none" else []),
+    ])
     cfg = build_config(overrides=overrides)
     with tempfile.TemporaryDirectory(prefix="explab-bench-") as tmp:
         trainer = Trainer(cfg, run_dir=Path(tmp) / "run")

@@ -204,18 +204,19 @@ def test_other_tile_and_view_sizes(tile_size, view):
             obs, _ = base.reset()
 
 
-def test_stale_reset_obs_of_putnext_carrying_is_painted_as_given(atlas):
-    """Known limit, not the atlas's: BabyAI-PutNext*Carrying's reset observation predates the
-    object put in the agent's hands; minigrid's pixel wrapper renders the state after it."""
-    base = gym.make("BabyAI-PutNextS5N2Carrying-v0")
+def test_putnext_carrying_reset_obs_is_painted_like_minigrid(atlas):
+    """BabyAI-PutNext*Carrying-v0's reset observation predated the object put in the agent's
+    hands (minigrid's pixel wrapper rendered the state after it); minigrid 3.3.0 deprecated
+    v0 for v1, whose reset observation shows the carried object. The atlas paints it exactly
+    as minigrid's wrapper does, at the reset and at every step after."""
+    base = gym.make("BabyAI-PutNextS5N2Carrying-v1")
     pov = RGBImgPartialObsWrapper(base, tile_size=TILE)
     obs, _ = base.reset(seed=0)
     u = base.unwrapped
-    assert u.carrying is not None and tuple(obs["image"][3, 6]) == (1, 0, 0)  # stale
-    assert not np.array_equal(atlas.render_partial(obs["image"]), pov.observation(obs)["image"])
-    assert np.array_equal(atlas.render_partial(u.gen_obs()["image"]), pov.observation(obs)["image"])
+    assert u.carrying is not None and tuple(obs["image"][3, 6]) != (1, 0, 0)  # current, not stale
+    assert np.array_equal(atlas.render_partial(obs["image"]), pov.observation(obs)["image"])
     rng = np.random.default_rng(0)
-    for _ in range(10):  # every step's observation is current again
+    for _ in range(10):
         obs, *_ = base.step(int(rng.integers(3)))
         assert np.array_equal(atlas.render_partial(obs["image"]), pov.observation(obs)["image"])
 

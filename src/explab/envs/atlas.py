@@ -32,9 +32,9 @@ one cell:
   an episode, i.e. ``final_obs``), or a floor tile. Every other pixel is identical.
 
 The atlas paints the symbolic view it is given. An env whose symbolic observation is stale
-differs from minigrid's pixel wrappers, which render the env's current state: of the registered
-ids only ``BabyAI-PutNext*Carrying-v0``, whose ``reset`` hands the agent an object after
-computing the observation, so their first frame shows the object on the floor, not carried.
+differs from minigrid's pixel wrappers, which render the env's current state. Such was
+``BabyAI-PutNext*Carrying-v0``, whose ``reset`` handed the agent an object after computing the
+observation; minigrid 3.3.0 replaced it with v1, whose reset observation is current (tested).
 """
 
 from __future__ import annotations
