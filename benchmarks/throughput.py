@@ -9,9 +9,9 @@ For each observation mode (``minigrid.obs=symbolic`` and ``minigrid.obs=rgb``) i
   (``explab.envs.make_vector_env``), counting ``num_envs`` steps per vector step;
 - **PPO** (``intrinsic.method=none``) and **PPO + RND** (``intrinsic.method=rnd``,
   ``intrinsic.int_coef=1.0``, ``intrinsic.ext_coef=1.0``, ``intrinsic.warmup_steps=64``,
-  ``intrinsic.rnd.update_proportion=0.25``): whole updates (``Trainer.collect`` + ``Trainer.learn``, the body of
-  ``Trainer.train`` without logging, evaluation or checkpoints) of a real
-  :class:`explab.training.Trainer`.
+  ``intrinsic.rnd.update_proportion=0.25``): whole updates (``Trainer.collect`` +
+  ``Trainer.learn``, the body of ``Trainer.train`` without logging, evaluation or
+  checkpoints) of a real :class:`explab.training.Trainer`.
 
 Every run keeps one layout per env (``minigrid.layout_seed=1``). These are the settings the
 published numbers were measured with (explab's defaults then), pinned so that a rerun measures
