@@ -176,3 +176,199 @@ def test_existing_run_dir_without_resume_refuses(tmp_path, overrides):
         Trainer(cfg, run_dir=run_dir)
     assert "--resume" in str(info.value)
     assert (run_dir / "metrics.csv").read_text() == before  # nothing was overwritten
+
+
+# ----------------------------------------------------------------------------- safe format
+def _payload(step: int, **extra) -> dict:
+    return {"global_step": step, "w": torch.full((3,), float(step)), **extra}
+
+
+def test_numpy_values_and_big_ints_round_trip_exactly(tmp_path):
+    import numpy as np
+
+    from explab.training.checkpoint import save_checkpoint
+
+    arrays = {
+        "i64": np.array([-(2**62), 0, 2**62 + 1], dtype=np.int64),
+        "bool": np.array([[True, False], [False, True]]),
+        "u8": np.arange(256, dtype=np.uint8).reshape(16, 16),
+        "f64": np.array([np.pi, -0.0, np.inf, np.nan, 5e-324]),
+        "f32": np.linspace(0, 1, 7, dtype=np.float32),
+        "u32": np.array([2**32 - 1, 7], dtype=np.uint32),
+        "i8": np.array([-128, 127], dtype=np.int8),
+        "c128": np.array([1 + 2j, -3.5j]),
+        "big_endian": np.array([1, 2**30], dtype=">i4"),
+        "fortran": np.asfortranarray(np.arange(12, dtype=np.int16).reshape(3, 4)),
+        "strided": np.arange(20, dtype=np.float64)[::3],
+        "zero_d": np.array(3.25),
+        "empty": np.zeros((0, 3), dtype=np.int32),
+        "structured": np.array([(1, 2.5), (3, -1.0)], dtype=[("a", "<i4"), ("b", "<f8")]),
+    }
+    scalars = {"f64": np.float64(0.1), "i64": np.int64(-5), "bool": np.bool_(True), "f32": np.float32(1e-3)}
+    big = [2**127 + 12345, -(2**100) - 1, 2**64, 2**5000 + 3]
+    pcg = np.random.default_rng(7).bit_generator.state  # holds 128-bit ints
+    payload = _payload(
+        5, arrays=arrays, nested=[(arrays["i64"], {"deep": arrays["bool"]})], scalars=scalars,
+        big=big, pcg=pcg, blob=b"\x00\xffbytes", py=(1, 2.5, "s", None, True),
+    )
+    path = tmp_path / "checkpoints" / "latest.pt"
+    save_checkpoint(path, payload)
+
+    # The file itself holds nothing weights_only refuses (no numpy objects, no code).
+    raw = torch.load(path, weights_only=True)
+    assert raw["format_version"] == 2
+
+    ck = load_checkpoint(path)
+    for name, arr in arrays.items():
+        out = ck["arrays"][name]
+        assert type(out) is np.ndarray and out.dtype == arr.dtype and out.shape == arr.shape, name
+        assert out.tobytes() == arr.tobytes(), name
+        assert out.flags.writeable, name
+    assert ck["arrays"]["fortran"].flags.f_contiguous
+    assert ck["nested"][0][0].dtype == np.int64 and ck["nested"][0][1]["deep"].dtype == np.bool_
+    assert isinstance(ck["nested"], list) and isinstance(ck["nested"][0], tuple)
+    for name, value in scalars.items():
+        assert type(ck["scalars"][name]) is type(value) and ck["scalars"][name] == value, name
+    assert ck["big"] == big and all(type(v) is int for v in ck["big"])
+    assert ck["pcg"] == pcg
+    restored = np.random.default_rng()
+    restored.bit_generator.state = ck["pcg"]
+    assert restored.integers(2**62, size=4).tolist() == np.random.default_rng(7).integers(2**62, size=4).tolist()
+    assert ck["blob"] == b"\x00\xffbytes" and ck["py"] == (1, 2.5, "s", None, True)
+
+
+def test_module_state_dict_keeps_its_metadata(tmp_path):
+    import numpy as np
+
+    from explab.training.checkpoint import save_checkpoint
+
+    net = torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.BatchNorm1d(2))
+    sd = net.state_dict()
+    save_checkpoint(tmp_path / "latest.pt", _payload(1, policy=sd, arr=np.ones(2)))
+    out = load_checkpoint(tmp_path / "latest.pt")["policy"]
+    assert out._metadata == sd._metadata
+    assert all(torch.equal(out[k], v) for k, v in sd.items())
+
+
+def test_unsaveable_values_are_refused_before_writing(tmp_path):
+    from explab.training.checkpoint import save_checkpoint
+
+    path = tmp_path / "checkpoints" / "latest.pt"
+    with pytest.raises(CheckpointError) as info:
+        save_checkpoint(path, _payload(1, extra={"thing": object()}))
+    assert "payload['extra']['thing']" in str(info.value)
+    assert not path.parent.exists() or not any(path.parent.iterdir())
+
+
+def test_rng_state_round_trips_through_a_checkpoint(tmp_path):
+    import random
+
+    import numpy as np
+
+    from explab.core.seeding import rng_state, seed_everything, set_rng_state
+    from explab.training.checkpoint import save_checkpoint
+
+    def draws() -> tuple:
+        return (
+            [random.random() for _ in range(3)], random.gauss(0, 1), random.getrandbits(200),
+            np.random.rand(3).tolist(), np.random.randn(3).tolist(), np.random.randint(0, 2**31, 3).tolist(),
+            torch.rand(3).tolist(), torch.randn(3).tolist(),
+        )
+
+    seed_everything(11)
+    draws()
+    random.gauss(0, 1)  # leaves a cached gaussian in Python's state
+    np.random.randn(1)  # and in numpy's (has_gauss=1)
+    save_checkpoint(tmp_path / "latest.pt", _payload(1, rng=rng_state()))
+    expected = draws()
+
+    seed_everything(999)
+    draws()
+    set_rng_state(load_checkpoint(tmp_path / "latest.pt")["rng"])
+    assert draws() == expected
+    assert draws() != expected  # the generators moved on, so the equality above is not trivial
+
+
+# ----------------------------------------------------------------------------- history
+def _steps(directory) -> list[str]:
+    return sorted(p.name for p in directory.glob("step_*.pt"))
+
+
+def test_history_keeps_the_newest_step_files(tmp_path):
+    from explab.training.checkpoint import save_checkpoint
+
+    ckdir = tmp_path / "checkpoints"
+    for step in (128, 256, 384):
+        save_checkpoint(ckdir / "latest.pt", _payload(step), keep=2)
+    assert _steps(ckdir) == ["step_000000000256.pt", "step_000000000384.pt"]
+    assert (ckdir / "latest.pt").read_bytes() == (ckdir / "step_000000000384.pt").read_bytes()
+    assert load_checkpoint(ckdir / "latest.pt")["global_step"] == 384
+    assert sorted(p.name for p in ckdir.iterdir()) == ["latest.pt", *_steps(ckdir)]  # no temp files left
+
+    for step in (512, 640, 768, 896):
+        save_checkpoint(ckdir / "latest.pt", _payload(step))  # the trainer's call: keep=3
+    assert _steps(ckdir) == [f"step_{s:012d}.pt" for s in (640, 768, 896)]
+
+
+def test_resuming_from_an_older_step_drops_the_abandoned_future(tmp_path):
+    from explab.training.checkpoint import save_checkpoint
+
+    ckdir = tmp_path / "checkpoints"
+    for step in (100, 200, 300):
+        save_checkpoint(ckdir / "latest.pt", _payload(step))
+    save_checkpoint(ckdir / "latest.pt", _payload(250))
+    assert _steps(ckdir) == [f"step_{s:012d}.pt" for s in (100, 200, 250)]
+    assert load_checkpoint(ckdir / "latest.pt")["global_step"] == 250
+
+
+def test_corrupt_latest_falls_back_to_the_previous_step(tmp_path):
+    import warnings
+
+    from explab.training.checkpoint import save_checkpoint
+
+    ckdir = tmp_path / "checkpoints"
+    for step in (128, 256, 384):
+        save_checkpoint(ckdir / "latest.pt", _payload(step), keep=2)
+    latest = ckdir / "latest.pt"
+    data = latest.read_bytes()
+    latest.write_bytes(data[: len(data) // 2])  # in place: step_384, the same bytes, is hit too
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ck = load_checkpoint(latest)
+    assert ck["global_step"] == 256 and torch.equal(ck["w"], torch.full((3,), 256.0))
+    assert len(caught) == 1
+    message = str(caught[0].message)
+    assert str(latest) in message and "corrupt" in message
+    assert str(ckdir / "step_000000000256.pt") in message
+
+
+def test_missing_latest_falls_back_to_the_newest_step(tmp_path):
+    from explab.training.checkpoint import save_checkpoint
+
+    ckdir = tmp_path / "checkpoints"
+    for step in (128, 256):
+        save_checkpoint(ckdir / "latest.pt", _payload(step))
+    (ckdir / "latest.pt").unlink()
+    with pytest.warns(UserWarning, match="missing") as record:
+        assert load_checkpoint(ckdir / "latest.pt")["global_step"] == 256
+    assert len(record) == 1 and str(ckdir / "step_000000000256.pt") in str(record[0].message)
+
+
+def test_every_file_truncated_gives_one_checkpoint_error(tmp_path):
+    import warnings
+
+    from explab.training.checkpoint import save_checkpoint
+
+    ckdir = tmp_path / "checkpoints"
+    for step in (128, 256, 384):
+        save_checkpoint(ckdir / "latest.pt", _payload(step))
+    for path in ckdir.iterdir():
+        path.write_bytes(path.read_bytes()[:100])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(CheckpointError) as info:
+            load_checkpoint(ckdir / "latest.pt")
+    assert not caught
+    assert "corrupt" in str(info.value) and str(ckdir / "latest.pt") in str(info.value)
+    assert "3 older checkpoint(s)" in str(info.value)

@@ -1,36 +1,267 @@
-"""Checkpoints: written atomically, read back with one clear error if damaged."""
+"""Checkpoints: written atomically, kept as a short history, read back safely.
+
+Safe: files are read with ``torch.load(weights_only=True)``, which builds only tensors and
+plain Python values, so a crafted file cannot run code. numpy arrays and scalars, which
+``weights_only`` refuses, are stored tagged (dtype, shape, raw bytes in a uint8 tensor) and
+rebuilt on load, so a payload round-trips bit for bit with its dtypes; the trainer passes
+arrays as they are.
+
+History: each save writes ``step_<global_step:012d>.pt`` beside ``latest.pt`` and points
+``latest.pt`` at the same bytes, keeping the newest ``keep`` step files. If ``latest.pt`` is
+missing or unreadable, loading falls back to the newest step file that reads, with a warning.
+"""
 
 from __future__ import annotations
 
+import os
+import pickle
+import re
+import shutil
+import uuid
+import warnings
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from explab.core.atomic import atomic_write
 from explab.errors import CheckpointError
 
-FORMAT_VERSION = 1
+#: 2: arrays stored tagged and read with weights_only (1 held pickled numpy objects).
+FORMAT_VERSION = 2
+LATEST_NAME = "latest.pt"
+_STEP_RE = re.compile(r"^step_(\d{12,})\.pt$")
+
+_ARRAY_TAG = "__explab_ndarray__"
+_INT_TAG = "__explab_bigint__"
+_TAGS = (_ARRAY_TAG, _INT_TAG)
+# Pickle protocol 2 writes ints in LONG1 (up to 255 bytes), the only long opcode weights_only
+# reads; larger ints (never in explab's own state, but cheap to allow) go as hex text.
+_MAX_PLAIN_INT_BITS = 2000
+_LEAVES = (type(None), bool, int, float, complex, str, bytes, bytearray, torch.dtype, torch.device, torch.Size)
 
 
-def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
-    payload = {"format_version": FORMAT_VERSION, **payload}
-    atomic_write(path, lambda tmp: torch.save(payload, tmp))
+# ----------------------------------------------------------------------------- encoding
+def _encode_array(arr: np.ndarray, where: str) -> tuple[Any, ...]:
+    dtype = arr.dtype
+    if dtype.hasobject:
+        raise CheckpointError(f"cannot checkpoint {where}: a numpy array of Python objects ({dtype})")
+    spec: Any = dtype.str if dtype.fields is None and dtype.subdtype is None else dtype.descr
+    if np.dtype(spec) != dtype:
+        raise CheckpointError(f"cannot checkpoint {where}: numpy dtype {dtype!r} does not round-trip")
+    order = "F" if arr.flags.f_contiguous and not arr.flags.c_contiguous else "C"
+    data = torch.from_numpy(np.frombuffer(bytearray(arr.tobytes(order=order)), dtype=np.uint8))
+    return (spec, list(arr.shape), data, order)
+
+
+def _encode(obj: Any, where: str) -> Any:
+    """``obj`` with numpy values (and huge ints) tagged; containers are copied only where
+    something inside changed, so a state_dict keeps its ``_metadata``."""
+    if isinstance(obj, np.ndarray):
+        return {_ARRAY_TAG: (*_encode_array(obj, where), False)}
+    if isinstance(obj, np.generic):
+        return {_ARRAY_TAG: (*_encode_array(np.asarray(obj), where), True)}
+    if isinstance(obj, torch.Tensor):
+        return obj
+    kind = type(obj)
+    if kind is int and obj.bit_length() > _MAX_PLAIN_INT_BITS:
+        return {_INT_TAG: hex(obj)}
+    if kind in _LEAVES:
+        return obj
+    if kind in (dict, OrderedDict):
+        items, changed = [], False
+        for key, value in obj.items():
+            if type(key) not in _LEAVES and type(key) is not tuple:
+                raise CheckpointError(f"cannot checkpoint {where}: a dict key of type {type(key).__name__}")
+            if key in _TAGS:
+                raise CheckpointError(f"cannot checkpoint {where}: the key {key!r} is reserved for explab")
+            new = _encode(value, f"{where}[{key!r}]")
+            changed |= new is not value
+            items.append((key, new))
+        return _rebuilt(obj, items) if changed else obj
+    if kind in (list, tuple):
+        new_items = [_encode(v, f"{where}[{i}]") for i, v in enumerate(obj)]
+        if all(n is o for n, o in zip(new_items, obj)):
+            return obj
+        return new_items if kind is list else tuple(new_items)
+    if kind is set:
+        if not all(type(v) in _LEAVES for v in obj):
+            raise CheckpointError(f"cannot checkpoint {where}: a set may hold only plain values")
+        return obj
+    raise CheckpointError(
+        f"cannot checkpoint {where}: a {kind.__module__}.{kind.__qualname__} is not a tensor, "
+        "numpy value or plain Python value (dict, list, tuple, set, str, bytes, number, None)"
+    )
+
+
+def _rebuilt(obj: dict, items: list[tuple[Any, Any]]) -> dict:
+    new = type(obj)(items)
+    if type(obj) is OrderedDict:
+        new.__dict__.update(obj.__dict__)  # a module state_dict's _metadata (versions)
+    return new
+
+
+def _decode_array(fields: Any, path: Path) -> Any:
+    try:
+        spec, shape, data, order, scalar = fields
+        dtype = np.dtype(spec if isinstance(spec, str) else [tuple(f) for f in spec])
+        if dtype.hasobject or not isinstance(data, torch.Tensor) or data.dtype != torch.uint8 or order not in ("C", "F"):
+            raise ValueError("malformed")
+        arr = np.frombuffer(data.numpy(), dtype=dtype).reshape(tuple(shape), order=order).copy(order=order)
+    except (TypeError, ValueError) as err:
+        raise CheckpointError(f"checkpoint '{path}' holds a damaged numpy array ({err})") from None
+    return arr[()] if scalar else arr
+
+
+def _decode(obj: Any, path: Path) -> Any:
+    kind = type(obj)
+    if kind is dict and len(obj) == 1:
+        ((key, value),) = obj.items()
+        if key == _ARRAY_TAG:
+            return _decode_array(value, path)
+        if key == _INT_TAG:
+            try:
+                return int(value, 16)
+            except (TypeError, ValueError):
+                raise CheckpointError(f"checkpoint '{path}' holds a damaged integer") from None
+    if kind in (dict, OrderedDict):
+        items, changed = [], False
+        for key, value in obj.items():
+            new = _decode(value, path)
+            changed |= new is not value
+            items.append((key, new))
+        return _rebuilt(obj, items) if changed else obj
+    if kind in (list, tuple):
+        new_items = [_decode(v, path) for v in obj]
+        if all(n is o for n, o in zip(new_items, obj)):
+            return obj
+        return new_items if kind is list else tuple(new_items)
+    return obj
+
+
+# ----------------------------------------------------------------------------- files
+def step_path(directory: str | Path, global_step: int) -> Path:
+    """Where the history copy of the checkpoint at ``global_step`` lives."""
+    return Path(directory) / f"step_{int(global_step):012d}.pt"
+
+
+def step_files(directory: str | Path) -> list[tuple[int, Path]]:
+    """The history files in ``directory``, oldest step first."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        return []
+    found = []
+    for entry in directory.iterdir():
+        match = _STEP_RE.match(entry.name)
+        if match and entry.is_file():
+            found.append((int(match.group(1)), entry))
+    return sorted(found)
+
+
+def _point_at(path: Path, target: Path) -> None:
+    """Make ``path`` hold ``target``'s bytes in one rename: a hard link where the filesystem
+    has them (no copy), else a copy."""
+    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex}.tmp"
+    try:
+        try:
+            os.link(target, tmp)
+        except OSError:
+            shutil.copyfile(target, tmp)
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def save_checkpoint(path: str | Path, payload: dict[str, Any], keep: int = 3) -> None:
+    """Write ``payload`` as ``step_<global_step>.pt`` beside ``path``, point ``path`` (the
+    trainer's ``checkpoints/latest.pt``) at it, and delete all but the newest ``keep`` step
+    files. Step files past this step are deleted too: they belong to a run that was resumed
+    from before them, so they are not its history (and were unreadable, or it would not have
+    gone back). ``keep=0`` keeps only ``path``."""
+    path = Path(path)
+    if keep < 0:
+        raise ValueError(f"keep must be >= 0, got {keep}")
+    try:
+        step = int(payload["global_step"])
+    except (KeyError, TypeError, ValueError):
+        raise CheckpointError("a checkpoint payload needs an integer 'global_step'") from None
+    encoded = {"format_version": FORMAT_VERSION, **_encode(payload, "payload")}
+    target = step_path(path.parent, step)
+    atomic_write(target, lambda tmp: torch.save(encoded, tmp))
+    if target != path:
+        _point_at(path, target)
+    older = [p for s, p in step_files(path.parent) if s <= step]
+    stale = [p for s, p in step_files(path.parent) if s > step]
+    for old in [*stale, *older[: max(len(older) - keep, 0)]]:
+        if old != path:
+            old.unlink(missing_ok=True)
+
+
+class _Unreadable(Exception):
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message
+
+
+def _weights_only_reason(err: Exception) -> str:
+    """The line of torch's weights_only refusal that names what was refused."""
+    lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+    for line in lines:
+        if any(w in line for w in ("GLOBAL", "Unsupported", "unsupported", "Can only", "Only persistent")):
+            return line.removeprefix("WeightsUnpickler error: ")
+    return lines[-1] if lines else type(err).__name__
+
+
+def _read(path: Path) -> dict[str, Any]:
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        if "Weights only load failed" not in str(err):
+            raise _Unreadable(f"checkpoint '{path}' is corrupt or truncated (UnpicklingError: {err})") from None
+        raise _Unreadable(
+            f"checkpoint '{path}' is not a safe explab checkpoint: it asks to build objects that "
+            f"explab never saves ({_weights_only_reason(err)}). It was refused and nothing in it "
+            "ran. It may be damaged, crafted to run code, or written before explab checkpoint "
+            f"format {FORMAT_VERSION}; load only checkpoints written by this explab"
+        ) from None
+    except Exception as err:  # noqa: BLE001  (torch raises many types for a damaged file)
+        raise _Unreadable(
+            f"checkpoint '{path}' is corrupt or truncated ({type(err).__name__}: {err})"
+        ) from None
+    if not isinstance(payload, dict) or payload.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"checkpoint '{path}' is not an explab checkpoint of format {FORMAT_VERSION}")
+    return _decode(payload, path)
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Read the checkpoint at ``path``. For a ``latest.pt`` that is missing or unreadable
+    (corrupt, or refused as unsafe), read the newest step file beside it that reads and warn
+    once; raise one CheckpointError if none does."""
     path = Path(path)
-    if not path.is_file():
+    candidates = [path]
+    if path.name == LATEST_NAME:
+        candidates += [p for _, p in reversed(step_files(path.parent))]
+    bad: list[tuple[Path, str]] = []
+    for candidate in candidates:
+        if not candidate.is_file():
+            bad.append((candidate, "missing"))
+            continue
+        try:
+            payload = _read(candidate)
+        except _Unreadable as err:
+            bad.append((candidate, err.message))
+            continue
+        if bad:
+            skipped = "; ".join(f"'{p}' is missing" if why == "missing" else why for p, why in bad)
+            warnings.warn(f"{skipped}. Loaded the older checkpoint '{candidate}' instead", stacklevel=2)
+        return payload
+    if bad[0][1] == "missing" and len(bad) == 1:
         raise CheckpointError(f"no checkpoint at '{path}'. Train first, or pass a run directory that has checkpoints/latest.pt")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # noqa: BLE001  (torch raises many types for a damaged file)
-        raise CheckpointError(
-            f"checkpoint '{path}' is corrupt or truncated ({type(err).__name__}: {err}). "
-            "Delete it and resume from an earlier copy, or start the run again"
-        ) from None
-    if not isinstance(payload, dict) or payload.get("format_version") != FORMAT_VERSION:
-        raise CheckpointError(
-            f"checkpoint '{path}' is not an explab checkpoint of format {FORMAT_VERSION}"
-        )
-    return payload
+    first = bad[0][1] if bad[0][1] != "missing" else f"checkpoint '{path}' is missing"
+    others = f" The {len(bad) - 1} older checkpoint(s) beside it are unreadable too." if len(bad) > 1 else ""
+    raise CheckpointError(f"{first}.{others} Delete it and resume from an earlier copy, or start the run again")
