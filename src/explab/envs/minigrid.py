@@ -53,7 +53,15 @@ class MiniGridAdapter(gym.Wrapper):
 
     @state.setter
     def state(self, blob: bytes) -> None:
-        self.env = pickle.loads(blob)
+        # A checkpoint may come from anywhere: unpickle with an allowlist, so a crafted blob
+        # is refused (CheckpointError naming the global) instead of running its code.
+        from explab.core.safe_pickle import MINIGRID_MODULES, safe_loads
+        from explab.errors import CheckpointError
+
+        env = safe_loads(blob, MINIGRID_MODULES)
+        if not isinstance(env, gym.Env):
+            raise CheckpointError(f"a saved env state holds a {type(env).__name__}, not a Gymnasium env")
+        self.env = env
 
     def layout(self, tile_size: int = 16) -> dict[str, Any]:
         """The current layout: walls, start, goal and a top-down picture, for exploration maps."""
