@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -28,35 +29,78 @@ def read_csv(path: str | Path) -> list[dict[str, float]]:
     return rows
 
 
+def _float(text: str) -> float:
+    return float(text) if text != "" else math.nan
+
+
+def _records(path: Path) -> tuple[str, list[str], list[tuple[str, list[str]]]]:
+    """The header's text, its fields, and each complete data row as (its exact text, its
+    cells). A row is complete when it ends in a newline, has one cell per field and every cell
+    is a number or empty; anything else is a line cut short by a crash and is left out."""
+    if not path.is_file():
+        return "", [], []
+    with open(path, newline="") as fh:
+        lines = re.findall(r"[^\n]*\n|[^\n]+$", fh.read())  # split at \n only, endings kept
+    records: list[tuple[str, list[str]]] = []
+    reader, done = csv.reader(lines), 0
+    try:
+        for cells in reader:
+            records.append(("".join(lines[done : reader.line_num]), cells))
+            done = reader.line_num
+    except csv.Error:
+        pass  # an unreadable tail: what came before it stands
+    if not records or not records[0][0].endswith("\n"):
+        return "", [], []
+    (header_text, fields), rows = records[0], []
+    for text, cells in records[1:]:
+        if not text.endswith("\n") or len(cells) != len(fields):
+            continue
+        try:
+            [_float(c) for c in cells]
+        except ValueError:
+            continue
+        rows.append((text, cells))
+    return header_text, fields, rows
+
+
 class CSVLog:
+    """One CSV file of metric rows. On resume it is cut back to the rows up to the resume step,
+    each kept row written back with its exact original text (so ``2048`` stays ``2048``)."""
+
     def __init__(self, path: str | Path, resume_step: int | None) -> None:
         self.path = Path(path)
         self.fields: list[str] = []
-        rows: list[dict[str, float]] = []
+        kept: list[str] = []
+        header = ""
         if resume_step is not None:
-            rows = [r for r in read_csv(self.path) if r.get("step", math.inf) <= resume_step]
-        elif self.path.exists():
-            self.path.unlink()
-        if rows:
-            self.fields = list(rows[0].keys())
-            self._rewrite(rows)
+            header, fields, rows = _records(self.path)
+            if "step" in fields:
+                at = fields.index("step")
+                kept = [text for text, cells in rows if _float(cells[at]) <= resume_step]
+            if kept:
+                self.fields = fields
+        if kept:
+            atomic_write_text(self.path, header + "".join(kept))
         elif self.path.exists():
             self.path.unlink()
 
-    def _rewrite(self, rows: list[dict[str, Any]]) -> None:
+    def _rewrite(self, rows: list[list[str]], last: dict[str, Any]) -> None:
         buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=self.fields, restval="")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow(row)
+        writer = csv.writer(buf)
+        writer.writerow(self.fields)
+        pad = [""] * len(self.fields)
+        for cells in rows:
+            writer.writerow([*cells, *pad[len(cells):]])
+        csv.DictWriter(buf, fieldnames=self.fields, restval="").writerow(last)
         atomic_write_text(self.path, buf.getvalue())
 
     def write(self, row: dict[str, Any]) -> None:
         new = [k for k in row if k not in self.fields]
         if new:
-            old = read_csv(self.path)
+            # New columns go last; earlier rows keep their cells as text, padded with empties.
+            _, _, old = _records(self.path)
             self.fields += new
-            self._rewrite([*old, row])
+            self._rewrite([cells for _, cells in old], row)
             return
         with open(self.path, "a", newline="") as fh:
             csv.DictWriter(fh, fieldnames=self.fields, restval="").writerow(row)
