@@ -56,7 +56,7 @@ from explab.nets.encoders import build_encoder, layer_init
 class Args:
     env_id: str = "MiniGrid-MultiRoom-N6-v0"
     obs: str = "symbolic"
-    layout_seed: int = 1
+    layout_seed: int | None = 1
     seed: int = 0
     num_envs: int = 8
     num_steps: int = 128
@@ -72,14 +72,17 @@ class Args:
     ent_coef: float = 0.01
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
-    # RND (explab's defaults for the networks and the normaliser warm-up)
+    # RND: explab's networks (intrinsic.rnd.hidden, embed_dim), and the coefficients, warm-up
+    # and update proportion that benchmarks/peers.py pins on explab's side (explab's defaults
+    # until its intrinsic section was split out; unset, explab now takes ext_coef 2, a warm-up
+    # of 50 rollouts and update_proportion min(1, 32 / num_envs))
     update_proportion: float = 0.25
     int_coef: float = 1.0
     ext_coef: float = 1.0
     int_gamma: float = 0.99
     rnd_hidden: tuple[int, ...] = (256, 256)
     rnd_embed: int = 128
-    obs_norm_init_steps: int = 64  # random steps per env, as explab's intrinsic.rnd.warmup_steps
+    obs_norm_init_steps: int = 64  # random steps per env, as explab's intrinsic.warmup_steps
     hidden: tuple[int, ...] = (64, 64)
     encoder: str = "auto"  # explab's model.encoder: auto, mlp, grid_cnn, pixel_cnn
     # "envpool": the envs CleanRL's script is written for (envpool's C++ MiniGrid, through
@@ -113,12 +116,12 @@ def make_env(args: Args):
 
 def make_envs(args: Args) -> gym.vector.VectorEnv:
     if args.backend == "envpool":
-        from explab.config import EnvConfig
+        from explab.config import Config
         from explab.envs import make_vector_env
 
-        env_cfg = EnvConfig(id=f"minigrid:{args.env_id}", obs=args.obs, num_envs=args.num_envs,
-                            layout_seed=args.layout_seed, backend="envpool", render="atlas")
-        return gym.wrappers.vector.RecordEpisodeStatistics(make_vector_env(env_cfg))
+        cfg = Config.for_env(id=f"minigrid:{args.env_id}", obs=args.obs, num_envs=args.num_envs,
+                             layout_seed=args.layout_seed, backend="envpool", render="atlas")
+        return gym.wrappers.vector.RecordEpisodeStatistics(make_vector_env(cfg))
     if args.backend != "gymnasium":
         raise ValueError(f"unknown backend {args.backend!r}; choices: gymnasium, envpool")
     return gym.vector.SyncVectorEnv([make_env(args) for _ in range(args.num_envs)])

@@ -5,7 +5,8 @@
 - categorical sampling: ``torch.distributions.Categorical`` against log-softmax + multinomial;
 - the GridCNN forward + backward: NCHW convolutions, channels-last, and the same 2x2
   convolutions as shifted slices + matmul;
-- RND compute + update per sample with [256, 256] and [64, 64] layers;
+- RND compute + update per sample with [256, 256] and [64, 64] layers (``update_proportion``
+  0.25);
 - GAE over a 128 x 8 rollout: the recursion as a torch loop against explab's (the deltas in one
   vectorised pass, the recursion on numpy rows);
 - a PPO minibatch step (forward, loss, backward, grad clip, Adam) at 256 with torch's
@@ -30,10 +31,10 @@ from torch import nn
 from torch.distributions import Categorical
 
 from explab.agents.policy import ActorCritic
-from explab.config import ModelConfig, RNDConfig
+from explab.config import ModelConfig
 from explab.core.advantage import gae
 from explab.core.rollout import Transitions
-from explab.intrinsic.rnd import RND
+from explab.intrinsic.rnd import RND, RNDConfig
 
 
 class Bench:
@@ -137,9 +138,11 @@ def main() -> None:
     grids = torch.randint(0, 10, (128, 8, 7, 7, 3), dtype=torch.uint8)
     batch = Transitions.from_next_obs(grids, grids)
     for hidden in ([256, 256], [64, 64]):
-        rnd = RND(obs_space, act_space, 8, RNDConfig(hidden=hidden))
+        # update_proportion 0.25, as the numbers in docs/performance.md were measured (unset,
+        # it is now min(1, 32 / num_envs): all of each minibatch at 8 envs).
+        rnd = RND(obs_space, act_space, 8, RNDConfig(hidden=hidden, update_proportion=0.25))
         bench.add("RND compute + update, per sample", f"hidden {hidden}",
-                  lambda r=rnd: r.process(batch), 5, per=len(batch), warmup=1)
+                  lambda r=rnd: r.score(batch), 5, per=len(batch), warmup=1)
 
     T, N = 128, 8
     r, v, lv, fv = torch.randn(T, N), torch.randn(T, N), torch.randn(N), torch.randn(T, N)

@@ -79,7 +79,6 @@ an otherwise idle machine for numbers to quote.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import os
@@ -88,7 +87,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -207,9 +206,10 @@ import torch
 DEFAULT_THREADS = torch.get_num_threads()
 
 from explab.agents import ActorCritic
-from explab.config import Config, EnvConfig, build_config
+from explab.config import Config, build_config
 from explab.core.rollout import RolloutBuffer
-from explab.envs import env_factory, is_pixel_obs, make_vector_env, split_env_id, usable_cores
+from explab.envs import is_pixel_obs, make_vector_env, split_env_id, usable_cores
+from explab.envs.minigrid import env_factory
 from explab.errors import ConfigError
 from explab.intrinsic import make_intrinsic
 from explab.training import Trainer
@@ -242,7 +242,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="observation mode and explab encoder of each case, e.g. symbolic:mlp "
                         f"(default: {' '.join(CASES)})")
     p.add_argument("--render", choices=("minigrid", "atlas"), default="minigrid",
-                   help="explab's env.render for rgb (its limit too). The peers always use "
+                   help="explab's minigrid.render for rgb (its limit too). The peers always use "
                         "minigrid's renderer, so only the default compares the same envs")
     p.add_argument("--rllte-venv", type=Path, default=RLLTE_VENV,
                    help="rllte's own venv (created by --install)")
@@ -277,7 +277,8 @@ def _parse_case(p: argparse.ArgumentParser, case: str) -> tuple[str, str]:
 
 
 def explab_overrides(
-    args: argparse.Namespace, obs: str, method: str, encoder: str = "auto", mode: str = "same"
+    args: argparse.Namespace, obs: str, method: str, encoder: str = "auto", mode: str = "same",
+    extra: Sequence[str] = (),
 ) -> list[str]:
     fast = mode == "fast"
     out = [
@@ -299,29 +300,32 @@ def explab_overrides(
         "checkpoint_every_steps=0",
         # Never reached, so no final evaluation; the learning rate stays at ~its initial value.
         "total_steps=1e12",
+        # The peers step Gymnasium MiniGrid through its own renderer: keep explab on the same
+        # backend and (unless --render says otherwise) the same renderer, whatever its defaults.
+        f"minigrid.backend={'envpool' if fast else 'gymnasium'}",
+        f"minigrid.render={'atlas' if fast else args.render}",
     ]
-    # The peers step Gymnasium MiniGrid through its own renderer: keep explab on the same
-    # backend and (unless --render says otherwise) the same renderer, whatever its defaults.
-    env_fields = {f.name for f in dataclasses.fields(EnvConfig)}
-    if "backend" in env_fields:
-        out.append(f"minigrid.backend={'envpool' if fast else 'gymnasium'}")
-    if "render" in env_fields:
-        out.append(f"minigrid.render={'atlas' if fast else args.render}")
-    elif args.render != "minigrid":
-        raise SystemExit("this explab has no env.render key; --render atlas needs one")
     if method == "rnd":
         out += [
+            # What the pairs were measured with, and what the CleanRL-style reference and
+            # rllte are handed (explab's defaults until the intrinsic section was split out;
+            # unset, ext_coef is now 2, the warm-up 50 rollouts and update_proportion
+            # min(1, 32 / num_envs)).
             "intrinsic.int_coef=1.0",
+            "intrinsic.ext_coef=1.0",
+            "intrinsic.warmup_steps=64",
+            "intrinsic.rnd.update_proportion=0.25",
             f"intrinsic.rnd.epochs={args.epochs}",
             f"intrinsic.rnd.num_minibatches={args.minibatches}",
         ]
-    return out
+    return out + list(extra)
 
 
 def make_cfg(
-    args: argparse.Namespace, obs: str, method: str, encoder: str = "auto", mode: str = "same"
+    args: argparse.Namespace, obs: str, method: str, encoder: str = "auto", mode: str = "same",
+    extra: Sequence[str] = (),
 ) -> Config:
-    return build_config(overrides=explab_overrides(args, obs, method, encoder, mode))
+    return build_config(overrides=explab_overrides(args, obs, method, encoder, mode, extra))
 
 
 # ------------------------------------------------------------------------------ contenders
@@ -350,7 +354,7 @@ class ExplabContender(Contender):
         self.steps_per_update = self.trainer.steps_per_update
         self.encoder = type(self.trainer.policy.encoder).__name__
         self.threads = cfg.torch_threads
-        self.env_desc = _env_desc(cfg.env.backend, cfg.env)
+        self.env_desc = _env_desc(cfg.minigrid.backend, cfg)
 
     def _update(self) -> None:
         # The body of Trainer.train minus logging, evaluation and checkpoints, as
@@ -417,10 +421,12 @@ def _sb3_extractor_class() -> type:
     return ExplabEncoder
 
 
-def _env_desc(backend: str, env_cfg: EnvConfig) -> str:
+def _env_desc(backend: str, cfg: Config, render: str | None = None) -> str:
+    """Which envs a trainer steps: ``backend``, and for pixels ``render`` (default: the
+    config's ``minigrid.render``)."""
     if backend == "envpool":
-        return "envpool" + (" + atlas" if is_pixel_obs(env_cfg) else "")
-    return "Gymnasium" + (f" ({getattr(env_cfg, 'render', 'minigrid')} pixels)" if is_pixel_obs(env_cfg) else "")
+        return "envpool" + (" + atlas" if is_pixel_obs(cfg) else "")
+    return "Gymnasium" + (f" ({render or cfg.minigrid.render} pixels)" if is_pixel_obs(cfg) else "")
 
 
 class SB3Contender(Contender):
@@ -433,8 +439,8 @@ class SB3Contender(Contender):
 
         self.label = "Stable-Baselines3 PPO"
         ppo = cfg.ppo
-        env_cfg = dataclasses.replace(cfg.env, backend="gymnasium")
-        fns = [env_factory(env_cfg) for _ in range(cfg.env.num_envs)]
+        # explab's make_minigrid envs (Gymnasium, minigrid's renderer), whatever the backend.
+        fns = [env_factory(cfg) for _ in range(cfg.env.num_envs)]
         venv = DummyVecEnv(fns)
         hwc = tuple(venv.observation_space.shape)
         lr = ppo.lr
@@ -457,7 +463,7 @@ class SB3Contender(Contender):
             policy_kwargs={
                 "features_extractor_class": _sb3_extractor_class(),
                 "features_extractor_kwargs": {
-                    "hwc_shape": hwc, "hidden": cfg.model.hidden, "pixels": is_pixel_obs(cfg.env),
+                    "hwc_shape": hwc, "hidden": cfg.model.hidden, "pixels": is_pixel_obs(cfg),
                     "name": cfg.model.encoder,
                 },
                 "net_arch": [],
@@ -470,7 +476,7 @@ class SB3Contender(Contender):
         self.steps_per_update = cfg.env.num_envs * ppo.num_steps
         self.encoder = type(self.model.policy.features_extractor.encoder).__name__
         self.threads = threads
-        self.env_desc = _env_desc("gymnasium", dataclasses.replace(cfg.env, render="minigrid"))
+        self.env_desc = _env_desc("gymnasium", cfg, render="minigrid")
 
     def prepare(self) -> None:
         self.model.learn(total_timesteps=self.steps_per_update)
@@ -491,11 +497,11 @@ class CleanRLContender(Contender):
     def __init__(self, cfg: Config, args: argparse.Namespace, threads: int, backend: str) -> None:
         from cleanrl_rnd import Args, CleanRLPPORND
 
-        ppo, rnd = cfg.ppo, cfg.intrinsic.rnd
+        ppo, ic, rnd, mg = cfg.ppo, cfg.intrinsic, cfg.intrinsic.rnd, cfg.minigrid
         ref = Args(
             env_id=args.env_name,
-            obs=cfg.env.obs,
-            layout_seed=cfg.env.layout_seed,
+            obs=mg.obs,
+            layout_seed=mg.layout_seed,
             seed=cfg.seed,
             num_envs=cfg.env.num_envs,
             num_steps=ppo.num_steps,
@@ -512,19 +518,19 @@ class CleanRLContender(Contender):
             vf_coef=ppo.vf_coef,
             max_grad_norm=ppo.max_grad_norm,
             update_proportion=rnd.update_proportion,
-            int_coef=ppo.int_coef,
-            ext_coef=ppo.ext_coef,
-            int_gamma=ppo.int_gamma,
+            int_coef=ic.int_coef,
+            ext_coef=ic.ext_coef,
+            int_gamma=ic.gamma,
             rnd_hidden=tuple(rnd.hidden),
             rnd_embed=rnd.embed_dim,
-            obs_norm_init_steps=rnd.warmup_steps,
+            obs_norm_init_steps=ic.warmup_steps,
             hidden=tuple(cfg.model.hidden),
             encoder=cfg.model.encoder,
             lean=args.lean_reference,
             backend=backend,
         )
         self.threads = threads
-        self.env_desc = _env_desc(backend, dataclasses.replace(cfg.env, render="atlas" if backend == "envpool" else "minigrid"))
+        self.env_desc = _env_desc(backend, cfg, render="atlas" if backend == "envpool" else "minigrid")
         self.label = "CleanRL-style PPO + RND" + (" (lean)" if ref.lean else "")
         self.ref = CleanRLPPORND(ref)
         self.steps_per_update = ref.batch_size
@@ -550,17 +556,17 @@ class RLLTEContender(Contender):
     each builds, warms up one update untimed and times its updates itself."""
 
     def __init__(self, cfg: Config, args: argparse.Namespace, threads: int) -> None:
-        ppo, rnd, env = cfg.ppo, cfg.intrinsic.rnd, cfg.env
+        ppo, rnd, env, mg = cfg.ppo, cfg.intrinsic.rnd, cfg.env, cfg.minigrid
         self.label = "rllte PPO + RND"
         self.threads = threads
-        self.env_desc = _env_desc("gymnasium", dataclasses.replace(env, render="minigrid"))
+        self.env_desc = _env_desc("gymnasium", cfg, render="minigrid")
         self.steps_per_update = env.num_envs * ppo.num_steps
         self.encoder = cfg.model.encoder
         self.python = rllte_python(args.rllte_venv)
         self.cmd = [
-            str(self.python), str(HERE / "rllte_peer.py"), "--env", args.env_name, "--obs", env.obs,
+            str(self.python), str(HERE / "rllte_peer.py"), "--env", args.env_name, "--obs", mg.obs,
             "--encoder", cfg.model.encoder, "--hidden", *map(str, cfg.model.hidden),
-            "--layout-seed", str(env.layout_seed), "--seed", str(cfg.seed), "--num-envs", str(env.num_envs),
+            "--layout-seed", str(mg.layout_seed), "--seed", str(cfg.seed), "--num-envs", str(env.num_envs),
             "--rollout", str(ppo.num_steps), "--epochs", str(ppo.epochs), "--minibatches", str(ppo.num_minibatches),
             "--lr", str(ppo.lr), "--gamma", str(ppo.gamma), "--gae-lambda", str(ppo.gae_lambda),
             "--clip", str(ppo.clip_coef), "--ent-coef", str(ppo.ent_coef), "--vf-coef", str(ppo.vf_coef),
@@ -620,7 +626,7 @@ class EnvBench:
 
     def __init__(self, cfg: Config) -> None:
         self.num_envs = cfg.env.num_envs
-        self.envs = make_vector_env(cfg.env)
+        self.envs = make_vector_env(cfg)
         self.envs.reset(seed=cfg.seed)
         self.n_act = int(self.envs.single_action_space.n)
         self.rng = np.random.default_rng(cfg.seed)
@@ -672,10 +678,11 @@ class NetBench:
 
         torch.manual_seed(cfg.seed)
         _, name = split_env_id(cfg.env.id)
-        env = make_minigrid(name, obs=cfg.env.obs, layout_seed=cfg.env.layout_seed, tile_size=cfg.env.tile_size)
+        mg = cfg.minigrid
+        env = make_minigrid(name, obs=mg.obs, layout_seed=mg.layout_seed, tile_size=mg.tile_size)
         obs_space, act_space = env.observation_space, env.action_space
         env.close()
-        pixels = is_pixel_obs(cfg.env)
+        pixels = is_pixel_obs(cfg)
         self.N, self.T = N, T = cfg.env.num_envs, cfg.ppo.num_steps
         self.B, self.E, self.K = B, _, K = N * T, cfg.ppo.epochs, cfg.ppo.num_minibatches
         self.M = M = B // K
@@ -779,8 +786,7 @@ def run_case(
         cfg_ppo = make_cfg(args, obs, "none", encoder, mode)
         cfg_rnd = make_cfg(args, obs, "rnd", encoder, mode)
         # rllte's RND makes one pass over the rollout per update: explab does the same for it.
-        cfg_rnd1 = dataclasses.replace(cfg_rnd, intrinsic=dataclasses.replace(
-            cfg_rnd.intrinsic, rnd=dataclasses.replace(cfg_rnd.intrinsic.rnd, epochs=1)))
+        cfg_rnd1 = make_cfg(args, obs, "rnd", encoder, mode, extra=["intrinsic.rnd.epochs=1"])
     except ConfigError as e:  # e.g. an id envpool does not have, in the fast mode
         log(f"{mode}: {case}: skipped: {e}")
         return

@@ -61,13 +61,18 @@ def _torchvision_stand_in() -> None:
         sys.modules["torchvision.transforms"] = transforms
 
 
+def _layout_seed(text: str) -> int | None:
+    return None if text.lower() in ("none", "null") else int(text)
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default="MiniGrid-MultiRoom-N6-v0")
     p.add_argument("--obs", default="symbolic", choices=("symbolic", "rgb"))
     p.add_argument("--encoder", default="auto")
     p.add_argument("--hidden", type=int, nargs="+", default=[64, 64])
-    p.add_argument("--layout-seed", type=int, default=1)
+    p.add_argument("--layout-seed", type=_layout_seed, default=1,
+                   help="explab's minigrid.layout_seed; none: a new layout every episode")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--rollout", type=int, default=128)

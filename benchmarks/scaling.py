@@ -28,7 +28,13 @@ from explab.config import build_config
 from explab.training import Trainer
 args = json.loads(sys.argv[1])
 torch.set_num_threads(1)
-cfg = build_config(overrides=args["overrides"] + [
+# The settings docs/performance.md's table was measured with (explab's defaults then), so that
+# a rerun measures the same thing: one layout per env (seed 1), ext_coef 1, 64 warm-up steps
+# and a quarter of each batch for the predictor at every num_envs (unset, update_proportion
+# is now min(1, 32 / num_envs), which would change the sweep's RND cost from point to point).
+pinned = ["minigrid.layout_seed=1", "intrinsic.ext_coef=1.0", "intrinsic.warmup_steps=64",
+          "intrinsic.rnd.update_proportion=0.25"]
+cfg = build_config(overrides=pinned + args["overrides"] + [
     "progress=false", "tensorboard=false", "eval.every_steps=0", "checkpoint_every_steps=0",
     "total_steps=1e12", "intrinsic.method=rnd", "intrinsic.int_coef=1.0", "torch_threads=1"])
 with tempfile.TemporaryDirectory() as d:

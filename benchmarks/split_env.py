@@ -18,9 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
-from explab.config import EnvConfig, build_config
+from explab.config import Config, build_config
 from explab.envs import make_vector_env
 from explab.training import Trainer
+
+# What docs/performance.md's numbers were measured with (explab's defaults then), so that a
+# rerun measures the same thing: one layout per env, and for RND 64 warm-up steps (untimed)
+# and a quarter of each batch for the predictor (unset, it is now min(1, 32 / num_envs): all of
+# it at 8 envs). The mixing coefficients cost nothing and stay at their defaults.
+PINNED_LAYOUT_SEED = 1
+PINNED_RND = ["intrinsic.warmup_steps=64", "intrinsic.rnd.update_proportion=0.25"]
 
 
 def main() -> None:
@@ -32,7 +39,9 @@ def main() -> None:
     modes = ("sync", "split")
     rows = []
 
-    envs = {m: make_vector_env(EnvConfig(id=args.env, num_envs=args.num_envs, vectorization=m)) for m in modes}
+    envs = {m: make_vector_env(Config.for_env(id=args.env, num_envs=args.num_envs, vectorization=m,
+                                              layout_seed=PINNED_LAYOUT_SEED))
+            for m in modes}
     rng = np.random.default_rng(0)
     for v in envs.values():
         v.reset(seed=0)
@@ -51,7 +60,8 @@ def main() -> None:
     for encoder, method in (("mlp", "none"), ("grid_cnn", "rnd")):
         base = [f"env.id={args.env}", "minigrid.obs=symbolic", f"env.num_envs={args.num_envs}", "ppo.num_steps=128",
                 f"model.encoder={encoder}", f"intrinsic.method={method}", "progress=false", "tensorboard=false",
-                "eval.every_steps=0", "checkpoint_every_steps=0", "total_steps=1e12", "torch_threads=1"]
+                "eval.every_steps=0", "checkpoint_every_steps=0", "total_steps=1e12", "torch_threads=1",
+                f"minigrid.layout_seed={PINNED_LAYOUT_SEED}", *PINNED_RND]
         trainers = {m: Trainer(build_config(overrides=[*base, f"env.vectorization={m}"]),
                                run_dir=Path(tempfile.mkdtemp(prefix="explab-split-")) / "r") for m in modes}
         try:

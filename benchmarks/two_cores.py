@@ -12,12 +12,13 @@ import time
 
 import numpy as np
 
-from explab.config import EnvConfig
+from explab.config import Config
 from explab.envs import make_vector_env
 
 if __name__ == "__main__":
     seed = int(sys.argv[1]) if len(sys.argv) > 1 else 0
-    envs = make_vector_env(EnvConfig(id="minigrid:MiniGrid-MultiRoom-N6-v0", num_envs=4))
+    # layout_seed 1, as docs/performance.md's numbers were measured (then the default).
+    envs = make_vector_env(Config.for_env(id="minigrid:MiniGrid-MultiRoom-N6-v0", num_envs=4, layout_seed=1))
     envs.reset(seed=seed)
     actions = np.random.default_rng(seed).integers(7, size=(3000, 4))
     t0 = time.perf_counter()

@@ -88,7 +88,7 @@ def test_valid_overrides_apply_with_types(tmp_path):
     )
     assert isinstance(cfg, Config)
     assert isinstance(cfg.ppo.lr, float) and cfg.ppo.lr == 0.001
-    assert cfg.env.layout_seed is None
+    assert cfg.minigrid.layout_seed is None
     assert cfg.model.hidden == [32, 32] and all(type(h) is int for h in cfg.model.hidden)
     assert cfg.env.num_envs == 16 and type(cfg.env.num_envs) is int
     assert cfg.ppo.anneal_lr is False
@@ -100,14 +100,14 @@ def test_valid_overrides_apply_with_types(tmp_path):
 
 def test_file_then_overrides_precedence(tmp_path):
     path = tmp_path / "cfg.yaml"
-    path.write_text("ppo:\n  lr: 0.01\n  gamma: 0.9\nenv:\n  obs: rgb\n")
+    path.write_text("ppo:\n  lr: 0.01\n  gamma: 0.9\nminigrid:\n  obs: rgb\n")
     cfg = build_config(
         preset={"ppo": {"lr": 0.5, "epochs": 2}}, file=path, overrides=["ppo.lr=0.002"]
     )
     assert cfg.ppo.lr == pytest.approx(0.002)  # override beats file beats preset
     assert cfg.ppo.gamma == pytest.approx(0.9)  # from file
     assert cfg.ppo.epochs == 2  # from preset, kept by the merge
-    assert cfg.env.obs == "rgb"
+    assert cfg.minigrid.obs == "rgb"
 
 
 def test_config_roundtrip_through_dict():

@@ -31,7 +31,7 @@ def test_example_config_builds(path: Path) -> None:
 def test_multiroom_rnd_is_ppo_plus_rnd_on_multiroom() -> None:
     cfg = build_config(file=EXAMPLES / "multiroom-rnd.yaml")
     assert cfg.env.id == "minigrid:MiniGrid-MultiRoom-N4-S5-v1"
-    assert cfg.intrinsic.method == "rnd" and cfg.ppo.int_coef > 0
+    assert cfg.intrinsic.method == "rnd" and cfg.intrinsic.int_coef > 0
 
 
 def test_readme_snippets_build(tmp_path: Path) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 
-from explab.agents.ppo import PPO
 from explab.config import build_config
 from explab.training import Trainer
 
@@ -41,11 +40,13 @@ def test_ppo_solves_empty_5x5(tmp_path):
 
 @pytest.mark.slow
 def test_broken_ppo_fails(tmp_path, monkeypatch):
-    original = PPO.compute_advantages
+    import explab.agents.base as base
 
-    def inverted(self, buf, last_ext, last_int):  # ascends the wrong way: a sign error
-        original(self, buf, last_ext, last_int)
+    original = base.two_stream_advantages
+
+    def inverted(learner, buf, last_ext, last_int, lam):  # ascends the wrong way: a sign error
+        original(learner, buf, last_ext, last_int, lam)
         buf.advantages = -buf.advantages
 
-    monkeypatch.setattr(PPO, "compute_advantages", inverted)
+    monkeypatch.setattr(base, "two_stream_advantages", inverted)
     assert _final_return(tmp_path, "broken") < 0.5

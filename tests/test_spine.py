@@ -181,7 +181,7 @@ def test_minigrid_layouts_are_procedural_by_default():
 ])
 def test_bad_component_settings_are_one_clear_error(override, needle):
     with pytest.raises(ConfigError) as info:
-        build_config(overrides=["intrinsic.method=rnd", override])
+        build_config(overrides=["intrinsic.method=rnd", "algo=dqn" if override.startswith("dqn") else "algo=ppo", override])
     assert needle in str(info.value)
 
 

@@ -397,6 +397,7 @@ def validate(cfg: Config) -> Config:
     for component, section in ((suite, cfg.suite), (learner, cfg.algo)):
         if getattr(component, "config_class", None) is not None:
             _check_section(getattr(cfg, section), cfg)
+    suite().check(cfg)
     if ic.warmup_steps is None:
         ic.warmup_steps = 50 * int(getattr(getattr(cfg, cfg.algo, None), "num_steps", 128))
     check_positive({"intrinsic.warmup_steps": ic.warmup_steps or None})

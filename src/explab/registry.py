@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import importlib.util
 from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
@@ -97,8 +98,6 @@ def import_module(module: str) -> None:
         sys.path.insert(0, str(Path.cwd()))
     try:
         if module.endswith(".py"):
-            import importlib.util
-
             path = Path(module)
             spec = importlib.util.spec_from_file_location(path.stem, path)
             if spec is None or spec.loader is None or not path.is_file():

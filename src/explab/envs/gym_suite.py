@@ -82,7 +82,7 @@ class GymAdapter(gym.Wrapper):
     def state(self, blob: bytes) -> None:
         from explab.core.safe_pickle import safe_loads
 
-        self.env, self.ep_return = safe_loads(blob, ("gymnasium.", "numpy"))
+        self.env, self.ep_return = safe_loads(blob, GymSuite.state_modules)
 
 
 def make_gym(env_id: str, max_episode_steps: int | None = None, render_mode: str | None = None) -> gym.Env:

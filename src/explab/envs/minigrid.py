@@ -186,6 +186,7 @@ class MiniGridSuite(Suite):
 
     name = "minigrid"
     config_class = MiniGridConfig
+    state_modules = ("minigrid", "gymnasium", "numpy", "explab.envs")
     description = "any Gymnasium MiniGrid / BabyAI id"
 
     def ids(self, cfg: Any = None) -> list[str]:

@@ -46,6 +46,8 @@ class Suite(ABC):
     name: ClassVar[str]
     config_class: ClassVar[type | None] = None
     description: ClassVar[str] = ""
+    #: where the classes in a saved env state may come from (explab.core.safe_pickle)
+    state_modules: ClassVar[tuple[str, ...]] = ("gymnasium", "numpy", "explab.envs")
 
     @abstractmethod
     def ids(self, cfg: Config | None = None) -> list[str]:

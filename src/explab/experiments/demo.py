@@ -90,7 +90,7 @@ def run_demo(
         pool.join()
 
     cfg = cfgs[DEMO_PRESETS[0]]
-    where = f"{cfg.env.id.split(':', 1)[1]}, layout seed {cfg.env.layout_seed}"
+    where = f"{cfg.env.id.split(':', 1)[1]}, layout seed {cfg.minigrid.layout_seed}"
     # This invocation's seed directories only: each is a curve of its own, so another seed
     # trained earlier into the same run folders is neither averaged in nor a reason to fail.
     seed_dirs = list(run_dirs.values())

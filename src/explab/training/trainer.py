@@ -365,6 +365,10 @@ class Trainer:
             self.note(f"resumed at step {self.global_step} from fresh episodes: {self.cfg.env.id}'s "
                       "environments cannot be saved, so their episodes restart")
         else:
+            from explab.core.safe_pickle import safe_loads
+
+            for blob in states:  # refused here, as one clear error, before any worker sees it
+                safe_loads(blob, self.suite.state_modules)
             self.envs.set_attr("state", states)
             self.obs, self.starts, self.state = ck["obs"], ck["starts"], ck["state"]
             self.episodes.load_state_dict(ck["episodes"])
