@@ -89,7 +89,8 @@ def main() -> None:
         print(f"envpool num_envs={n:3d}  {r['sps']:8.0f} steps/s  peak RSS {r['rss_mb']:6.0f} MB", file=sys.stderr)
     for tile in (8, 12, 16):
         side = 7 * tile
-        r = run_point([f"env.id={args.env}", "minigrid.obs=rgb", f"minigrid.tile_size={tile}", "env.num_envs=16"], args.steps // 2)
+        r = run_point([f"env.id={args.env}", "minigrid.obs=rgb", f"minigrid.tile_size={tile}", "env.num_envs=16"],
+                      max(1, args.steps // 2))
         rows.append({"sweep": "obs_size", "x": side, "obs": f"rgb {side}x{side}x3", **r})
         print(f"rgb {side}x{side}  {r['sps']:8.0f} steps/s  peak RSS {r['rss_mb']:6.0f} MB  "
               f"rollout {r['rollout_held_mb']:.1f} MB held / {r['rollout_raw_mb']:.1f} MB raw", file=sys.stderr)
@@ -101,6 +102,7 @@ def main() -> None:
         print(f"| {r['sweep']} | {r['obs']} | {n} | {r['sps']:,.0f} | {r['rss_mb']:,.0f} | "
               f"{r['rollout_held_mb']:.1f} / {r['rollout_raw_mb']:.1f} |")
     if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(rows, indent=2))
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg

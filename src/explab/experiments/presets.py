@@ -52,7 +52,42 @@ _FAST: dict[str, Any] = {
     "eval": {"every_steps": 100_000, "episodes": 50, "num_envs": 10},
 }
 
+# Classic control: the second suite and the other learners, each on a task it is known to solve.
+_CARTPOLE_EVAL = {"every_steps": 10_000, "episodes": 20, "num_envs": 10, "deterministic": True}
+_MOUNTAINCAR: dict[str, Any] = {
+    "total_steps": 300_000,
+    "env": {"id": "gym:MountainCarContinuous-v0", "num_envs": 8},
+    "model": {"encoder": "mlp", "hidden": [64, 64], "log_std_init": 0.0},
+    "ppo": {"num_steps": 256, "lr": 3e-4, "gamma": 0.99, "gae_lambda": 0.95, "epochs": 10,
+            "num_minibatches": 8, "ent_coef": 0.0, "max_grad_norm": 0.5},
+    "eval": {"every_steps": 20_000, "episodes": 10, "num_envs": 10, "deterministic": True},
+}
+
 PRESETS: dict[str, dict[str, Any]] = {
+    "cartpole-dqn": {
+        "name": "cartpole-dqn", "algo": "dqn", "total_steps": 100_000,
+        "env": {"id": "gym:CartPole-v1", "num_envs": 4},
+        "model": {"encoder": "mlp", "hidden": [256, 256]},
+        # Stable-Baselines3 zoo's CartPole settings, per collected segment of 4 x 64 steps.
+        "dqn": {"num_steps": 64, "gradient_steps": 128, "lr": 2.3e-3, "batch_size": 64,
+                "buffer_size": 100_000, "learning_starts": 1_000, "target_update_every": 256,
+                "eps_start": 1.0, "eps_end": 0.04, "eps_fraction": 0.16, "gamma": 0.99},
+        "eval": _CARTPOLE_EVAL,
+    },
+    "cartpole-a2c": {
+        "name": "cartpole-a2c", "algo": "a2c", "total_steps": 500_000,
+        "env": {"id": "gym:CartPole-v1", "num_envs": 8},
+        "model": {"encoder": "mlp", "hidden": [64, 64]},
+        "a2c": {"num_steps": 20, "lr": 7e-4, "ent_coef": 0.01, "max_grad_norm": 40.0},
+        "eval": _CARTPOLE_EVAL,
+    },
+    "mountaincar-ppo": {**_MOUNTAINCAR, "name": "mountaincar-ppo"},
+    "mountaincar-icm": {
+        **_MOUNTAINCAR, "name": "mountaincar-icm",
+        "intrinsic": {"method": "icm", "ext_coef": 1.0, "int_coef": 1.0,
+                      "icm": {"hidden": [64, 64], "feature_dim": 32, "encoder_hidden": [64]}},
+    },
+    "demo-icm": {},  # filled below: the demo's task and budget with ICM instead of RND
     "minigrid-ppo": {**_FAST, "name": "minigrid-ppo"},
     "minigrid-rnd": {
         **_FAST,
@@ -77,7 +112,17 @@ PRESETS: dict[str, dict[str, Any]] = {
     "thesis-keycorridor-s5r3-rnd": {**_thesis("minigrid:MiniGrid-KeyCorridorS5R3-v0", True), "name": "thesis-keycorridor-s5r3-rnd"},
 }
 
+PRESETS["demo-icm"] = {
+    **_DEMO_COMMON, "name": "demo-icm",
+    "intrinsic": {"method": "icm", "ext_coef": 1.0, "int_coef": 1.0},
+}
+
 DESCRIPTIONS = {
+    "cartpole-dqn": "DQN on gym:CartPole-v1 (Stable-Baselines3 zoo settings), 100k steps",
+    "cartpole-a2c": "A2C (20-step rollouts, entropy 0.01, clip 40) on gym:CartPole-v1, 500k steps",
+    "mountaincar-ppo": "Gaussian PPO on gym:MountainCarContinuous-v0, 300k steps",
+    "mountaincar-icm": "Gaussian PPO + ICM on gym:MountainCarContinuous-v0, same budget",
+    "demo-icm": "PPO + ICM on the demo's task and budget (MultiRoom-N4-S5, layout seed 1)",
     "minigrid-ppo": "the fast default: PPO on envpool's C++ MiniGrid (DoorKey-6x6), 32 envs, MLP",
     "minigrid-rnd": "the fast default with RND: PPO + RND on envpool's C++ MiniGrid, 32 envs",
     "demo-ppo": "plain PPO on MultiRoom-N4-S5 (layout seed 1), symbolic view: the demo's baseline",
