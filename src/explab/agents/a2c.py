@@ -74,8 +74,8 @@ class A2C(ActorCriticLearner):
         loss.backward()
         grad_norm = nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.max_grad_norm)
         self.optimizer.step()
-        return {"loss/pg": float(pg_loss), "loss/v_ext": float(v_loss_ext), "loss/v_int": float(v_loss_int),
-                "loss/ent": float(ent.mean()), "a2c/grad_norm": float(grad_norm)}
+        return {"loss/pg": float(pg_loss.detach()), "loss/v_ext": float(v_loss_ext.detach()), "loss/v_int": float(v_loss_int.detach()),
+                "loss/ent": float(ent.mean().detach()), "a2c/grad_norm": float(grad_norm)}
 
     def state_dict(self) -> dict[str, Any]:
         return {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict()}

@@ -172,8 +172,8 @@ class EnvpoolMiniGrid(VectorEnv):
         self.fixed_layout = layout_is_fixed(env_id, probe_seed, max_episode_steps=max_episode_steps)
         if warn_layout and layout_seed is not None and not self.fixed_layout:
             warnings.warn(
-                f"env.backend=envpool: '{env_id}' draws a new layout every episode; "
-                f"env.layout_seed={layout_seed} only fixes the first one (all envs share one "
+                f"minigrid.backend=envpool: '{env_id}' draws a new layout every episode; "
+                f"minigrid.layout_seed={layout_seed} only fixes the first one (all envs share one "
                 "sequence of layouts). "
                 "The gymnasium backend keeps one layout for the whole run.",
                 stacklevel=2,
@@ -305,8 +305,8 @@ class EnvpoolMiniGrid(VectorEnv):
             if all(v is None for v in vals):
                 return  # EnvPool cannot restore env states: a resumed run starts from fresh resets
             raise ValueError(
-                "env.backend=envpool cannot restore saved env states (this checkpoint holds states "
-                "of the gymnasium backend); resume it with env.backend=gymnasium"
+                "minigrid.backend=envpool cannot restore saved env states (this checkpoint holds states "
+                "of the gymnasium backend); resume it with minigrid.backend=gymnasium"
             )
         raise AttributeError(f"EnvpoolMiniGrid cannot set {name!r}")
 

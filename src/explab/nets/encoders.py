@@ -109,7 +109,7 @@ def build_encoder(
         if len(obs_shape) != 3 or min(obs_shape[:2]) < 16:
             raise ValueError(
                 f"pixel_cnn needs H x W x C pixels with H, W >= 16, got {obs_shape}; "
-                "use env.obs=rgb, or model.encoder=grid_cnn for symbolic views"
+                "use minigrid.obs=rgb, or model.encoder=grid_cnn for symbolic views"
             )
         return PixelCNN(obs_shape, hidden)
     raise ValueError(f"unknown encoder {name!r}; choices: auto, {', '.join(ENCODERS)}")
