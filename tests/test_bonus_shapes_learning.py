@@ -165,7 +165,7 @@ def test_learn_with_int_coef_changes_the_update(tmp_path, overrides):
             tr.close()
 
 
-def test_rnd_predictor_loss_falls_during_training(overrides):
+def _rnd_losses(overrides, *extra) -> list[float]:
     cfg = build_config(
         overrides=overrides(
             "env.id=minigrid:MiniGrid-Empty-8x8-v0",
@@ -177,6 +177,7 @@ def test_rnd_predictor_loss_falls_during_training(overrides):
             "intrinsic.rnd.hidden=[256,256]",
             "intrinsic.rnd.embed_dim=128",
             "intrinsic.rnd.epochs=4",
+            *extra,
         )
     )
     tr = Trainer(cfg)
@@ -186,6 +187,42 @@ def test_rnd_predictor_loss_falls_during_training(overrides):
     finally:
         tr.close()
     assert len(rows) == 10
-    loss = [r["rnd/loss"] for r in rows]
+    return [r["rnd/loss"] for r in rows]
+
+
+def test_rnd_predictor_loss_falls_during_training(overrides):
+    """Against a control arm whose predictor does not learn (lr 0): the normaliser drifts the
+    same way in both, so only the trained arm's extra fall is the predictor's learning."""
+    loss = _rnd_losses(overrides)
+    control = _rnd_losses(overrides, "intrinsic.rnd.lr=0", "name=control")
     first, last = np.mean(loss[:2]), np.mean(loss[-2:])
     assert last < 0.7 * first, loss
+    assert last < 0.7 * np.mean(control[-2:]), (loss, control)
+
+
+def test_a_bonus_spike_moves_the_advantages_as_gae_predicts(tmp_path, overrides):
+    """One spike in the bonus, passed through learn(): the advantages before it in the same
+    env move by int_coef * spike * (gamma * lambda)^(t0 - t), and nowhere else. A bonus added
+    after the advantages were computed (rllte 1.0.1's bug) would move nothing."""
+    from explab.intrinsic.base import Bonus
+
+    T0, E0, SPIKE, COEF = 20, 1, 3.0, 0.5
+    advantages = {}
+    for spike in (0.0, SPIKE):
+        tr = _trainer(overrides, "intrinsic.method=rnd", f"intrinsic.int_coef={COEF}",
+                      "intrinsic.normalize=false", run_dir=tmp_path / f"spike_{spike}")
+        try:
+            tr.collect()
+            bonus = torch.zeros(tr.buffer.num_steps, tr.num_envs)
+            bonus[T0, E0] = spike
+            tr.intrinsic.score = lambda batch, b=bonus: (Bonus(b.clone()), {})
+            tr.learn(None)
+            advantages[spike] = tr.buffer.advantages.clone()
+        finally:
+            tr.close()
+    diff = advantages[SPIKE] - advantages[0.0]
+    gl = tr.cfg.intrinsic.gamma * tr.cfg.ppo.gae_lambda
+    expected = torch.zeros_like(diff)
+    for t in range(T0 + 1):
+        expected[t, E0] = COEF * SPIKE * gl ** (T0 - t)
+    torch.testing.assert_close(diff, expected, rtol=1e-4, atol=1e-5)

@@ -59,7 +59,20 @@ def _rnd() -> RND:
     return RND(gym.spaces.Box(0, 255, SHAPE, np.uint8), gym.spaces.Discrete(7), 4, cfg)
 
 
+def _rnd_lr0() -> RND:
+    rnd = _rnd()
+    for group in rnd.optimizer.param_groups:
+        group["lr"] = 0.0
+    return rnd
+
+
 def test_rnd_bonus_falls_on_repeated_observation():
+    """The predictor's learning, not the observation normaliser's drift (update() merges the
+    batch into it), makes the bonus fall: a control arm with the predictor's learning rate at
+    0 sees the same batches, so the same normaliser, and is the baseline. (Without it the
+    test was confounded: the drift alone cuts the fixed observation's bonus 30-fold.)"""
+    control = _rnd_lr0()
+    control.warmup(_varied_obs(400, seed=0))
     rnd = _rnd()
     rnd.warmup(_varied_obs(400, seed=0))
     fixed = _varied_obs(1, seed=1)[0]
@@ -69,7 +82,12 @@ def test_rnd_bonus_falls_on_repeated_observation():
     before_fixed = rnd.bonus(fixed[None]).item()
     batch = _batch(fixed, T=8, N=4)
     losses = [rnd.update(batch)["rnd/loss"] for _ in range(60)]
+    for _ in range(60):
+        control.update(batch)
+    torch.testing.assert_close(control.obs_rms.mean, rnd.obs_rms.mean)
+    control_fixed = control.bonus(fixed[None]).item()
     after_fixed = rnd.bonus(fixed[None]).item()
+    assert after_fixed < 0.2 * control_fixed
     after_novel = rnd.bonus(novel).mean().item()
 
     assert losses[-1] < 0.1 * losses[0]
@@ -135,3 +153,13 @@ def test_rnd_state_roundtrip():
     assert a.update(batch) == b.update(batch)
     probe = _random_grid(4, seed=9)
     torch.testing.assert_close(a.bonus(probe), b.bonus(probe), rtol=0, atol=0)
+
+
+def test_rnd_update_keeping_no_sample_trains_nothing_and_does_not_crash():
+    torch.manual_seed(0)
+    cfg = RNDConfig(hidden=[16], embed_dim=8, update_proportion=1e-9, epochs=2, num_minibatches=4)
+    rnd = RND(gym.spaces.Box(0, 255, SHAPE, np.uint8), gym.spaces.Discrete(7), 4, cfg)
+    before = {k: v.clone() for k, v in rnd.predictor.state_dict().items()}
+    metrics = rnd.update(_batch(_varied_obs(1, seed=1)[0], T=2, N=2))
+    assert "rnd/loss" not in metrics
+    assert all(torch.equal(before[k], v) for k, v in rnd.predictor.state_dict().items())

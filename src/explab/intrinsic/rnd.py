@@ -51,7 +51,9 @@ class RNDConfig:
             raise ConfigError("config key 'intrinsic.rnd.update_proportion' must lie in (0, 1]")
         check_positive({"intrinsic.rnd.epochs": self.epochs,
                         "intrinsic.rnd.num_minibatches": self.num_minibatches,
-                        "intrinsic.rnd.lr": self.lr, "intrinsic.rnd.embed_dim": self.embed_dim})
+                        "intrinsic.rnd.embed_dim": self.embed_dim})
+        if self.lr < 0:  # 0 is a control arm: a predictor that never learns
+            raise ConfigError(f"config key 'intrinsic.rnd.lr' must be >= 0, got {self.lr}")
 
 CHUNK = 1024  # samples per forward pass when scoring a whole rollout
 
