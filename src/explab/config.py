@@ -432,7 +432,12 @@ RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps")
 def resume_overrides(saved: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
     """A saved config with the overrides a resume accepts; one line naming any other."""
     given = parse_overrides(overrides)
-    refused = [k for k in given if k not in RESUME_KEYS or isinstance(given[k], dict)]
+
+    def keys(node: dict[str, Any], prefix: str = "") -> list[str]:
+        return [k2 for k, v in node.items()
+                for k2 in (keys(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"])]
+
+    refused = [k for k in keys(given) if k not in RESUME_KEYS]
     if refused:
         raise ConfigError(
             f"--resume cannot change {', '.join(repr(k) for k in refused)}: it would change what the "

@@ -25,13 +25,17 @@ from explab.errors import ConfigError
 T = TypeVar("T")
 
 
-def did_you_mean(what: str, name: str, choices: Iterable[str], fix: str = "") -> str:
-    """``unknown <what> 'name'. Did you mean 'x'? Choices: a, b, c.`` plus a fix, if given."""
+def did_you_mean(what: str, name: str, choices: Iterable[str], fix: str = "", n: int = 1,
+                 show_choices: bool = True) -> str:
+    """``unknown <what> 'name'. Did you mean 'x'? Choices: a, b, c.`` plus a fix, if given:
+    the one shape of every "unknown name" error (config keys, components, ids, presets)."""
     choices = list(choices)
-    close = difflib.get_close_matches(name, choices, n=1)
-    hint = f" Did you mean '{close[0]}'?" if close else ""
-    text = f"unknown {what} '{name}'.{hint} Choices: {', '.join(choices) or '(none)'}"
-    return f"{text}. {fix}" if fix else text
+    close = difflib.get_close_matches(name, choices, n=n)
+    hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    text = f"unknown {what} '{name}'.{hint}"
+    if show_choices:
+        text += f" Choices: {', '.join(choices) or '(none)'}."
+    return f"{text} {fix}" if fix else text
 
 
 class Registry(dict[str, Any]):

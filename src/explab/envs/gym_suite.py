@@ -48,31 +48,69 @@ class GymConfig:
 
     # Bins along each axis of a declared probe's map.
     probe_bins: int = 40
+    # Rescale each Box observation dimension with finite bounds linearly onto [-1, 1] (the
+    # agent, its bonus model and the evaluator all see the scaled vector; dimensions with an
+    # infinite bound are passed through). MountainCar's position (~1) and velocity (~0.07)
+    # then weigh alike in an MLP. A declared probe still bins the original quantities.
+    scale_obs: bool = False
 
     def check(self, cfg: Any) -> None:
         if self.probe_bins <= 0:
             raise ConfigError(f"config key 'gym.probe_bins' must be positive, got {self.probe_bins}")
 
 
-class GymAdapter(gym.Wrapper):
-    """``info["is_success"]`` at episode ends where the id declares success, and a picklable
-    ``state`` for envs whose state is plain Python and numpy (classic control)."""
+class ObsScaling:
+    """The affine map of a Box's finite dimensions onto [-1, 1] (``scale_obs``), and back.
+    Dimensions with an infinite bound map to themselves."""
 
-    def __init__(self, env: gym.Env, env_id: str) -> None:
+    def __init__(self, space: gym.spaces.Box) -> None:
+        low = space.low.astype(np.float64)
+        high = space.high.astype(np.float64)
+        finite = np.isfinite(low) & np.isfinite(high) & (high > low)
+        self.offset = np.where(finite, (high + low) / 2, 0.0)
+        self.half_range = np.where(finite, (high - low) / 2, 1.0)
+        self.space = gym.spaces.Box(
+            np.where(finite, -1.0, low).astype(space.dtype),
+            np.where(finite, 1.0, high).astype(space.dtype),
+            dtype=space.dtype,
+        )
+        self.dtype = space.dtype
+
+    def scale(self, obs: np.ndarray) -> np.ndarray:
+        return ((np.asarray(obs, np.float64) - self.offset) / self.half_range).astype(self.dtype)
+
+    def unscale(self, obs: np.ndarray) -> np.ndarray:
+        """Original units of ``[..., *shape]`` scaled observations."""
+        return np.asarray(obs, np.float64) * self.half_range + self.offset
+
+
+class GymAdapter(gym.Wrapper):
+    """``info["is_success"]`` at episode ends where the id declares success, a picklable
+    ``state`` for envs whose state is plain Python and numpy (classic control), and the
+    optional rescaling of observations onto [-1, 1] (:class:`ObsScaling`)."""
+
+    def __init__(self, env: gym.Env, env_id: str, scale_obs: bool = False) -> None:
         super().__init__(env)
         self.success = SUCCESS.get(env_id)
         self.ep_return = 0.0
+        self.scaling = ObsScaling(env.observation_space) if scale_obs else None
+        if self.scaling is not None:
+            self.observation_space = self.scaling.space
+
+    def _obs(self, obs: Any) -> Any:
+        return obs if self.scaling is None else self.scaling.scale(obs)
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         self.ep_return = 0.0
-        return self.env.reset(**kwargs)
+        obs, info = self.env.reset(**kwargs)
+        return self._obs(obs), info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.ep_return += float(reward)
         if self.success is not None and (terminated or truncated):
             info["is_success"] = bool(self.success(terminated, truncated, self.ep_return))
-        return obs, float(reward), terminated, truncated, info
+        return self._obs(obs), float(reward), terminated, truncated, info
 
     @property
     def state(self) -> bytes:
@@ -85,7 +123,8 @@ class GymAdapter(gym.Wrapper):
         self.env, self.ep_return = safe_loads(blob, GymSuite.state_modules)
 
 
-def make_gym(env_id: str, max_episode_steps: int | None = None, render_mode: str | None = None) -> gym.Env:
+def make_gym(env_id: str, max_episode_steps: int | None = None, render_mode: str | None = None,
+             scale_obs: bool = False) -> gym.Env:
     kwargs: dict[str, Any] = {}
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = max_episode_steps
@@ -105,7 +144,20 @@ def make_gym(env_id: str, max_episode_steps: int | None = None, render_mode: str
             f"config key 'env.id': gym:{env_id} has {type(env.action_space).__name__} actions; "
             "explab's policies take Discrete or Box actions"
         )
-    return GymAdapter(env, env_id)
+    return GymAdapter(env, env_id, scale_obs)
+
+
+class ScaledBinnedProbe(BinnedProbe):
+    """A :class:`BinnedProbe` on observations scaled by ``scale_obs``: it maps them back to
+    the original units first, so its bins, extent and labels are those of the raw quantities."""
+
+    def __init__(self, scaling: ObsScaling, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.scaling = scaling
+
+    def _bin(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        return super()._bin(self.scaling.unscale(obs.reshape(len(obs), -1)))
 
 
 @SUITES.register()
@@ -123,7 +175,8 @@ class GymSuite(Suite):
         return entry.startswith(("gymnasium.envs.classic_control", "gymnasium.envs.toy_text"))
 
     def _factory(self, cfg: Any, render_mode: str | None = None) -> Callable[[], gym.Env]:
-        return partial(make_gym, split_env_id(cfg.env.id)[1], cfg.env.max_episode_steps, render_mode)
+        return partial(make_gym, split_env_id(cfg.env.id)[1], cfg.env.max_episode_steps, render_mode,
+                       cfg.gym.scale_obs)
 
     def make_vector_env(self, cfg: Any, num_envs: int, mode: str | None = None) -> gym.vector.VectorEnv:
         return vectorize([self._factory(cfg)] * num_envs, mode or cfg.env.vectorization, cfg.env.num_workers)
@@ -132,5 +185,13 @@ class GymSuite(Suite):
         return self._factory(cfg, render_mode)()
 
     def probe(self, cfg: Any, envs: gym.vector.VectorEnv) -> Probe | None:
-        spec = PROBES.get(split_env_id(cfg.env.id)[1])
-        return None if spec is None else BinnedProbe(**spec, bins=cfg.gym.probe_bins)
+        env_id = split_env_id(cfg.env.id)[1]
+        spec = PROBES.get(env_id)
+        if spec is None:
+            return None
+        if cfg.gym.scale_obs:
+            raw = gym.make(env_id)  # the unscaled space, which the envs' scaling came from
+            scaling = ObsScaling(raw.observation_space)
+            raw.close()
+            return ScaledBinnedProbe(scaling, **spec, bins=cfg.gym.probe_bins)
+        return BinnedProbe(**spec, bins=cfg.gym.probe_bins)

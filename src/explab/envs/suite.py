@@ -58,14 +58,9 @@ class Suite(ABC):
         name = split_env_id(cfg.env.id)[1]
         ids = self.ids(cfg)
         if name not in ids:
-            import difflib
-
-            close = difflib.get_close_matches(name, ids, n=3)
-            hint = f" Did you mean {', '.join(f'{self.name}:{c}' for c in close)}?" if close else ""
-            raise ConfigError(
-                f"config key 'env.id': unknown environment '{cfg.env.id}'{self.where(cfg)}.{hint} "
-                "Run `explab list envs` for all ids."
-            )
+            raise ConfigError("config key 'env.id': " + did_you_mean(
+                f"environment{self.where(cfg)}", cfg.env.id, [f"{self.name}:{i}" for i in ids],
+                "Run `explab list envs` for all ids.", n=3, show_choices=False))
 
     def where(self, cfg: Config) -> str:
         """Words placing an id (a backend, say) in an unknown-id message."""

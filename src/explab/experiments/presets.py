@@ -9,7 +9,6 @@ rate 1e-4, layout seed 1, 800k steps, evaluation every 20k steps over 50 episode
 from __future__ import annotations
 
 import copy
-import difflib
 from typing import Any
 
 from explab.errors import ConfigError
@@ -136,9 +135,8 @@ DESCRIPTIONS = {
 
 def get_preset(name: str) -> dict[str, Any]:
     if name not in PRESETS:
-        close = difflib.get_close_matches(name, PRESETS, n=3)
-        hint = f" Did you mean {', '.join(close)}?" if close else ""
-        raise ConfigError(
-            f"unknown preset '{name}'.{hint} Run `explab list presets`, or pass a YAML file"
-        )
+        from explab.registry import did_you_mean
+
+        raise ConfigError(did_you_mean("preset", name, PRESETS, "Run `explab list presets`, or pass a YAML file",
+                                       n=3, show_choices=False))
     return copy.deepcopy(PRESETS[name])
