@@ -3,7 +3,8 @@
     python benchmarks/peers.py [--install] [--env ID] [--steps N] [--pixel-steps N]
                                [--num-envs 8] [--rollout 128] [--epochs 4] [--minibatches 4]
                                [--threads 1] [--fast-threads N] [--rounds 4]
-                               [--modes same fast] [--cases OBS:ENCODER ...] [--json PATH]
+                               [--modes same fast] [--cases OBS:ENCODER|CASE ...] [--json PATH]
+                               [--classic-steps N] [--classic-set KEY=VALUE ...]
                                [--lean-reference]
 
 ``--install`` first installs the peers (the ``bench`` extra of pyproject.toml, i.e.
@@ -71,6 +72,14 @@ trainers. It reports the bound ``1 / (env cost per step + network cost per sampl
 and each trainer's steps/s as a fraction of it (a peer's too, against explab's bound, where it
 steps the same envs: same envs and networks, though the peers step their own vector envs). What is left between the two is per-step Python,
 tensor bookkeeping, GAE and the normalisers.
+
+**Classic control** (``benchmarks/classic_peers.py``, ``--cases mountaincar:gauss cartpole:dqn``):
+explab's Gaussian PPO on ``MountainCarContinuous-v0`` against SB3's ``PPO``, and explab's DQN on
+``CartPole-v1`` against SB3's ``DQN``, each with the settings of explab's preset for the task
+(pinned there) and the same network on both sides, on the same Gymnasium envs, in the same modes
+(threads as above), over ``--classic-steps`` env steps per trainer (default: ``--steps``), timed
+and alternated as above. Each trainer's time is split into env stepping, the rest of collection
+and learning, from the timed runs themselves (no bound is computed for them).
 
 Prints Markdown tables. Timings on a shared machine are noisy: compare ratios from one run, on
 an otherwise idle machine for numbers to quote.
@@ -214,6 +223,19 @@ from explab.errors import ConfigError
 from explab.intrinsic import make_intrinsic
 from explab.training import Trainer
 
+from classic_peers import CASES as CLASSIC
+from classic_peers import (
+    CLASSIC_CASES,
+    ClassicExplabContender,
+    SB3DQNContender,
+    SB3GaussianPPOContender,
+    classic_overrides,
+    settings,
+)
+
+# The MiniGrid cases, then classic control against SB3 (benchmarks/classic_peers.py).
+ALL_CASES = CASES + CLASSIC_CASES
+
 
 # ----------------------------------------------------------------------------------- config
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -238,9 +260,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="explab's torch threads in the 'fast' mode (default: the usable cores)")
     p.add_argument("--rounds", type=int, default=4,
                    help="alternating timed chunks per pair (A B, B A, ...)")
-    p.add_argument("--cases", nargs="+", default=list(CASES), metavar="OBS:ENCODER",
-                   help="observation mode and explab encoder of each case, e.g. symbolic:mlp "
-                        f"(default: {' '.join(CASES)})")
+    p.add_argument("--cases", nargs="+", default=list(ALL_CASES), metavar="OBS:ENCODER|CASE",
+                   help="MiniGrid's observation mode and explab encoder, e.g. symbolic:mlp, or a "
+                        f"classic-control case ({', '.join(CLASSIC_CASES)}) (default: {' '.join(ALL_CASES)})")
+    p.add_argument("--classic-steps", type=int, default=None,
+                   help="timed environment steps per trainer in the classic-control cases "
+                        "(default: --steps)")
+    p.add_argument("--classic-set", nargs="+", default=[], metavar="KEY=VALUE",
+                   help="explab config overrides for the classic-control cases after their own "
+                        "(e.g. ppo.num_steps=64); SB3 is configured from the result, so both sides "
+                        "keep the same settings")
     p.add_argument("--render", choices=("minigrid", "atlas"), default="minigrid",
                    help="explab's minigrid.render for rgb (its limit too). The peers always use "
                         "minigrid's renderer, so only the default compares the same envs")
@@ -254,9 +283,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.pixel_steps is None:
         args.pixel_steps = max(1, round(0.3 * args.steps))
+    if args.classic_steps is None:
+        args.classic_steps = args.steps
     if args.fast_threads is None:
         args.fast_threads = usable_cores()
-    for name in ("steps", "pixel_steps", "num_envs", "rollout", "epochs", "minibatches", "threads",
+    for name in ("steps", "pixel_steps", "classic_steps", "num_envs", "rollout", "epochs", "minibatches", "threads",
                  "fast_threads", "rounds"):
         if getattr(args, name) <= 0:
             p.error(f"--{name.replace('_', '-')} must be positive")
@@ -269,8 +300,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def _parse_case(p: argparse.ArgumentParser, case: str) -> tuple[str, str]:
     obs, _, encoder = case.partition(":")
+    if case in CLASSIC_CASES:
+        return obs, encoder
     if obs not in OBS_MODES or encoder not in ENCODERS:
-        p.error(f"--cases: {case!r} is not OBS:ENCODER with OBS in {OBS_MODES} and ENCODER in {ENCODERS}")
+        p.error(f"--cases: {case!r} is not OBS:ENCODER with OBS in {OBS_MODES} and ENCODER in {ENCODERS}, "
+                f"nor one of {', '.join(CLASSIC_CASES)}")
     if obs == "symbolic" and encoder == "pixel_cnn":
         p.error("--cases: pixel_cnn needs pixels; use rgb:pixel_cnn")
     return obs, encoder
@@ -612,6 +646,7 @@ def race(
     for c in contenders:
         t = totals[c.label]
         t["steps_per_s"] = t["steps"] / t["seconds"]
+        t["median_steps_per_s"] = float(np.median(t["rounds_steps_per_s"]))
         t["encoder"] = getattr(c, "encoder", None)
         t["threads"] = c.threads
         t["envs"] = c.env_desc
@@ -868,6 +903,54 @@ def run_case(
             f"bound {bound:,.0f} steps/s, explab at {r_mine['steps_per_s'] / bound:.2f} of it")
 
 
+def run_classic_case(
+    args: argparse.Namespace, mode: str, key: str, have_sb3: bool, pairs: list[dict[str, Any]],
+    log: Callable[[str], None],
+) -> None:
+    """Race explab against SB3 on one classic-control case (benchmarks/classic_peers.py)."""
+    case = CLASSIC[key]
+    fast = mode == "fast"
+    threads = args.fast_threads if fast else args.threads
+    peer_threads = DEFAULT_THREADS if fast else args.threads
+    cfg = build_config(overrides=classic_overrides(case, threads, args.seed) + list(args.classic_set))
+    what = f"{mode}: {key}"
+    torch.set_num_threads(threads)
+    mine = ClassicExplabContender(cfg, f"explab {case.what}")
+    peer: Any = None
+    try:
+        if not have_sb3:
+            log(f"{what}: stable-baselines3 is not installed (run with --install); explab alone")
+        elif case.algo == "dqn":
+            peer = SB3DQNContender(cfg, peer_threads)
+        else:
+            peer = SB3GaussianPPOContender(cfg, peer_threads, _sb3_extractor_class())
+        log(f"{what}: warm-up ...")
+        for c in (mine, peer):
+            if c is not None:
+                torch.set_num_threads(c.threads)
+                c.prepare()
+        log(f"{what}: timing {mine.label}" + (f" vs {peer.label}" if peer else "")
+            + f" in {args.rounds} rounds ...")
+        res = race(mine, peer, args.classic_steps, args.rounds)
+    finally:
+        mine.close()
+        if peer is not None:
+            peer.close()
+    r_mine = res[mine.label]
+    r_mine["profile"] = mine.phases.result()
+    r_peer = res[peer.label] if peer is not None else None
+    if r_peer is not None:
+        r_peer["profile"] = peer.phases.result()
+    ratio = r_mine["steps_per_s"] / r_peer["steps_per_s"] if r_peer else None
+    ratio_median = r_mine["median_steps_per_s"] / r_peer["median_steps_per_s"] if r_peer else None
+    net = "mlp " + "x".join(map(str, cfg.model.hidden))
+    pairs.append({"mode": mode, "obs": case.env_name, "encoder": "mlp", "case": f"{case.env_name}, {net}",
+                  "classic": key, "what": case.what, "explab": r_mine, "peer_name": case.peer, "peer": r_peer,
+                  "ratio": ratio, "ratio_median": ratio_median, "settings": settings(cfg)})
+    log(f"{what}: explab {r_mine['steps_per_s']:,.0f} steps/s"
+        + (f", peer {r_peer['steps_per_s']:,.0f} steps/s, ratio {ratio:.2f} (of the round medians "
+           f"{ratio_median:.2f})" if r_peer else ""))
+
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
@@ -906,6 +989,8 @@ def main(argv: list[str] | None = None) -> int:
         "epochs": args.epochs,
         "minibatches": args.minibatches,
         "rounds": args.rounds,
+        "classic_steps": args.classic_steps,
+        "classic_set": list(args.classic_set),
         "explab_render_same": args.render,
         "cpu_count": cpu_count,
         "cpus_usable": usable,
@@ -920,22 +1005,37 @@ def main(argv: list[str] | None = None) -> int:
 
     for mode in args.modes:
         for obs, encoder in args.cases:
-            run_case(args, mode, obs, encoder, have_sb3, have_rllte, pairs, limits, log)
+            if f"{obs}:{encoder}" in CLASSIC_CASES:
+                run_classic_case(args, mode, f"{obs}:{encoder}", have_sb3, pairs, log)
+            else:
+                run_case(args, mode, obs, encoder, have_sb3, have_rllte, pairs, limits, log)
 
     wall = time.perf_counter() - t_start
     print()
     usable_s = f" ({usable} usable)" if usable != cpu_count else ""
-    print(
-        f"`{args.env_name}` (layout seed 1 on Gymnasium), explab {meta['explab']}, torch {meta['torch']}, "
-        f"stable-baselines3 {meta['stable-baselines3'] or 'not installed'}, "
-        f"rllte-core {meta['rllte-core'] or 'not installed'} (own venv), gymnasium {meta['gymnasium']}, "
-        f"minigrid {meta['minigrid']}, envpool {meta['envpool'] or 'not installed'}, Python {meta['python']}; "
-        f"{args.num_envs} envs x {args.rollout} steps ({args.num_envs * args.rollout} per update), "
-        f"{args.epochs} epochs x {args.minibatches} minibatches; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
-        f"{args.steps} symbolic / {args.pixel_steps} pixel steps per trainer in {args.rounds} alternating "
-        f"rounds; {wall:.0f} s in all"
-    )
-    print()
+    minigrid = [c for c in args.cases if f"{c[0]}:{c[1]}" not in CLASSIC_CASES]
+    classic = [f"{c[0]}:{c[1]}" for c in args.cases if f"{c[0]}:{c[1]}" in CLASSIC_CASES]
+    if minigrid:
+        print(
+            f"`{args.env_name}` (layout seed 1 on Gymnasium), explab {meta['explab']}, torch {meta['torch']}, "
+            f"stable-baselines3 {meta['stable-baselines3'] or 'not installed'}, "
+            f"rllte-core {meta['rllte-core'] or 'not installed'} (own venv), gymnasium {meta['gymnasium']}, "
+            f"minigrid {meta['minigrid']}, envpool {meta['envpool'] or 'not installed'}, Python {meta['python']}; "
+            f"{args.num_envs} envs x {args.rollout} steps ({args.num_envs * args.rollout} per update), "
+            f"{args.epochs} epochs x {args.minibatches} minibatches; {cpu_count} CPUs{usable_s} ({meta['cpu']}); "
+            f"{args.steps} symbolic / {args.pixel_steps} pixel steps per trainer in {args.rounds} alternating "
+            f"rounds; {wall:.0f} s in all"
+        )
+        print()
+    if classic:
+        print(
+            f"Classic control ({', '.join(classic)}): explab {meta['explab']} vs stable-baselines3 "
+            f"{meta['stable-baselines3'] or 'not installed'}, torch {meta['torch']}, gymnasium {meta['gymnasium']}, "
+            f"Python {meta['python']}; the settings of benchmarks/classic_peers.py on both sides; "
+            f"{args.classic_steps} steps per trainer in {args.rounds} alternating rounds; {cpu_count} CPUs{usable_s} "
+            f"({meta['cpu']}); {wall:.0f} s in all"
+        )
+        print()
     print("| mode | obs, network | pair | explab steps/s (envs, threads) | peer steps/s (envs, threads) "
           "| ratio (explab/peer) |")
     print("|---|---|---|---:|---:|---:|")
@@ -949,20 +1049,36 @@ def main(argv: list[str] | None = None) -> int:
             peer, ratio = "n/a", "n/a"
         print(f"| {p['mode']} | {p['case']} | explab {p['what']} vs {p['peer_name']} | {mine} | {peer} | {ratio} |")
     print()
-    print("The limit: env cost per step (random actions through the envs explab trains on) plus the "
-          "network's cost per sample (explab's modules on random tensors, explab's threads); "
-          "bound = 1 / (env + net). A peer's fraction only where it steps the same envs.")
-    print()
-    print("| mode | obs, network | run | env µs/step | act µs | learn µs | RND µs (bonus + train) | net µs/sample "
-          "| bound steps/s | explab steps/s | explab / bound | peer / bound |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for r in limits:
-        rnd = (f"{r['rnd_bonus_us']:.1f} + {r['rnd_train_us']:.1f}" if "rnd_bonus_us" in r else "–")
-        peer = f"{r['peer_fraction']:.2f}" if r["peer_fraction"] is not None else "–"
-        print(f"| {r['mode']} | {r['case']} | {r['what']} | {r['env_us']:.1f} | {r['act_us']:.1f} | "
-              f"{r['learn_us']:.1f} | {rnd} | {r['net_us']:.1f} | {r['bound_steps_per_s']:,.0f} | "
-              f"{r['explab_steps_per_s']:,.0f} | {r['explab_fraction']:.2f} | {peer} |")
-    print()
+    if limits:
+        print("The limit: env cost per step (random actions through the envs explab trains on) plus the "
+              "network's cost per sample (explab's modules on random tensors, explab's threads); "
+              "bound = 1 / (env + net). A peer's fraction only where it steps the same envs.")
+        print()
+        print("| mode | obs, network | run | env µs/step | act µs | learn µs | RND µs (bonus + train) | net µs/sample "
+              "| bound steps/s | explab steps/s | explab / bound | peer / bound |")
+        print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r in limits:
+            rnd = (f"{r['rnd_bonus_us']:.1f} + {r['rnd_train_us']:.1f}" if "rnd_bonus_us" in r else "–")
+            peer = f"{r['peer_fraction']:.2f}" if r["peer_fraction"] is not None else "–"
+            print(f"| {r['mode']} | {r['case']} | {r['what']} | {r['env_us']:.1f} | {r['act_us']:.1f} | "
+                  f"{r['learn_us']:.1f} | {rnd} | {r['net_us']:.1f} | {r['bound_steps_per_s']:,.0f} | "
+                  f"{r['explab_steps_per_s']:,.0f} | {r['explab_fraction']:.2f} | {peer} |")
+        print()
+    profiled = [p for p in pairs if "classic" in p]
+    if profiled:
+        print("Classic control, where each trainer's time goes, per env step, from its timed rounds: env "
+              "stepping (the vector env's step), the rest of collection (acting, buffers, bookkeeping), "
+              "learning (explab's Trainer.learn, SB3's train).")
+        print()
+        print("| mode | obs, network | trainer | env µs | rest of collection µs | learn µs | total µs/step |")
+        print("|---|---|---|---:|---:|---:|---:|")
+        for p in profiled:
+            for name, r in ((f"explab {p['what']}", p["explab"]), (p["peer_name"], p["peer"])):
+                if r is not None:
+                    f = r["profile"]
+                    print(f"| {p['mode']} | {p['case']} | {name} | {f['env_us']:.1f} | {f['collect_other_us']:.1f} "
+                          f"| {f['learn_us']:.1f} | {f['total_us']:.1f} |")
+        print()
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         meta["wall_s"] = wall

@@ -1,5 +1,6 @@
 """benchmarks/peers.py end to end at a tiny budget: both modes, the CleanRL-style pair and the
-limit (Stable-Baselines3 and rllte are not in the dev install, so their rows are skipped)."""
+limit (Stable-Baselines3 and rllte are not in the dev install, so their rows are skipped), and
+the classic-control cases (against Stable-Baselines3 where it is installed)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ def peers(monkeypatch):
     import peers as module
 
     yield module
-    for name in ("peers", "cleanrl_rnd"):
+    for name in ("peers", "cleanrl_rnd", "classic_peers"):
         sys.modules.pop(name, None)
 
 
@@ -50,3 +51,107 @@ def test_peers_rejects_a_bad_case(peers, capsys):
     assert "pixel_cnn needs pixels" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         peers.parse_args(["--cases", "voxels:mlp"])
+
+
+# The classic-control cases at a tiny budget: short segments and few gradient steps (the same
+# on both sides, since SB3 is configured from explab's config).
+TINY_CLASSIC = ["ppo.num_steps=32", "ppo.epochs=2", "dqn.num_steps=16", "dqn.gradient_steps=8",
+                "dqn.learning_starts=64"]
+
+
+def test_peers_classic_cases_race_sb3_in_both_modes_and_split_the_time(peers, tmp_path, monkeypatch):
+    # One torch thread on every side, so that the fast mode's path runs without
+    # oversubscribing a small shared machine.
+    monkeypatch.setattr(peers, "DEFAULT_THREADS", 1)
+    have_sb3 = peers.sb3_available()
+    out = tmp_path / "classic.json"
+    rc = peers.main(["--cases", "mountaincar:gauss", "cartpole:dqn", "--modes", "same", "fast",
+                     "--steps", "256", "--rounds", "2", "--fast-threads", "1",
+                     "--classic-set", *TINY_CLASSIC,
+                     "--rllte-venv", str(tmp_path / "no-venv"), "--json", str(out)])
+    assert rc == 0
+    res = json.loads(out.read_text())
+    assert res["limits"] == []  # no bound for classic control
+    assert res["meta"]["classic_steps"] == 256 and res["meta"]["classic_set"] == TINY_CLASSIC
+    pairs = {(p["mode"], p["classic"]): p for p in res["pairs"]}
+    assert set(pairs) == {(m, c) for m in ("same", "fast") for c in ("mountaincar:gauss", "cartpole:dqn")}
+    for (mode, key), p in pairs.items():
+        s = p["settings"]
+        if key == "mountaincar:gauss":
+            assert p["what"] == "Gaussian PPO" and p["peer_name"] == "Stable-Baselines3 PPO"
+            assert s["env"] == "gym:MountainCarContinuous-v0" and s["hidden"] == [64, 64]
+            assert s["ppo"]["num_steps"] == 32 and s["ppo"]["epochs"] == 2 and s["ppo"]["num_minibatches"] == 8
+            steps_per_update = 8 * 32
+        else:
+            assert p["what"] == "DQN" and p["peer_name"] == "Stable-Baselines3 DQN"
+            assert s["env"] == "gym:CartPole-v1" and s["hidden"] == [256, 256]
+            assert s["dqn"]["gradient_steps"] == 8 and s["dqn"]["double"] is False
+            steps_per_update = 4 * 16
+        e = p["explab"]
+        assert e["envs"] == "Gymnasium" and e["threads"] == 1
+        assert e["steps"] == max(2, -(-256 // steps_per_update)) * steps_per_update
+        assert len(e["rounds_steps_per_s"]) == 2 and e["median_steps_per_s"] > 0
+        for r in (e, p["peer"]) if have_sb3 else (e,):
+            f = r["profile"]
+            assert min(f["env_us"], f["learn_us"]) > 0 and f["collect_other_us"] > -f["env_us"]
+            assert f["total_us"] == pytest.approx(f["env_us"] + f["collect_other_us"] + f["learn_us"])
+            # The split covers the timed rounds: its total is their time per step.
+            assert f["total_us"] == pytest.approx(1e6 * r["seconds"] / r["steps"], rel=0.02)
+        if have_sb3:
+            q = p["peer"]
+            assert q["steps"] == e["steps"] and q["envs"] == "Gymnasium" and q["threads"] == 1
+            assert p["ratio"] == pytest.approx(e["steps_per_s"] / q["steps_per_s"])
+            assert p["ratio_median"] == pytest.approx(e["median_steps_per_s"] / q["median_steps_per_s"])
+        else:
+            assert p["peer"] is None and p["ratio"] is None
+
+
+def test_peers_classic_cases_are_selectable_and_in_the_defaults(peers, capsys):
+    args = peers.parse_args(["--cases", "cartpole:dqn", "symbolic:mlp", "--steps", "100"])
+    assert args.cases == [("cartpole", "dqn"), ("symbolic", "mlp")] and args.classic_steps == 100
+    assert {"mountaincar:gauss", "cartpole:dqn"} <= {f"{o}:{e}" for o, e in peers.parse_args([]).cases}
+    with pytest.raises(SystemExit):
+        peers.parse_args(["--cases", "cartpole:ppo"])
+    assert "cartpole:dqn" in capsys.readouterr().err
+
+
+def test_peers_classic_sb3_gets_the_same_network_and_settings(peers):
+    pytest.importorskip("stable_baselines3")
+    import classic_peers as cp
+
+    from explab.config import build_config
+
+    for key in cp.CLASSIC_CASES:
+        case = cp.CASES[key]
+        cfg = build_config(overrides=cp.classic_overrides(case, 1, 0))
+        mine = cp.ClassicExplabContender(cfg, "explab")
+        try:
+            if case.algo == "ppo":
+                peer = cp.SB3GaussianPPOContender(cfg, 1, peers._sb3_extractor_class())
+                sb3, ours = peer.model.policy, mine.trainer.policy
+                # The same shared trunk and heads; explab's idle V_int head aside.
+                shapes = sorted(tuple(p.shape) for n, p in ours.named_parameters() if not n.startswith("critic_int"))
+                assert sorted(tuple(p.shape) for p in sb3.parameters()) == shapes
+                assert sb3.share_features_extractor and type(sb3.features_extractor.encoder).__name__ == "FlatEncoder"
+                assert float(sb3.log_std.detach()[0]) == cfg.model.log_std_init
+                m, ppo = peer.model, cfg.ppo
+                assert (m.n_steps, m.n_epochs, m.batch_size) == (ppo.num_steps, ppo.epochs, 8 * ppo.num_steps // ppo.num_minibatches)
+                assert (m.gamma, m.gae_lambda, m.ent_coef, m.vf_coef, m.max_grad_norm) == (
+                    ppo.gamma, ppo.gae_lambda, ppo.ent_coef, ppo.vf_coef, ppo.max_grad_norm)
+            else:
+                peer = cp.SB3DQNContender(cfg, 1)
+                q = peer.model.q_net
+                assert sorted(tuple(p.shape) for p in q.parameters()) == sorted(
+                    tuple(p.shape) for p in mine.trainer.learner.q.parameters())
+                m, dqn = peer.model, cfg.dqn
+                assert (m.train_freq.frequency * cfg.env.num_envs, m.gradient_steps, m.batch_size) == (
+                    dqn.num_steps * cfg.env.num_envs, dqn.gradient_steps, dqn.batch_size)
+                assert (m.buffer_size, m.learning_starts, m.target_update_interval) == (
+                    dqn.buffer_size, dqn.learning_starts, dqn.target_update_every)
+                # The same epsilon at the same step of the nominal run.
+                for steps in (0, 8_000, 16_000, 50_000):
+                    m.num_timesteps = mine.trainer.learner.env_steps = steps
+                    assert m.exploration_schedule(1.0) == pytest.approx(mine.trainer.learner.epsilon)
+            peer.close()
+        finally:
+            mine.close()
