@@ -50,3 +50,24 @@ def test_broken_ppo_fails(tmp_path, monkeypatch):
 
     monkeypatch.setattr(base, "two_stream_advantages", inverted)
     assert _final_return(tmp_path, "broken") < 0.5
+
+
+def _a2c_cartpole(tmp_path, name: str, steps: int, *extra: str) -> float:
+    cfg = build_config(overrides=[
+        "algo=a2c", "env.id=gym:CartPole-v1", "env.num_envs=8", "model.hidden=[64,64]",
+        f"total_steps={steps}", "eval.every_steps=0", "eval.episodes=10", "eval.num_envs=5",
+        "eval.deterministic=true", "progress=false", "tensorboard=false",
+        "checkpoint_every_steps=0", f"run_root={tmp_path}", f"name={name}", *extra])
+    trainer = Trainer(cfg)
+    try:
+        return trainer.train()["eval/return"]
+    finally:
+        trainer.close()
+
+
+@pytest.mark.slow
+def test_a2c_learns_cartpole_and_a_frozen_one_does_not(tmp_path):
+    # A random policy balances about 22 steps. The cartpole-a2c preset's settings (20-step
+    # rollouts, RMSprop 7e-4, entropy 0.01, clip 40) pass 200 by 40k steps (docs/results.md).
+    assert _a2c_cartpole(tmp_path, "ok", 40_000) > 120
+    assert _a2c_cartpole(tmp_path, "frozen", 8_000, "a2c.lr=0") < 60

@@ -14,6 +14,7 @@ from explab.agents.base import ActorCriticLearner
 from explab.agents.policy import State
 from explab.core.optim import adam
 from explab.core.rollout import RolloutBuffer
+from explab.errors import ConfigError
 from explab.registry import LEARNERS
 
 
@@ -35,7 +36,9 @@ class A2CConfig:
     def check(self, cfg: Any) -> None:
         from explab.config import check_positive
 
-        check_positive({"a2c.num_steps": self.num_steps, "a2c.lr": self.lr})
+        check_positive({"a2c.num_steps": self.num_steps})
+        if self.lr < 0:
+            raise ConfigError(f"config key 'a2c.lr' must be >= 0, got {self.lr}")
 
 
 @LEARNERS.register()
