@@ -206,3 +206,43 @@ def test_device_cuda_is_refused_clearly_without_a_gpu():
 
 def test_learners_registered():
     assert {"ppo", "a2c", "dqn", "random"} <= set(LEARNERS)
+
+
+def test_a_gym_run_resumes_exactly(overrides, tmp_path):
+    """Classic-control envs are snapshotted like MiniGrid's: through the allow-listed unpickler."""
+    extra = ("env.id=gym:MountainCarContinuous-v0", "env.max_episode_steps=40", "total_steps=384")
+    whole = Trainer(build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'a'}")))
+    try:
+        whole.train()
+        ref = _weights(whole)
+    finally:
+        whole.close()
+    cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'b'}"))
+    part = Trainer(cfg)
+    try:
+        assert part.suite.snapshot(cfg)
+        part.train(stop_at_step=128)
+    finally:
+        part.close()
+    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
+    try:
+        resumed.train()
+        got = _weights(resumed)
+    finally:
+        resumed.close()
+    assert all(torch.equal(ref[k], got[k]) for k in ref)
+
+
+def test_a_suite_that_cannot_snapshot_resumes_from_fresh_episodes_and_says_so(overrides, tmp_path):
+    cfg = build_config(overrides=overrides("minigrid.backend=envpool", "total_steps=256"))
+    part = Trainer(cfg)
+    try:
+        part.train(stop_at_step=128)
+    finally:
+        part.close()
+    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
+    try:
+        resumed.train()
+    finally:
+        resumed.close()
+    assert "fresh episodes" in (part.run_dir / "log.txt").read_text()

@@ -207,7 +207,8 @@ class Trainer:
             metrics.update(m)
             raw, valid = bonus.values, bonus.valid
             self._check_finite("the intrinsic bonus", raw)
-            metrics["intrinsic/raw_mean"] = float(raw.mean() if valid is None else raw[valid.bool()].mean())
+            if valid is None or bool(valid.any()):
+                metrics["intrinsic/raw_mean"] = float(raw.mean() if valid is None else raw[valid.bool()].mean())
             buf.int_valid = torch.ones_like(raw) if valid is None else valid.to(raw.dtype)
             if cfg.intrinsic.normalize:
                 buf.int_rewards = self.int_norm(raw, valid)
@@ -217,7 +218,7 @@ class Trainer:
         metrics.update(self.learner.learn(buf, self.obs, self.starts, self.state, state0,
                                           progress=self.update_idx / self.num_updates))
         for key, value in metrics.items():
-            if not math.isfinite(value) and not key.startswith("intrinsic/raw"):
+            if not math.isfinite(value):
                 self._diverged(key, value)
         for p in self.learner.parameters():
             if not bool(torch.isfinite(p).all()):
