@@ -28,9 +28,10 @@ MiniGrid cases: ``same`` puts both on ``--threads`` torch threads, ``fast`` puts
 explab (no envpool for the gym suite, and a worker process's pipe round trip costs more than
 stepping these envs), so the envs are the same in both modes.
 
-Each trainer's time is split as it runs: env stepping (the vector env's ``step``), the rest of
-collection (acting, buffers, bookkeeping) and learning (explab's ``Trainer.learn``, SB3's
-``train``), per env step.
+Each trainer's time is split as it runs, per env step: env stepping (the vector env's
+``step``), acting (explab's ``learner.act``; SB3 PPO's policy forward in ``collect_rollouts``,
+SB3 DQN's ``_sample_action``), the rest of collection (buffers, bookkeeping; for SB3 also
+``learn``'s own setup per call) and learning (explab's ``Trainer.learn``, SB3's ``train``).
 """
 
 from __future__ import annotations
@@ -132,31 +133,34 @@ def warmup_updates(cfg: Config) -> int:
 
 # ------------------------------------------------------------------------------ profiling
 class Phases:
-    """Seconds in env stepping, in the rest of collection and in learning, and the env steps
-    they cover; only while ``on``."""
+    """Seconds in env stepping, in acting, in the rest of collection and in learning, and the
+    env steps they cover; only while ``on``."""
 
     def __init__(self) -> None:
         self.on = False
-        self.env_s = self.collect_s = self.learn_s = 0.0
+        self.env_s = self.act_s = self.collect_s = self.learn_s = 0.0
         self.steps = 0
 
-    def timed_step(self, step: Callable[..., Any]) -> Callable[..., Any]:
+    def timed(self, fn: Callable[..., Any], phase: str) -> Callable[..., Any]:
+        """``fn``, its time added to ``<phase>_s`` while on."""
+        attr = f"{phase}_s"
+
         def wrapper(*a: Any, **k: Any) -> Any:
             if not self.on:
-                return step(*a, **k)
+                return fn(*a, **k)
             t0 = time.perf_counter()
             try:
-                return step(*a, **k)
+                return fn(*a, **k)
             finally:
-                self.env_s += time.perf_counter() - t0
+                setattr(self, attr, getattr(self, attr) + time.perf_counter() - t0)
 
         return wrapper
 
     def result(self) -> dict[str, float]:
         n = max(1, self.steps)
-        other = self.collect_s - self.env_s
-        return {"env_us": 1e6 * self.env_s / n, "collect_other_us": 1e6 * other / n,
-                "learn_us": 1e6 * self.learn_s / n,
+        other = self.collect_s - self.env_s - self.act_s
+        return {"env_us": 1e6 * self.env_s / n, "act_us": 1e6 * self.act_s / n,
+                "collect_other_us": 1e6 * other / n, "learn_us": 1e6 * self.learn_s / n,
                 "total_us": 1e6 * (self.collect_s + self.learn_s) / n}
 
 
@@ -174,7 +178,9 @@ class ClassicExplabContender:
         self.threads = cfg.torch_threads
         self.env_desc = "Gymnasium"
         self.phases = Phases()
-        self.trainer.envs.step = self.phases.timed_step(self.trainer.envs.step)
+        tr = self.trainer
+        tr.envs.step = self.phases.timed(tr.envs.step, "env")
+        tr.learner.act = self.phases.timed(tr.learner.act, "act")
 
     def _update(self) -> None:
         tr, ph = self.trainer, self.phases
@@ -232,20 +238,13 @@ class _SB3Base:
         self.venv = DummyVecEnv([partial(make_gym, name, cfg.env.max_episode_steps)] * cfg.env.num_envs)
         self.phases = Phases()
 
-    def _instrument(self) -> None:
-        ph, env = self.phases, self.model.get_env()
-        env.step = ph.timed_step(env.step)
-        train = self.model.train
-
-        def timed_train(*a: Any, **k: Any) -> Any:
-            t0 = time.perf_counter()
-            try:
-                return train(*a, **k)
-            finally:
-                if ph.on:
-                    ph.learn_s += time.perf_counter() - t0
-
-        self.model.train = timed_train
+    def _instrument(self, actor: Any, act: str) -> None:
+        """Time SB3's env steps, its acting (``actor.act``) and its ``train``."""
+        ph, model = self.phases, self.model
+        env = model.get_env()
+        env.step = ph.timed(env.step, "env")
+        setattr(actor, act, ph.timed(getattr(actor, act), "act"))
+        model.train = ph.timed(model.train, "learn")
 
     def prepare(self) -> None:
         self.model.learn(total_timesteps=warmup_updates(self.cfg) * self.steps_per_update)
@@ -262,6 +261,7 @@ class _SB3Base:
             dt = time.perf_counter() - t0
             ph.on = False
         n = self.model.num_timesteps - before
+        # Everything but train(): collection, and learn()'s own setup and logging.
         ph.collect_s += dt - (ph.learn_s - learn_before)
         ph.steps += n
         return n, dt
@@ -311,7 +311,8 @@ class SB3GaussianPPOContender(_SB3Base):
         )
         self.steps_per_update = N * ppo.num_steps
         self.encoder = type(self.model.policy.features_extractor.encoder).__name__
-        self._instrument()
+        # Acting: the policy's forward in collect_rollouts (sample, value, log-prob).
+        self._instrument(self.model.policy, "forward")
 
 
 class SB3DQNContender(_SB3Base):
@@ -348,4 +349,5 @@ class SB3DQNContender(_SB3Base):
         model.exploration_schedule = lambda _progress: schedule(max(0.0, 1.0 - model.num_timesteps / total))
         self.steps_per_update = N * dqn.num_steps
         self.encoder = type(self.model.q_net).__name__
-        self._instrument()
+        # Acting: _sample_action, epsilon-greedy (one coin for all envs) through predict.
+        self._instrument(self.model, "_sample_action")

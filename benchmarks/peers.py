@@ -214,15 +214,6 @@ import torch
 # in the "fast" mode, where each one runs as its users would run it.
 DEFAULT_THREADS = torch.get_num_threads()
 
-from explab.agents import ActorCritic
-from explab.config import Config, build_config
-from explab.core.rollout import RolloutBuffer
-from explab.envs import is_pixel_obs, make_vector_env, split_env_id, usable_cores
-from explab.envs.minigrid import env_factory
-from explab.errors import ConfigError
-from explab.intrinsic import make_intrinsic
-from explab.training import Trainer
-
 from classic_peers import CASES as CLASSIC
 from classic_peers import (
     CLASSIC_CASES,
@@ -232,6 +223,15 @@ from classic_peers import (
     classic_overrides,
     settings,
 )
+
+from explab.agents import ActorCritic
+from explab.config import Config, build_config
+from explab.core.rollout import RolloutBuffer
+from explab.envs import is_pixel_obs, make_vector_env, split_env_id, usable_cores
+from explab.envs.minigrid import env_factory
+from explab.errors import ConfigError
+from explab.intrinsic import make_intrinsic
+from explab.training import Trainer
 
 # The MiniGrid cases, then classic control against SB3 (benchmarks/classic_peers.py).
 ALL_CASES = CASES + CLASSIC_CASES
@@ -1067,17 +1067,19 @@ def main(argv: list[str] | None = None) -> int:
     profiled = [p for p in pairs if "classic" in p]
     if profiled:
         print("Classic control, where each trainer's time goes, per env step, from its timed rounds: env "
-              "stepping (the vector env's step), the rest of collection (acting, buffers, bookkeeping), "
-              "learning (explab's Trainer.learn, SB3's train).")
+              "stepping (the vector env's step), acting (explab's learner.act, SB3 PPO's policy forward, "
+              "SB3 DQN's _sample_action), the rest of collection (buffers, bookkeeping), learning "
+              "(explab's Trainer.learn, SB3's train).")
         print()
-        print("| mode | obs, network | trainer | env µs | rest of collection µs | learn µs | total µs/step |")
-        print("|---|---|---|---:|---:|---:|---:|")
+        print("| mode | obs, network | trainer | env µs | act µs | rest of collection µs | learn µs "
+              "| total µs/step |")
+        print("|---|---|---|---:|---:|---:|---:|---:|")
         for p in profiled:
             for name, r in ((f"explab {p['what']}", p["explab"]), (p["peer_name"], p["peer"])):
                 if r is not None:
                     f = r["profile"]
-                    print(f"| {p['mode']} | {p['case']} | {name} | {f['env_us']:.1f} | {f['collect_other_us']:.1f} "
-                          f"| {f['learn_us']:.1f} | {f['total_us']:.1f} |")
+                    print(f"| {p['mode']} | {p['case']} | {name} | {f['env_us']:.1f} | {f['act_us']:.1f} "
+                          f"| {f['collect_other_us']:.1f} | {f['learn_us']:.1f} | {f['total_us']:.1f} |")
         print()
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -93,8 +93,8 @@ def test_peers_classic_cases_race_sb3_in_both_modes_and_split_the_time(peers, tm
         assert len(e["rounds_steps_per_s"]) == 2 and e["median_steps_per_s"] > 0
         for r in (e, p["peer"]) if have_sb3 else (e,):
             f = r["profile"]
-            assert min(f["env_us"], f["learn_us"]) > 0 and f["collect_other_us"] > -f["env_us"]
-            assert f["total_us"] == pytest.approx(f["env_us"] + f["collect_other_us"] + f["learn_us"])
+            assert min(f["env_us"], f["act_us"], f["learn_us"]) > 0
+            assert f["total_us"] == pytest.approx(f["env_us"] + f["act_us"] + f["collect_other_us"] + f["learn_us"])
             # The split covers the timed rounds: its total is their time per step.
             assert f["total_us"] == pytest.approx(1e6 * r["seconds"] / r["steps"], rel=0.02)
         if have_sb3:
