@@ -53,9 +53,21 @@ _FAST: dict[str, Any] = {
 
 # Classic control: the second suite and the other learners, each on a task it is known to solve.
 _CARTPOLE_EVAL = {"every_steps": 10_000, "episodes": 20, "num_envs": 10, "deterministic": True}
+# MountainCarContinuous, shared by PPO and PPO + ICM so that the bonus is the only difference.
+# The PPO settings are CleanRL's ppo_continuous_action ones (lr 3e-4, gamma 0.99, lambda 0.95,
+# 10 epochs, no entropy bonus, grad clip 0.5, std 1 to start) over 8 envs x 256 steps. CleanRL
+# normalises observations by running statistics (and rewards, which is not done here); here
+# gym.scale_obs maps them onto [-1, 1] by the space's bounds instead (fixed, so the probe and a
+# resume need no statistics). Without it the velocity
+# (+-0.07) hardly reaches either MLP: on raw observations ICM stayed at a return of 0 in all of
+# seeds 0-3. Scaled, ICM reached the flag (eval return >= 90) by 41k steps in all four and
+# ended at 92 on average, while plain PPO settles on standing still, return 0, in all four
+# (the action penalty shrinks its std before a random walk finds the flag; ppo.ent_coef=0.01
+# did not change that in seeds 0 and 1). See benchmarks/mountaincar_sweep.py.
 _MOUNTAINCAR: dict[str, Any] = {
     "total_steps": 300_000,
     "env": {"id": "gym:MountainCarContinuous-v0", "num_envs": 8},
+    "gym": {"scale_obs": True},
     "model": {"encoder": "mlp", "hidden": [64, 64], "log_std_init": 0.0},
     "ppo": {"num_steps": 256, "lr": 3e-4, "gamma": 0.99, "gae_lambda": 0.95, "epochs": 10,
             "num_minibatches": 8, "ent_coef": 0.0, "max_grad_norm": 0.5},
@@ -83,6 +95,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     "mountaincar-ppo": {**_MOUNTAINCAR, "name": "mountaincar-ppo"},
     "mountaincar-icm": {
         **_MOUNTAINCAR, "name": "mountaincar-icm",
+        # Pathak et al.'s ICM otherwise (lr 1e-3, beta 0.2, eta 1), sized down for a 2-D state;
+        # the bonus is scaled by the running std of its discounted return (gamma 0.99) and
+        # weighs as much as the extrinsic advantage.
         "intrinsic": {"method": "icm", "ext_coef": 1.0, "int_coef": 1.0,
                       "icm": {"hidden": [64, 64], "feature_dim": 32, "encoder_hidden": [64]}},
     },
