@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pytest
 import torch
@@ -23,6 +25,7 @@ def _cfg(*extra: str):
 
 
 def _learner(cfg) -> DQN:
+    torch.manual_seed(0)
     envs = get_suite(cfg).make_vector_env(cfg, 1)
     try:
         obs_space, act_space = envs.single_observation_space, envs.single_action_space
@@ -52,10 +55,11 @@ def _batch() -> dict[str, torch.Tensor]:
 @pytest.mark.parametrize("double", [True, False])
 def test_loss_is_huber_of_the_td_target(double, monkeypatch):
     learner = _learner(_cfg(f"dqn.double={str(double).lower()}"))
-    # A target network unlike the online one, so that online and target choices differ.
+    # A target network whose values are the online ones negated: its greedy action is the
+    # online network's worst, so double and vanilla DQN bootstrap from different values.
     with torch.no_grad():
-        for p in learner.target.parameters():
-            p.add_(torch.randn_like(p))
+        learner.target.q.weight.neg_()
+        learner.target.q.bias.copy_(-learner.q.q.bias - 0.1)
     batch = _batch()
     monkeypatch.setattr(learner.replay, "add_rollout", lambda buf: None)
     monkeypatch.setattr(learner.replay, "sample", lambda n, rng: {k: v.clone() for k, v in batch.items()})
@@ -70,7 +74,7 @@ def test_loss_is_huber_of_the_td_target(double, monkeypatch):
     online_choice = q_next_online.argmax(-1)
     double_v = q_next_target[rows, online_choice]
     vanilla_v = q_next_target.max(-1).values
-    assert not torch.allclose(double_v, vanilla_v), "the batch should tell double from vanilla DQN"
+    assert (double_v < vanilla_v).all(), "the batch should tell double from vanilla DQN"
     next_v = double_v if double else vanilla_v
     target = batch["rewards"] + 0.9 * (1.0 - batch["terminated"]) * next_v
     # Terminated transitions take the reward alone.
@@ -221,3 +225,42 @@ def test_replay_from_cartpole_follows_the_dynamics(tmp_path):
         assert torch.equal(out.float(), rb.terminated[:n])
     finally:
         trainer.close()
+
+
+# A small CartPole budget (30k steps, about 30 s on one core). Random play lasts about 22
+# steps. Over seeds 0-3 this learner's best evaluation was 161-500 and its last 120-500; with
+# its reward's sign flipped (it learns to fall) or lr=0 it stays under 20.
+LEARN = [
+    "algo=dqn", "env.id=gym:CartPole-v1", "env.num_envs=4", "model.encoder=mlp",
+    "model.hidden=[64,64]", "dqn.num_steps=16", "dqn.gradient_steps=32", "dqn.batch_size=64",
+    "dqn.lr=1e-3", "dqn.learning_starts=1000", "dqn.target_update_every=256",
+    "dqn.eps_fraction=0.2", "dqn.eps_end=0.05", "total_steps=30000",
+    "eval.every_steps=5000", "eval.episodes=20", "eval.num_envs=10", "eval.deterministic=true",
+    "checkpoint_every_steps=0", "progress=false", "tensorboard=false", "torch_threads=1",
+]
+
+
+def _eval_returns(tmp_path, name: str, *extra: str) -> list[float]:
+    cfg = build_config(overrides=[*LEARN, f"run_root={tmp_path}", f"name={name}", *extra])
+    trainer = Trainer(cfg)
+    try:
+        trainer.train()
+    finally:
+        trainer.close()
+    with open(trainer.run_dir / "eval.csv") as fh:
+        return [float(row["eval/return"]) for row in csv.DictReader(fh)]
+
+
+@pytest.mark.slow
+def test_dqn_learns_cartpole(tmp_path):
+    returns = _eval_returns(tmp_path, "ok")
+    assert len(returns) == 6
+    assert max(returns) > 150 and returns[-1] > 100, returns
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("broken", ["intrinsic.ext_coef=-1.0", "dqn.lr=0.0"])
+def test_broken_dqn_does_not(tmp_path, broken):
+    # A sign error (the reward negated: it learns to fall as fast as it can) or no learning.
+    returns = _eval_returns(tmp_path, "broken", broken)
+    assert max(returns) < 50, returns

@@ -79,10 +79,18 @@ PRESETS: dict[str, dict[str, Any]] = {
         "name": "cartpole-dqn", "algo": "dqn", "total_steps": 100_000,
         "env": {"id": "gym:CartPole-v1", "num_envs": 4},
         "model": {"encoder": "mlp", "hidden": [256, 256]},
-        # Stable-Baselines3 zoo's CartPole settings, per collected segment of 4 x 64 steps.
-        "dqn": {"num_steps": 64, "gradient_steps": 128, "lr": 2.3e-3, "batch_size": 64,
+        # Stable-Baselines3 zoo's CartPole settings (train_freq 256 -> one segment of 4 x 64
+        # steps, 128 gradient steps, batch 64, [256, 256], eps 1 -> 0.04 over 16 % of the run;
+        # its target_update_interval of 10 steps means a sync before every training phase,
+        # as 256 does here), except two. The learning rate is the zoo's tuned DQN one for
+        # Acrobot-v1 and LunarLander-v3, 6.3e-4: with the CartPole entry's 2.3e-3 (marked
+        # "almost tuned") seed 0 never passed 341 in 100k steps and every seed's greedy return
+        # swung between 20 and 500 from one evaluation to the next; with 6.3e-4 seeds 0 and 1
+        # reach 500 by 60k. And double DQN (van Hasselt et al. 2016), where SB3's is vanilla.
+        "dqn": {"num_steps": 64, "gradient_steps": 128, "lr": 6.3e-4, "batch_size": 64,
                 "buffer_size": 100_000, "learning_starts": 1_000, "target_update_every": 256,
-                "eps_start": 1.0, "eps_end": 0.04, "eps_fraction": 0.16, "gamma": 0.99},
+                "eps_start": 1.0, "eps_end": 0.04, "eps_fraction": 0.16, "gamma": 0.99,
+                "double": True},
         "eval": _CARTPOLE_EVAL,
     },
     "cartpole-a2c": {
@@ -132,7 +140,7 @@ PRESETS["demo-icm"] = {
 }
 
 DESCRIPTIONS = {
-    "cartpole-dqn": "DQN on gym:CartPole-v1 (Stable-Baselines3 zoo settings), 100k steps",
+    "cartpole-dqn": "double DQN on gym:CartPole-v1 (Stable-Baselines3 zoo settings, lr 6.3e-4), 100k steps",
     "cartpole-a2c": "A2C (20-step rollouts, entropy 0.01, clip 40) on gym:CartPole-v1, 500k steps",
     "mountaincar-ppo": "Gaussian PPO on gym:MountainCarContinuous-v0, 300k steps",
     "mountaincar-icm": "Gaussian PPO + ICM on gym:MountainCarContinuous-v0, same budget",
