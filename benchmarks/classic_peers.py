@@ -45,6 +45,27 @@ from pathlib import Path
 from typing import Any
 
 from explab.config import Config
+
+
+def sb3_ppo_settings(ppo: Any, num_envs: int) -> dict[str, Any]:
+    """Stable-Baselines3 PPO's arguments for explab's ``ppo.`` section: the same schedule,
+    batch, epochs, clipping and coefficients (the MiniGrid and classic-control races share it)."""
+    lr = ppo.lr
+    return {
+        "learning_rate": (lambda frac: lr * frac) if ppo.anneal_lr else lr,
+        "n_steps": ppo.num_steps,
+        "batch_size": num_envs * ppo.num_steps // ppo.num_minibatches,
+        "n_epochs": ppo.epochs,
+        "gamma": ppo.gamma,
+        "gae_lambda": ppo.gae_lambda,
+        "clip_range": ppo.clip_coef,
+        "clip_range_vf": ppo.clip_coef if ppo.clip_vloss else None,
+        "normalize_advantage": ppo.norm_adv,
+        "ent_coef": ppo.ent_coef,
+        "vf_coef": ppo.vf_coef,
+        "max_grad_norm": ppo.max_grad_norm,
+        "target_kl": ppo.target_kl,
+    }
 from explab.envs.gym_suite import make_gym
 from explab.envs.suite import split_env_id
 from explab.training import Trainer
@@ -276,24 +297,11 @@ class SB3GaussianPPOContender(_SB3Base):
 
         super().__init__(cfg, "Stable-Baselines3 PPO", threads)
         ppo, N = cfg.ppo, cfg.env.num_envs
-        lr = ppo.lr
         obs_shape = tuple(self.venv.observation_space.shape)
         self.model = PPO(
             "MlpPolicy",
             self.venv,
-            learning_rate=(lambda frac: lr * frac) if ppo.anneal_lr else lr,
-            n_steps=ppo.num_steps,
-            batch_size=N * ppo.num_steps // ppo.num_minibatches,
-            n_epochs=ppo.epochs,
-            gamma=ppo.gamma,
-            gae_lambda=ppo.gae_lambda,
-            clip_range=ppo.clip_coef,
-            clip_range_vf=ppo.clip_coef if ppo.clip_vloss else None,
-            normalize_advantage=ppo.norm_adv,
-            ent_coef=ppo.ent_coef,
-            vf_coef=ppo.vf_coef,
-            max_grad_norm=ppo.max_grad_norm,
-            target_kl=ppo.target_kl,
+            **sb3_ppo_settings(ppo, N),
             policy_kwargs={
                 # explab's FlatEncoder, shared by actor and critic as in explab's ActorCritic.
                 "features_extractor_class": extractor_class,

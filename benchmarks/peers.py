@@ -221,6 +221,7 @@ from classic_peers import (
     SB3DQNContender,
     SB3GaussianPPOContender,
     classic_overrides,
+    sb3_ppo_settings,
     settings,
 )
 
@@ -477,23 +478,10 @@ class SB3Contender(Contender):
         fns = [env_factory(cfg) for _ in range(cfg.env.num_envs)]
         venv = DummyVecEnv(fns)
         hwc = tuple(venv.observation_space.shape)
-        lr = ppo.lr
         self.model = PPO(
             "CnnPolicy" if len(hwc) == 3 else "MlpPolicy",
             venv,
-            learning_rate=(lambda frac: lr * frac) if ppo.anneal_lr else lr,
-            n_steps=ppo.num_steps,
-            batch_size=cfg.env.num_envs * ppo.num_steps // ppo.num_minibatches,
-            n_epochs=ppo.epochs,
-            gamma=ppo.gamma,
-            gae_lambda=ppo.gae_lambda,
-            clip_range=ppo.clip_coef,
-            clip_range_vf=ppo.clip_coef if ppo.clip_vloss else None,
-            normalize_advantage=ppo.norm_adv,
-            ent_coef=ppo.ent_coef,
-            vf_coef=ppo.vf_coef,
-            max_grad_norm=ppo.max_grad_norm,
-            target_kl=ppo.target_kl,
+            **sb3_ppo_settings(ppo, cfg.env.num_envs),
             policy_kwargs={
                 "features_extractor_class": _sb3_extractor_class(),
                 "features_extractor_kwargs": {

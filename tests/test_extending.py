@@ -56,7 +56,7 @@ METHODS["count"] = Count
 
 
 def _explab(*args: str, cwd) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "explab.cli", *args], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "explab.cli", *args], cwd=cwd, capture_output=True, check=False,
                           text=True, timeout=300)
 
 

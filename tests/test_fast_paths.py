@@ -42,8 +42,7 @@ def test_rnd_subset_update_equals_the_masked_full_batch():
     import gymnasium as gym
     import numpy as np
 
-    from explab.intrinsic.rnd import RNDConfig
-    from explab.intrinsic.rnd import RND
+    from explab.intrinsic.rnd import RND, RNDConfig
 
     torch.manual_seed(0)
     rnd = RND(gym.spaces.Box(0, 255, (7, 7, 3), np.uint8), gym.spaces.Discrete(7), 4, RNDConfig(hidden=[32]))

@@ -40,7 +40,7 @@ def test_ppo_solves_empty_5x5(tmp_path):
 
 @pytest.mark.slow
 def test_broken_ppo_fails(tmp_path, monkeypatch):
-    import explab.agents.base as base
+    from explab.agents import base
 
     original = base.two_stream_advantages
 

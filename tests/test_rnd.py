@@ -8,10 +8,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from explab.intrinsic.rnd import RNDConfig
 from explab.core.rollout import Transitions
 from explab.envs.minigrid import make_minigrid
-from explab.intrinsic.rnd import RND
+from explab.intrinsic.rnd import RND, RNDConfig
 
 SHAPE = (7, 7, 3)
 

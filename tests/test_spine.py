@@ -137,7 +137,7 @@ def test_gym_suite_success_and_probe():
     envs.reset(seed=0)
     ended = None
     for _ in range(10):
-        obs, r, term, trunc, info = envs.step(np.zeros(2, dtype=np.int64))
+        _, _, term, trunc, info = envs.step(np.zeros(2, dtype=np.int64))
         if (term | trunc).any():
             ended = (term, trunc, info)
             break

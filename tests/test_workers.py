@@ -10,7 +10,7 @@ from explab.config import Config, build_config
 from explab.envs import make_vector_env
 
 
-def _cfg(mode: str, **kw) -> EnvConfig:
+def _cfg(mode: str, **kw) -> Config:
     # A new layout every episode and a short time limit: many resets, on both sides.
     return Config.for_env(id="minigrid:MiniGrid-DoorKey-5x5-v0", num_envs=5, layout_seed=None,
                      max_episode_steps=7, vectorization=mode, num_workers=1, **kw)

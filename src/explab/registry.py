@@ -50,7 +50,7 @@ class Registry(dict[str, Any]):
         """Class decorator: ``@METHODS.register()`` uses the class's ``name`` attribute."""
 
         def deco(cls: T) -> T:
-            self[name or getattr(cls, "name")] = cls
+            self[name or cls.name] = cls
             return cls
 
         return deco

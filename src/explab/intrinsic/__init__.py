@@ -37,8 +37,8 @@ def make_intrinsic(
     return cls(obs_space, action_space, num_envs, section, pixels=pixels, device=device)
 
 
-from explab.intrinsic.icm import ICM  # noqa: E402
-from explab.intrinsic.rnd import RND  # noqa: E402
+from explab.intrinsic.icm import ICM
+from explab.intrinsic.rnd import RND
 
 METHODS.setdefault("rnd", RND)
 METHODS.setdefault("icm", ICM)
