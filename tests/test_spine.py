@@ -41,6 +41,21 @@ def _weights(tr: Trainer) -> dict[str, torch.Tensor]:
     return out
 
 
+def _stopped_and_resumed(cfg: Config, stop_at: int) -> dict[str, torch.Tensor]:
+    """Weights after training to ``stop_at``, closing, resuming and finishing the run."""
+    part = Trainer(cfg)
+    try:
+        part.train(stop_at_step=stop_at)
+    finally:
+        part.close()
+    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
+    try:
+        resumed.train()
+        return _weights(resumed)
+    finally:
+        resumed.close()
+
+
 @pytest.mark.parametrize("method", sorted(METHODS))
 @pytest.mark.parametrize("case", sorted(LEARNER_CASES))
 def test_every_method_trains_with_every_learner_and_resumes_exactly(method, case, overrides, tmp_path):
@@ -56,17 +71,7 @@ def test_every_method_trains_with_every_learner_and_resumes_exactly(method, case
         whole.close()
     assert "intrinsic/raw_mean" in rows
     cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'b'}"))
-    part = Trainer(cfg)
-    try:
-        part.train(stop_at_step=part.steps_per_update)
-    finally:
-        part.close()
-    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
-    try:
-        resumed.train()
-        got = _weights(resumed)
-    finally:
-        resumed.close()
+    got = _stopped_and_resumed(cfg, whole.steps_per_update)
     assert ref.keys() == got.keys() and ref
     for key in ref:
         assert torch.equal(ref[key], got[key]), key
@@ -218,18 +223,8 @@ def test_a_gym_run_resumes_exactly(overrides, tmp_path):
     finally:
         whole.close()
     cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'b'}"))
-    part = Trainer(cfg)
-    try:
-        assert part.suite.snapshot(cfg)
-        part.train(stop_at_step=128)
-    finally:
-        part.close()
-    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
-    try:
-        resumed.train()
-        got = _weights(resumed)
-    finally:
-        resumed.close()
+    assert whole.suite.snapshot(cfg)
+    got = _stopped_and_resumed(cfg, 128)
     assert all(torch.equal(ref[k], got[k]) for k in ref)
 
 

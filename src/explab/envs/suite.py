@@ -86,9 +86,6 @@ class Suite(ABC):
         """What maps a step to a cell of the exploration maps; None: no maps for this env."""
         return None
 
-    def ready(self, envs: gym.vector.VectorEnv) -> None:
-        """Called after the first reset (a suite may read the layout then)."""
-
 
 def get_suite(cfg: Config) -> Suite:
     return SUITES.get_or_raise(cfg.suite)()

@@ -14,11 +14,6 @@ from explab.intrinsic.base import Bonus, IntrinsicReward
 from explab.registry import METHODS
 
 
-def intrinsic_methods() -> tuple[str, ...]:
-    """``none`` and every registered method, read live (so later registrations count)."""
-    return ("none", *METHODS)
-
-
 def check_method(name: str) -> None:
     if name != "none":
         METHODS.get_or_raise(name)
@@ -43,5 +38,5 @@ from explab.intrinsic.rnd import RND
 METHODS.setdefault("rnd", RND)
 METHODS.setdefault("icm", ICM)
 
-__all__ = ["ICM", "METHODS", "RND", "Bonus", "IntrinsicReward", "check_method", "intrinsic_methods",
+__all__ = ["ICM", "METHODS", "RND", "Bonus", "IntrinsicReward", "check_method",
            "make_intrinsic"]

@@ -94,7 +94,6 @@ class Trainer:
         self.evaluator = Evaluator(cfg, cfg.eval.num_envs, seed=cfg.seed + 100_000)
 
         obs, info = self.envs.reset(seed=cfg.seed)
-        self.suite.ready(self.envs)
         self.probe = self.suite.probe(cfg, self.envs)
         self.visits = None
         if self.probe is not None:
