@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 # The extras a lock covers: every one, so that any of them installs as tested.
-EXTRAS := dev,bench,vizdoom,mujoco
+EXTRAS := dev,bench,vizdoom,mujoco,cluster
 
 .PHONY: demo test bench bench-peers lint clean lock
 

@@ -26,6 +26,12 @@ env-only steps/s of the same observation mode.
 
 It prints a Markdown table to paste into the README. Timings on a shared machine are noisy;
 run it on an otherwise idle one for numbers to quote.
+
+``--suite vizdoom`` measures ViZDoom MyWayHome instead (the presets ``vizdoom-*``: LSTM-A2C,
+16 envs, 20-step rollouts, 42 x 42 gray frames at action repeat 4), in alternating rounds
+(``--rounds``, medians reported): env-only in one process (``env.vectorization=sync``) and on
+all cores (``split``), then LSTM-A2C alone and with each bonus, trained as the presets train
+(``split``).
 """
 
 from __future__ import annotations
@@ -96,6 +102,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="extra config overrides for every run, e.g. model.encoder=mlp")
     p.add_argument("--json", type=Path, default=None, help="also write the results here as JSON")
+    p.add_argument("--suite", choices=("minigrid", "vizdoom"), default="minigrid")
+    p.add_argument("--rounds", type=int, default=3, help="alternating rounds (--suite vizdoom)")
     args = p.parse_args(argv)
     if args.pixel_steps is None:
         args.pixel_steps = max(1, args.steps // 2)
@@ -197,8 +205,113 @@ def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> 
     }
 
 
+DOOM_TRAIN = (("LSTM-A2C", "vizdoom-a2c"), ("+ ICM", "vizdoom-icm"), ("+ RND", "vizdoom-rnd"),
+              ("+ SGEM", "vizdoom-sgem"), ("+ EC", "vizdoom-ec"))
+
+
+def bench_doom_env(steps: int, vectorization: str, extra: Sequence[str]) -> dict[str, Any]:
+    from explab.experiments.presets import get_preset
+
+    cfg = build_config(get_preset("vizdoom-a2c"), overrides=[f"env.vectorization={vectorization}", *extra])
+    envs = make_vector_env(cfg)
+    try:
+        envs.reset(seed=cfg.seed)
+        rng = np.random.default_rng(cfg.seed)
+        vec_steps = math.ceil(steps / cfg.env.num_envs)
+        actions = rng.integers(int(envs.single_action_space.n), size=(vec_steps + 8, cfg.env.num_envs))
+        for a in actions[:8]:
+            envs.step(a)
+        t0 = time.perf_counter()
+        for a in actions[8:]:
+            envs.step(a)
+        elapsed = time.perf_counter() - t0
+    finally:
+        envs.close()
+    n = vec_steps * cfg.env.num_envs
+    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed}
+
+
+def bench_doom_train(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
+    """Whole updates of the preset's Trainer after its warm-up and one untimed update."""
+    from explab.experiments.presets import get_preset
+
+    cfg = build_config(get_preset(preset), overrides=[
+        "progress=false", "tensorboard=false", "eval.every_steps=0", "checkpoint_every_steps=0",
+        "total_steps=1_000_000_000_000", f"torch_threads={threads}",
+        "intrinsic.warmup_steps=20", "intrinsic.ec.pretrain_steps=0", *extra])
+    with tempfile.TemporaryDirectory(prefix="explab-bench-") as tmp:
+        trainer = Trainer(cfg, run_dir=Path(tmp) / "run")
+        try:
+            if trainer.intrinsic is not None and trainer.intrinsic.needs_warmup:
+                trainer.warmup()
+
+            def update() -> None:
+                st = trainer.state
+                state0 = None if st is None else (st[0].clone(), st[1].clone())
+                trainer.collect()
+                trainer.learn(state0)
+                trainer.update_idx += 1
+
+            update()
+            n_updates = math.ceil(steps / trainer.steps_per_update)
+            before = trainer.global_step
+            t0 = time.perf_counter()
+            for _ in range(n_updates):
+                update()
+            elapsed = time.perf_counter() - t0
+            n = trainer.global_step - before
+        finally:
+            trainer.close()
+    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed}
+
+
+def main_vizdoom(args: argparse.Namespace) -> int:
+    from explab.experiments.presets import PRESETS
+
+    train = [(what, preset) for what, preset in DOOM_TRAIN if preset in PRESETS]
+    cases: list[tuple[str, Any]] = [
+        ("env-only, one process (sync)", lambda: bench_doom_env(args.steps, "sync", args.set)),
+        ("env-only, all cores (split)", lambda: bench_doom_env(args.steps, "split", args.set)),
+    ] + [(what, (lambda p=preset: bench_doom_train(p, args.steps, args.threads, args.set)))
+         for what, preset in train]
+    samples: dict[str, list[float]] = {what: [] for what, _ in cases}
+    t_start = time.perf_counter()
+    for r in range(args.rounds):
+        for what, fn in cases:
+            res = fn()
+            samples[what].append(res["steps_per_s"])
+            print(f"[{time.perf_counter() - t_start:6.1f}s] round {r + 1} {what:30s} "
+                  f"{res['steps_per_s']:8.0f} steps/s", file=sys.stderr, flush=True)
+    med = {what: float(np.median(v)) for what, v in samples.items()}
+    one = med["env-only, one process (sync)"]
+    icm = med.get("+ ICM")
+    print()
+    print(f"ViZDoom MyWayHome (vizdoom-* presets), {args.rounds} alternating rounds of "
+          f"~{args.steps:,} agent steps each, medians; {usable_cores()} usable cores, "
+          f"torch {torch.__version__}, {args.threads} torch thread(s)"
+          + (f", overrides {' '.join(args.set)}" if args.set else ""))
+    print()
+    print("| what | agent steps/s | frames/s (x4) | ratio |")
+    print("|---|---:|---:|---|")
+    for what, v in med.items():
+        if what.startswith("env-only"):
+            ratio = f"{v / one:.2f}x one process"
+        elif what == "LSTM-A2C" or icm is None:
+            ratio = f"{v / med['env-only, all cores (split)']:.2f} of env-only (all cores)"
+        else:
+            ratio = f"{icm / v:.2f}x ICM's cost per step" if what != "+ ICM" else "1.00x ICM's cost"
+        print(f"| {what} | {v:,.0f} | {4 * v:,.0f} | {ratio} |")
+    print()
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"samples": samples, "medians": med}, indent=2) + "\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.suite == "vizdoom":
+        return main_vizdoom(args)
     torch.set_num_threads(args.threads)
     cpu_count = os.cpu_count()
     usable = usable_cores()

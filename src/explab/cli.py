@@ -108,6 +108,38 @@ def _cmd_list(args: argparse.Namespace) -> None:
         print("presets:")
         for name, text in DESCRIPTIONS.items():
             print(f"  {name:30s} {text}")
+    if what in ("all", "studies"):
+        from explab.experiments.study import studies
+
+        print("studies (explab sweep NAME, then explab report NAME):")
+        for name, make in studies().items():
+            study = make()
+            budgets = ", ".join(f"{k} {v:,}" for k, v in study.budgets.items())
+            print(f"  {name:12s} {study.title} [{study.paper}]; {len(study.cells())} runs; budgets: {budgets} steps")
+
+
+def _cmd_sweep(args: argparse.Namespace) -> None:
+    from explab.experiments.study import get_study, sweep
+
+    study = get_study(args.study)
+    budget = study.budget(args.budget)
+    seeds = args.seeds if args.seeds else None
+    study.cells(seeds, args.only or ())  # an unknown cell fails before the header
+    print(f"study {study.name}: {study.title}; {budget:,} steps per run, under {args.root}/{study.name}")
+    results = sweep(study, budget, seeds=seeds, only=args.only or (), root=args.root, jobs=args.jobs,
+                    ray_address=args.ray, overrides=args.overrides, dry_run=args.dry_run)
+    if results:
+        print(f"{len(results)} runs trained; `explab report {study.name} --budget {args.budget}` writes the page")
+
+
+def _cmd_report(args: argparse.Namespace) -> None:
+    from explab.analysis.report import write_report
+    from explab.experiments.study import get_study
+
+    study = get_study(args.study)
+    out = write_report(study, root=args.root, out=args.out, budget=study.budget(args.budget),
+                       window=args.window)
+    print(f"wrote {out}")
 
 
 def _cmd_demo(args: argparse.Namespace) -> None:
@@ -152,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("list", help="environments, algorithms, intrinsic methods, presets")
-    p.add_argument("what", nargs="?", default="all", choices=["all", "envs", "algos", "intrinsic", "presets"])
+    p.add_argument("what", nargs="?", default="all", choices=["all", "envs", "algos", "intrinsic", "presets", "studies"])
     p.add_argument("--import", dest="imports", action="append", metavar="MODULE")
     p.set_defaults(func=_cmd_list)
 
@@ -165,6 +197,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=int, default=2_000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("sweep", help="run a study's grid of runs (resumable; locally or on Ray)")
+    p.add_argument("study", help="see `explab list studies`")
+    p.add_argument("overrides", nargs="*", help="key=value for every run, e.g. env.num_envs=8")
+    p.add_argument("--budget", default="reduced", help="reduced, full, or a number of steps per run")
+    p.add_argument("--seeds", type=int, nargs="+", help="seeds to run (default: the study's)")
+    p.add_argument("--only", nargs="+", metavar="GROUP[/METHOD]",
+                   help="cells to run, e.g. very_sparse/sgem sparse '*/rnd'")
+    p.add_argument("--root", default="runs/studies", help="where the runs go")
+    p.add_argument("--jobs", type=int, default=1, help="runs side by side on this machine")
+    p.add_argument("--ray", metavar="ADDRESS", help="send the runs to a Ray cluster (auto, local, ray://...)")
+    p.add_argument("--dry-run", action="store_true", help="list what would run")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("report", help="a study's results page (table, speed-ups, figures)")
+    p.add_argument("study")
+    p.add_argument("--budget", default="reduced", help="the step to read the table at")
+    p.add_argument("--root", default="runs/studies")
+    p.add_argument("--out", help="the markdown file (default <root>/<study>/report.md)")
+    p.add_argument("--window", type=int, default=100, help="episodes in the success ratio")
+    p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("demo", help="train PPO and PPO + RND on a sparse-reward task and plot them")
     p.add_argument("--run-root", default="runs/demo")

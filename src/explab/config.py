@@ -37,7 +37,7 @@ class EnvConfig:
 
 @dataclass
 class ModelConfig:
-    encoder: Literal["auto", "mlp", "grid_cnn", "pixel_cnn"] = "auto"
+    encoder: Literal["auto", "mlp", "grid_cnn", "pixel_cnn", "universe"] = "auto"
     hidden: list[int] = field(default_factory=lambda: [64, 64])
     core: Literal["ff", "lstm"] = "ff"
     lstm_hidden: int = 128
@@ -425,8 +425,10 @@ def check_device(device: str) -> None:
         )
 
 
-#: Keys a resume may change: they leave what is computed alone (total_steps extends the run).
-RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps")
+#: Keys a resume may change: they leave what is computed alone (total_steps extends the run;
+#: every vectorization steps the same envs to the same observations, tests/test_workers.py).
+RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps", "env.vectorization",
+               "env.num_workers")
 
 
 def resume_overrides(saved: dict[str, Any], overrides: list[str]) -> dict[str, Any]:

@@ -74,6 +74,41 @@ _MOUNTAINCAR: dict[str, Any] = {
     "eval": {"every_steps": 20_000, "episodes": 10, "num_envs": 10, "deterministic": True},
 }
 
+# ViZDoom MyWayHome (seed 000, after Pathak et al. 2017): LSTM-A2C, the synchronous
+# counterpart of their LSTM-A3C: the "universe" head (4 x 32 3x3 stride-2 convs, ELU, 288
+# features on 42 x 42 frames) into an LSTM of 256, 20-step rollouts, entropy 0.01, gradient
+# norm clipped at 40, gamma 0.99, n-step returns; 16 envs stand in for A3C's workers, in
+# worker processes so that both cores step them. RMSprop at 7e-4 (A2C's usual): one
+# synchronous update per 320 steps makes 16 times fewer updates than 20 asynchronous workers
+# at Pathak's Adam 1e-4, so their rate would learn far more slowly here.
+_DOOM: dict[str, Any] = {
+    "algo": "a2c",
+    "total_steps": 2_000_000,
+    "env": {"id": "vizdoom:MyWayHome-Sparse", "num_envs": 16, "vectorization": "split"},
+    "model": {"encoder": "universe", "hidden": [], "core": "lstm", "lstm_hidden": 256},
+    "a2c": {"num_steps": 20, "lr": 7e-4, "optimizer": "rmsprop", "ent_coef": 0.01,
+            "max_grad_norm": 40.0, "gamma": 0.99, "gae_lambda": 1.0},
+    "eval": {"every_steps": 250_000, "episodes": 20, "num_envs": 4, "deterministic": False},
+    "checkpoint_every_steps": 100_000,
+}
+
+#: the intrinsic section of each ViZDoom method (the study's rows)
+DOOM_METHODS: dict[str, dict[str, Any]] = {
+    "a2c": {},
+    # Pathak et al.'s ViZDoom ICM: forward-loss weight beta 0.2, bonus eta 0.01 added to the
+    # reward as it is (no normalising), the forward loss training the encoder as in their code,
+    # one pass over each rollout. Their policy-loss weight lambda 0.1 and prediction scale 10
+    # weigh the two losses under one Adam: ICM shares no parameters with the policy here and
+    # has its own Adam, which a constant loss weight does not change, so what is kept of them
+    # is the rate: the reference's 1e-4 times its scale 10, 1e-3.
+    "icm": {"intrinsic": {"method": "icm", "normalize": False, "ext_coef": 1.0, "int_coef": 1.0,
+                          "icm": {"eta": 0.01, "beta": 0.2, "lr": 1e-3, "hidden": [256],
+                                  "epochs": 1, "num_minibatches": 1,
+                                  "forward_trains_encoder": True}}},
+    # Burda et al.'s RND as the spine has it (ext 2, int 1, bonus scaled by its running std).
+    "rnd": {"intrinsic": {"method": "rnd"}},
+}
+
 PRESETS: dict[str, dict[str, Any]] = {
     "cartpole-dqn": {
         "name": "cartpole-dqn", "algo": "dqn", "total_steps": 100_000,
@@ -139,6 +174,9 @@ PRESETS["demo-icm"] = {
     "intrinsic": {"method": "icm", "ext_coef": 1.0, "int_coef": 1.0},
 }
 
+for _key, _fragment in DOOM_METHODS.items():
+    PRESETS[f"vizdoom-{_key}"] = {**copy.deepcopy(_DOOM), **copy.deepcopy(_fragment), "name": f"vizdoom-{_key}"}
+
 DESCRIPTIONS = {
     "cartpole-dqn": "double DQN on gym:CartPole-v1 (Stable-Baselines3 zoo settings, lr 6.3e-4), 100k steps",
     "cartpole-a2c": "A2C (20-step rollouts, entropy 0.01, clip 40) on gym:CartPole-v1, 500k steps",
@@ -153,6 +191,9 @@ DESCRIPTIONS = {
     "thesis-multiroom-n6-rnd": "thesis 4.1.2: MultiRoom-N6, seed 1, RGB view, PPO + RND",
     "thesis-keycorridor-s5r3-ppo": "thesis 4.1.3: KeyCorridorS5R3, seed 1, RGB view, PPO",
     "thesis-keycorridor-s5r3-rnd": "thesis 4.1.3: KeyCorridorS5R3, seed 1, RGB view, PPO + RND",
+    "vizdoom-a2c": "LSTM-A2C on vizdoom:MyWayHome-Sparse (set env.id for Dense or VerySparse)",
+    "vizdoom-icm": "LSTM-A2C + ICM, Pathak et al.'s ViZDoom settings, on MyWayHome-Sparse",
+    "vizdoom-rnd": "LSTM-A2C + RND on MyWayHome-Sparse",
 }
 
 

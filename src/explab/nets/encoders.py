@@ -1,5 +1,6 @@
-"""Observation encoders: an MLP for flat inputs, a small CNN for symbolic grids, and the
-thesis's pixel CNN (Appendix A.1.1: 32 and 64 channels, kernels 8 and 4, strides 4 and 2)."""
+"""Observation encoders: an MLP for flat inputs, a small CNN for symbolic grids, the
+thesis's pixel CNN (Appendix A.1.1: 32 and 64 channels, kernels 8 and 4, strides 4 and 2),
+and the "universe" CNN of the A3C agents that ICM and SGEM were measured with on ViZDoom."""
 
 from __future__ import annotations
 
@@ -80,7 +81,40 @@ class PixelCNN(nn.Module):
         return self.head(self.conv(x))
 
 
-ENCODERS = ("mlp", "grid_cnn", "pixel_cnn")
+class UniverseConv(nn.Module):
+    """Four 3x3 stride-2 convolutions of 32 filters with ELUs, flattened: the head of
+    OpenAI's universe-starter-agent A3C, which Pathak et al. (2017) use for the policy and
+    ICM's features on 42 x 42 ViZDoom frames (288 features there)."""
+
+    def __init__(self, obs_shape: tuple[int, ...]) -> None:
+        super().__init__()
+        h, w, c = obs_shape
+        layers: list[nn.Module] = []
+        for i in range(4):
+            layers += [layer_init(nn.Conv2d(c if i == 0 else 32, 32, 3, stride=2, padding=1)), nn.ELU()]
+        self.conv = nn.Sequential(*layers, nn.Flatten())
+        with torch.no_grad():
+            self.out_dim = int(self.conv(torch.zeros(1, c, h, w)).shape[1])
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.conv(obs.float().permute(0, 3, 1, 2) / 255.0)
+
+
+class UniverseCNN(nn.Module):
+    """:class:`UniverseConv` followed by an MLP (none with ``hidden=[]``, as in the A3C-LSTM
+    agents, where the LSTM follows the convolutions directly)."""
+
+    def __init__(self, obs_shape: tuple[int, ...], hidden: list[int]) -> None:
+        super().__init__()
+        self.conv = UniverseConv(obs_shape)
+        self.head = mlp(self.conv.out_dim, hidden)
+        self.out_dim = hidden[-1] if hidden else self.conv.out_dim
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.head(self.conv(obs))
+
+
+ENCODERS = ("mlp", "grid_cnn", "pixel_cnn", "universe")
 
 
 def default_encoder(obs_shape: tuple[int, ...], pixels: bool) -> str:
@@ -112,4 +146,8 @@ def build_encoder(
                 "use minigrid.obs=rgb, or model.encoder=grid_cnn for symbolic views"
             )
         return PixelCNN(obs_shape, hidden)
+    if name == "universe":
+        if len(obs_shape) != 3 or min(obs_shape[:2]) < 16:
+            raise ValueError(f"universe needs H x W x C pixels with H, W >= 16, got {obs_shape}")
+        return UniverseCNN(obs_shape, hidden)
     raise ValueError(f"unknown encoder {name!r}; choices: auto, {', '.join(ENCODERS)}")

@@ -1,0 +1,284 @@
+"""A study's results page: its table beside the paper's, the steps to a 100 % success ratio
+and the speed-ups, and its figures, from the runs a sweep wrote.
+
+The success ratio of a run at a step is the share of successful training episodes among the
+last ``window`` episodes that ended by then (fewer at the very start), read from the
+``train/success`` and ``train/episodes`` columns each update logs. That is the navigation
+success ratio the papers plot during training; the evaluator's greedy episodes are separate
+(``eval.csv``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure as MplFigure
+
+from explab.experiments.study import Study
+from explab.training.metrics import read_csv
+
+
+@dataclass
+class Curve:
+    steps: np.ndarray  # update ends
+    ratio: np.ndarray  # success ratio over the last ``window`` episodes (nan before any)
+    full: np.ndarray  # whether ``window`` episodes had ended by then
+    wall_s: float  # training time logged, seconds
+
+    @property
+    def last_step(self) -> int:
+        return int(self.steps[-1]) if len(self.steps) else 0
+
+
+def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
+    rows = read_csv(Path(run_dir) / "metrics.csv")
+    steps, eps, wins, wall = [], [], [], 0.0
+    prev = 0.0
+    for row in rows:
+        step = row.get("step", math.nan)
+        if not math.isfinite(step):
+            continue
+        sps = row.get("train/steps_per_s", math.nan)
+        if math.isfinite(sps) and sps > 0:
+            wall += (step - prev) / sps
+        prev = step
+        n = row.get("train/episodes", math.nan)
+        s = row.get("train/success", math.nan)
+        ok = math.isfinite(n) and n > 0 and math.isfinite(s)
+        steps.append(step)
+        eps.append(n if ok else 0.0)
+        wins.append(s * n if ok else 0.0)
+    steps_a = np.asarray(steps, dtype=np.float64)
+    ratio = np.full(len(steps), np.nan)
+    full = np.zeros(len(steps), dtype=bool)
+    # Per-episode outcomes, oldest first, so that the window holds exactly ``window`` episodes.
+    outcomes: list[float] = []
+    for i, (n, w) in enumerate(zip(eps, wins)):
+        k = round(n)
+        if k:  # an update's episodes in one block: their order within it is not logged
+            wins_here = round(w)
+            outcomes += [1.0] * wins_here + [0.0] * (k - wins_here)
+        if outcomes:
+            tail = outcomes[-window:]
+            ratio[i] = float(np.mean(tail))
+            full[i] = len(outcomes) >= window
+    return Curve(steps_a, ratio, full, wall)
+
+
+def steps_to_full_success(curve: Curve, level: float = 1.0) -> int | None:
+    """The first step at which a full window of episodes was all successes."""
+    hit = np.flatnonzero(curve.full & (curve.ratio >= level - 1e-9))
+    return int(curve.steps[hit[0]]) if len(hit) else None
+
+
+def ratio_at(curve: Curve, step: int) -> float:
+    idx = np.flatnonzero(curve.steps <= step)
+    if not len(idx):
+        return math.nan
+    return float(curve.ratio[idx[-1]])
+
+
+@dataclass
+class CellResult:
+    curves: list[Curve]
+    seeds: list[int]
+
+    def at(self, step: int) -> tuple[float, float]:
+        vals = [v for v in (ratio_at(c, step) for c in self.curves) if math.isfinite(v)]
+        if not vals:
+            return math.nan, math.nan
+        return float(np.mean(vals)), float(np.std(vals))
+
+    @property
+    def reached(self) -> int:
+        return min(c.last_step for c in self.curves) if self.curves else 0
+
+
+def collect(study: Study, root: str | Path, window: int = 100) -> dict[str, CellResult]:
+    """Every cell with at least one seed that has logged, keyed ``group/method``: whatever
+    seeds were run, not only the study's default ones."""
+    results: dict[str, CellResult] = {}
+    for key in dict.fromkeys(cell.key for cell in study.cells()):
+        group, method = key.split("/")
+        for seed_dir in sorted((Path(root) / study.name / group / method).glob("seed_*")):
+            tail = seed_dir.name.removeprefix("seed_")
+            if not tail.isdigit() or not (seed_dir / "metrics.csv").is_file():
+                continue
+            curve = success_curve(seed_dir, window)
+            if len(curve.steps):
+                res = results.setdefault(key, CellResult([], []))
+                res.curves.append(curve)
+                res.seeds.append(int(tail))
+    return results
+
+
+def _pct(mean: float, std: float | None = None) -> str:
+    if not math.isfinite(mean):
+        return "–"
+    text = f"{100 * mean:.0f} %"
+    if std is not None and math.isfinite(std) and std > 0:
+        text += f" ± {100 * std:.0f}"
+    return text
+
+
+def _steps(n: float | None) -> str:
+    if n is None or not math.isfinite(n):
+        return "not reached"
+    if n >= 1e6:
+        return f"{n / 1e6:.2f}M"
+    return f"{n / 1e3:.0f}k" if n >= 1e4 else f"{n:,.0f}"
+
+
+def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:
+    """Mean steps to 100 % over the seeds that got there within the budget, and their count."""
+    hits = [s for s in (steps_to_full_success(c) for c in res.curves) if s is not None and s <= budget]
+    return (float(np.mean(hits)) if hits else None), len(hits)
+
+
+def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str, out: Path,
+                      budget: int) -> Path | None:
+    from explab.analysis.plots import DPI
+
+    spec = next(f for f in study.figures if f.key == fig_key)
+    groups = [g for g in spec.groups if any(f"{g}/{m}" in results for m in spec.methods)]
+    if not groups:
+        return None
+    fig = MplFigure(figsize=(4.6 * len(groups), 3.8))
+    FigureCanvasAgg(fig)
+    for i, gkey in enumerate(groups):
+        ax = fig.add_subplot(1, len(groups), i + 1)
+        for mkey in spec.methods:
+            res = results.get(f"{gkey}/{mkey}")
+            if res is None:
+                continue
+            hi = min(min(c.last_step for c in res.curves), budget)
+            grid = np.linspace(0, hi, 200)
+            vals = []
+            for c in res.curves:
+                ok = np.isfinite(c.ratio)
+                if ok.sum() < 1:
+                    continue
+                vals.append(np.interp(grid, c.steps[ok], c.ratio[ok], left=0.0))
+            if not vals:
+                continue
+            arr = np.stack(vals)
+            mean, std = arr.mean(0), arr.std(0)
+            label = f"{study.method(mkey).label} ({len(vals)})"
+            (line,) = ax.plot(grid, mean, label=label)
+            if len(vals) > 1:
+                ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+        ax.set_title(study.group(gkey).label)
+        ax.set_xlabel("environment steps")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(True, alpha=0.3)
+        if i == 0:
+            ax.set_ylabel("success ratio (last 100 episodes)")
+        ax.legend(loc="best", fontsize="small")
+    fig.suptitle(spec.title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI, bbox_inches="tight")
+    return out
+
+
+def write_report(study: Study, root: str | Path = "runs/studies", out: str | Path | None = None,
+                 budget: int | None = None, window: int = 100) -> Path:
+    """Write ``out`` (markdown) and its figures beside it, in ``img/``."""
+    budget = budget or study.budgets["reduced"]
+    out = Path(out) if out is not None else Path(root) / study.name / "report.md"
+    results = collect(study, root, window)
+    img_dir = out.parent / "img" / study.name
+    lines = [f"# {study.title}", "",
+             (f"From {study.paper}. Written by `explab report {study.name}` on "
+             f"{time.strftime('%Y-%m-%d')} from the runs under `{root}`, "
+             f"read at {_steps(budget)} steps (`--budget`). The success ratio is that of the "
+             f"last {window} training episodes (sampled actions, as the papers measure it "
+             "during training); mean ± std over seeds, the number of seeds in brackets."), ""]
+    methods = [m.key for m in study.methods]
+    # ---- the table beside the paper's
+    head = "| method | " + " | ".join(f"{g.label}: ours | paper" for g in study.groups) + " |"
+    lines += [(f"## Success ratio at {_steps(budget)} steps (the paper: at "
+              f"{_steps(study.budgets['full'])})"), "", head,
+              "|---|" + "---:|---:|" * len(study.groups)]
+    for mkey in methods:
+        row = [study.method(mkey).label]
+        for g in study.groups:
+            res = results.get(f"{g.key}/{mkey}")
+            ours = "not run"
+            if res is not None:
+                mean, std = res.at(budget)
+                ours = f"{_pct(mean, std)} ({len(res.curves)})"
+                if res.reached < budget:
+                    ours += f", at {_steps(res.reached)}"
+            paper = study.anchors.get((g.key, mkey))
+            row += [ours, _pct(paper) if paper is not None else "–"]
+        lines.append("| " + " | ".join(row) + " |")
+    lines.append("")
+    # ---- steps to 100 %
+    lines += ["## Steps to a 100 % success ratio", "",
+              (f"The first step at which {window} training episodes in a row were successes; the "
+              "mean over the seeds that got there within the budget (how many, of how many)."), "",
+              "| method | " + " | ".join(g.label for g in study.groups) + " |",
+              "|---|" + "---:|" * len(study.groups)]
+    to_full: dict[str, float | None] = {}
+    for mkey in study.method_keys():
+        row = [study.method(mkey).label]
+        any_cell = False
+        for g in study.groups:
+            res = results.get(f"{g.key}/{mkey}")
+            if res is None:
+                row.append("–")
+                continue
+            any_cell = True
+            mean, hits = _mean_steps_to(res, budget)
+            to_full[f"{g.key}/{mkey}"] = mean
+            row.append(f"{_steps(mean)} ({hits}/{len(res.curves)})")
+        if any_cell:
+            lines.append("| " + " | ".join(row) + " |")
+    lines.append("")
+    if study.speedups:
+        lines += ["## Speed-ups to 100 %", "",
+                  ("Steps the baseline needs over the steps the method needs, averaged over the "
+                  "groups where both got there."), "",
+                  "| method / baseline | ours | paper |", "|---|---:|---:|"]
+        for (mkey, bkey), paper in study.speedups.items():
+            ratios = [to_full[f"{g.key}/{bkey}"] / to_full[f"{g.key}/{mkey}"]
+                      for g in study.groups
+                      if to_full.get(f"{g.key}/{bkey}") and to_full.get(f"{g.key}/{mkey}")]
+            ours = f"{np.mean(ratios):.2f}× ({len(ratios)} groups)" if ratios else "not measurable yet"
+            lines.append(f"| {study.method(mkey).label} / {study.method(bkey).label} | {ours} | {paper}× |")
+        lines.append("")
+    # ---- figures
+    figs = []
+    for spec in study.figures:
+        path = plot_study_figure(study, results, spec.key, img_dir / f"{spec.key}.png", budget)
+        if path is not None:
+            figs.append((spec, path))
+    if figs:
+        lines += ["## Figures", ""]
+        for spec, path in figs:
+            lines += [f"![{spec.title}]({path.relative_to(out.parent).as_posix()})", ""]
+    # ---- what ran
+    lines += ["## Runs", "", "| cell | seeds | steps (least) | training time per seed |", "|---|---|---:|---:|"]
+    for key, res in sorted(results.items()):
+        wall = np.mean([c.wall_s for c in res.curves])
+        lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {res.reached:,} | "
+                     f"{wall / 3600:.2f} h |")
+    lines.append("")
+    if study.notes:
+        lines += ["## Published numbers", ""] + [f"- {n}" for n in study.notes] + [""]
+    lines += ["## Commands", "", "```",
+              f"explab sweep {study.name} --budget reduced        # this machine, resumable",
+              f"explab sweep {study.name} --budget full --ray auto # the paper's budget, on a Ray cluster",
+              f"explab report {study.name} --budget {budget}",
+              "```", ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    from explab.core.atomic import atomic_write_text
+
+    atomic_write_text(out, "\n".join(lines))
+    return out

@@ -1,0 +1,175 @@
+"""Studies: a grid of runs swept by one command (resumable, extendable, locally or on Ray),
+and the report read from what the runs logged."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from explab.analysis.report import steps_to_full_success, success_curve, write_report
+from explab.errors import ConfigError
+from explab.experiments.study import Figure, Group, Method, Study, cell_status, get_study, sweep
+
+# CartPole with a 16-step limit: an episode that balances to the limit is a success, so the
+# success ratio moves within a few hundred steps.
+BASE = {
+    "algo": "a2c",
+    "env": {"num_envs": 2, "max_episode_steps": 16},
+    "model": {"hidden": [16]},
+    "a2c": {"num_steps": 8},
+    "eval": {"every_steps": 0, "episodes": 2, "num_envs": 1},
+    "checkpoint_every_steps": 64,
+    "progress": False,
+    "tensorboard": False,
+}
+
+
+def tiny_study() -> Study:
+    methods = (Method("a2c", "A2C"),
+               Method("rnd", "RND", {"intrinsic": {"method": "rnd", "warmup_steps": 4,
+                                                   "rnd": {"hidden": [16], "embed_dim": 4}}}))
+    return Study(
+        name="tiny", title="CartPole, two limits", paper="a test", base=BASE,
+        groups=(Group("short", "short", "gym:CartPole-v1"), Group("acro", "acrobot", "gym:Acrobot-v1")),
+        methods=methods, budgets={"reduced": 128, "full": 256}, seeds=(0,),
+        extra=(("short", Method("a2c-big", "A2C big", {"model": {"hidden": [32]}})),),
+        figures=(Figure("f", "curves", ("short", "acro"), ("a2c", "rnd")),),
+        anchors={("short", "a2c"): 1.0, ("acro", "rnd"): 0.5},
+        speedups={("rnd", "a2c"): 2.0},
+    )
+
+
+def test_cells_are_seed_major_and_filtered() -> None:
+    study = tiny_study()
+    cells = study.cells(seeds=[0, 1])
+    assert [c.seed for c in cells] == [0] * 5 + [1] * 5
+    assert [c.key for c in study.cells(only=["short"])] == ["short/a2c", "short/rnd", "short/a2c-big"]
+    assert [c.key for c in study.cells(only=["*/rnd"])] == ["short/rnd", "acro/rnd"]
+    with pytest.raises(ConfigError, match="unknown method 'rdn'.*Did you mean 'rnd'"):
+        study.cells(only=["short/rdn"])
+    with pytest.raises(ConfigError, match="unknown group 'shrt'"):
+        study.cells(only=["shrt"])
+    with pytest.raises(ConfigError, match="unknown budget"):
+        study.budget("huge")
+    assert study.budget("full") == 256 and study.budget("300") == 300
+
+
+def test_sweep_runs_skips_and_extends(tmp_path: Path) -> None:
+    study = tiny_study()
+    log: list[str] = []
+    sweep(study, "reduced", only=["short/a2c", "acro/rnd"], root=tmp_path, log=log.append)
+    a2c = study.run_dir(study.cells(only=["short/a2c"])[0], tmp_path)
+    assert a2c == tmp_path / "tiny" / "short" / "a2c" / "seed_0"
+    assert cell_status(a2c) == 128
+    assert sum(line.strip().startswith("start") for line in log) == 2
+
+    log.clear()
+    assert sweep(study, "reduced", only=["short/a2c", "acro/rnd"], root=tmp_path, log=log.append) == []
+    assert all(line.strip().startswith("done") for line in log) and len(log) == 2
+
+    # a larger budget resumes each run and extends it; the metrics go on from step 128
+    log.clear()
+    sweep(study, "full", only=["short/a2c"], root=tmp_path, log=log.append)
+    assert log[0].strip().startswith("resume") and cell_status(a2c) == 256
+    with open(a2c / "metrics.csv") as fh:
+        steps = [int(float(r["step"])) for r in csv.DictReader(fh)]
+    assert steps == list(range(16, 257, 16))
+
+
+def test_sweep_restarts_a_run_killed_before_its_first_checkpoint(tmp_path: Path) -> None:
+    study = tiny_study()
+    cell = study.cells(only=["short/a2c"])[0]
+    run_dir = study.run_dir(cell, tmp_path)
+    run_dir.mkdir(parents=True)
+    (run_dir / "config.yaml").write_text("total_steps: 1\n")  # what a kill at once leaves
+    assert cell_status(run_dir) == 0
+    sweep(study, "reduced", only=["short/a2c"], root=tmp_path, log=lambda s: None)
+    assert cell_status(run_dir) == 128
+
+
+def test_sweep_refuses_a_bad_override_before_training(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="a2c.lrr"):
+        sweep(tiny_study(), "reduced", root=tmp_path, overrides=["a2c.lrr=1"], log=lambda s: None)
+    assert not (tmp_path / "tiny").exists()
+
+
+def test_parallel_sweep_matches_a_serial_one(tmp_path: Path) -> None:
+    study = tiny_study()
+    only = ["short/a2c", "short/rnd"]
+    sweep(study, "reduced", only=only, root=tmp_path / "serial", log=lambda s: None,
+          overrides=["env.vectorization=sync"])
+    sweep(study, "reduced", only=only, root=tmp_path / "pool", jobs=2, log=lambda s: None)
+    for key in ("a2c", "rnd"):
+        a = (tmp_path / "serial" / "tiny" / "short" / key / "seed_0" / "metrics.csv").read_text()
+        b = (tmp_path / "pool" / "tiny" / "short" / key / "seed_0" / "metrics.csv").read_text()
+        # the same numbers but for the timing column
+        i = next(csv.reader(a.splitlines())).index("train/steps_per_s")
+        drop = lambda text: [r[:i] + r[i + 1:] for r in csv.reader(text.splitlines())]  # noqa: E731
+        assert drop(a) == drop(b), key
+
+
+def test_ray_sweep_on_a_local_instance(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    study = tiny_study()
+    results = sweep(study, "reduced", only=["short/a2c", "acro/a2c"], root=tmp_path,
+                    ray_address="local", log=lambda s: None)
+    assert sorted(Path(r["run_dir"]).parts[-3] for r in results) == ["acro", "short"]
+    for r in results:
+        assert r["step"] == 128 and cell_status(Path(r["run_dir"])) == 128
+
+
+def _write_metrics(path: Path, rows: list[tuple[int, float, float]]) -> None:
+    path.mkdir(parents=True, exist_ok=True)
+    with open(path / "metrics.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["step", "train/success", "train/episodes", "train/steps_per_s"])
+        for step, success, episodes in rows:
+            w.writerow([step, "" if episodes == 0 else success, "" if episodes == 0 else episodes, 100.0])
+
+
+def test_success_ratio_is_over_the_last_window_of_episodes(tmp_path: Path) -> None:
+    # 4 failures, then 2 + 2 successes, then 4 successes; window 4
+    _write_metrics(tmp_path, [(100, 0.0, 4), (200, 0.0, 0), (300, 1.0, 2), (400, 1.0, 2), (500, 1.0, 4)])
+    c = success_curve(tmp_path, window=4)
+    assert list(c.steps) == [100, 200, 300, 400, 500]
+    assert c.ratio[0] == 0.0 and c.ratio[1] == 0.0
+    assert c.ratio[2] == pytest.approx(0.5) and c.ratio[3] == 1.0
+    assert steps_to_full_success(c) == 400
+    assert c.wall_s == pytest.approx(5.0)  # 500 steps at 100 steps/s
+    # a window not yet full never counts as 100 %
+    _write_metrics(tmp_path, [(100, 1.0, 2), (200, 1.0, 1)])
+    c = success_curve(tmp_path, window=4)
+    assert c.ratio[-1] == 1.0 and steps_to_full_success(c) is None
+
+
+def test_report_puts_ours_beside_the_paper(tmp_path: Path) -> None:
+    study = tiny_study()
+    root = tmp_path / "runs"
+    for group, method, seed, rows in [
+        ("short", "a2c", 0, [(50, 0.0, 4), (100, 1.0, 4), (150, 1.0, 4)]),
+        ("short", "a2c", 1, [(50, 0.0, 4), (100, 0.5, 4), (150, 1.0, 4)]),
+        ("short", "rnd", 0, [(50, 1.0, 4), (100, 1.0, 4)]),
+    ]:
+        _write_metrics(root / "tiny" / group / method / f"seed_{seed}", rows)
+    out = write_report(study, root=root, out=tmp_path / "page" / "tiny.md", budget=150, window=4)
+    text = out.read_text()
+    # short/a2c: window of 4 at 150: seed 0 all successes, seed 1 all successes
+    assert "| A2C | 100 % (2) | 100 % | not run | – |" in text
+    assert "| RND | 100 % (1), at 100 | – | not run | 50 % |" in text  # its run stopped at 100
+    # steps to 100 %: a2c seed 0 at 100, seed 1 at 150 -> mean 125; rnd at 50
+    assert "| A2C | 125 (2/2) | – |" in text and "| RND | 50 (1/1) | – |" in text
+    # the speed-up RND over A2C on 'short': 125 / 50 = 2.5
+    assert "| RND / A2C | 2.50× (1 groups) | 2.0× |" in text
+    assert (tmp_path / "page" / "img" / "tiny" / "f.png").is_file()
+    assert "img/tiny/f.png" in text
+
+
+def test_the_vizdoom_study_has_the_papers_grid() -> None:
+    study = get_study("vizdoom")
+    assert [g.key for g in study.groups] == ["dense", "sparse", "very_sparse"]
+    assert study.budgets["full"] == 10_000_000
+    assert study.anchors[("very_sparse", "icm")] == pytest.approx(0.686)
+    with pytest.raises(ConfigError, match="Did you mean 'vizdoom'"):
+        get_study("vizdom")
