@@ -3,6 +3,7 @@ registered in ``explab.intrinsic.METHODS``, trained and resumed through the CLI.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -81,3 +82,33 @@ def test_a_bonus_defined_outside_trains_and_resumes_through_the_cli(tmp_path):
     more = _explab("train", "--resume", str(run), "total_steps=128", "progress=false", cwd=tmp_path)
     assert more.returncode == 0, more.stderr
     assert [r["step"] for r in read_csv(run / "metrics.csv")][-1] == 128
+
+
+def test_an_installed_plugin_distribution_registers_through_its_entry_point(tmp_path):
+    """A distribution installed with an ``explab.plugins`` entry point (its dist-info on the
+    path, as pip leaves it) is loaded without any --import: its bonus is listed and trains."""
+    site = tmp_path / "site"
+    pkg = site / "explab_count_plugin"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text(textwrap.dedent(COUNT_BONUS))
+    info = site / "explab_count_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: explab-count-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[explab.plugins]\ncount = explab_count_plugin\n")
+    (info / "RECORD").write_text("")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    run = lambda *a: subprocess.run([sys.executable, "-m", "explab.cli", *a], cwd=tmp_path,  # noqa: E731
+                                    capture_output=True, text=True, timeout=300, env=env)
+    listed = run("list", "intrinsic")
+    assert listed.returncode == 0, listed.stderr
+    assert "count" in listed.stdout and "1/sqrt(visits)" in listed.stdout
+    trained = run("train", "env.id=minigrid:MiniGrid-Empty-5x5-v0", "env.num_envs=2", "ppo.num_steps=16",
+                  "ppo.num_minibatches=2", "model.hidden=[16]", "eval.every_steps=0", "eval.episodes=1",
+                  "eval.num_envs=1", "progress=false", "tensorboard=false", "total_steps=32",
+                  "intrinsic.method=count", f"run_root={tmp_path / 'runs'}")
+    assert trained.returncode == 0, trained.stderr
+    rows = read_csv(tmp_path / "runs" / "run" / "seed_0" / "metrics.csv")
+    assert rows[-1]["count/states"] > 1
+    # without the distribution on the path the same id is unknown
+    del env["PYTHONPATH"]
+    assert "1/sqrt(visits)" not in run("list", "intrinsic").stdout
