@@ -272,3 +272,21 @@ def test_visits_file_without_image_or_extent_is_one_clear_error(tmp_path: Path) 
     write_binned_visits(run, extent=np.array([0.6, -1.2, 0.0, 1.0]))
     with pytest.raises(ExplabError, match="xmin < xmax"):
         plot_heatmap(run, tmp_path / "odd.png")
+
+
+def test_a_binned_map_with_a_floor_plan_draws_it_under_the_bins_with_its_markers(tmp_path: Path) -> None:
+    run = tmp_path / "maze" / "seed_0"
+    plan = np.full((24, 40, 3), 255, dtype=np.uint8)
+    plan[:, :2] = 0  # a dark wall along the left edge (the top row is ymax)
+    write_binned_visits(run, plan=plan, spawns=np.array([[0.5, -0.06]]), goals=np.array([[-1.0, 0.06]]))
+    fig = heatmap_figure(run)
+    ax = fig.axes[0]
+    assert len(ax.images) == 2 and ax.images[0].get_array().shape == (24, 40, 3)  # plan first
+    assert ax.images[1].get_alpha() == 0.75 and len(ax.collections) == 2  # spawns, goals
+    assert (pixel_at(fig, ax, -1.195, 0.0) < 60).all()  # the wall shows through, unvisited
+    assert np.allclose(ax.get_xlim(), EXTENT[:2])
+    for bad, match in (({"plan": np.zeros((3, 4, 2))}, "'plan' must be"),
+                       ({"spawns": np.zeros(3)}, "'spawns' must be")):
+        write_binned_visits(run, **bad)
+        with pytest.raises(ExplabError, match=match):
+            plot_heatmap(run, tmp_path / "bad.png")

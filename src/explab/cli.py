@@ -89,13 +89,15 @@ def _cmd_list(args: argparse.Namespace) -> None:
             print(f"environments of suite '{name}' ({suite.description}), prefixed {name}:")
             for env_id in list_env_ids(name):
                 print(f"  {env_id}")
-        try:
-            cfg = Config()
-            cfg.minigrid.backend = "envpool"
-            n = len(list_env_ids("minigrid", cfg))
-            print(f"  ({n} MiniGrid ids also run on minigrid.backend=envpool, in C++, symbolic view)")
-        except ExplabError:
-            print("  (minigrid.backend=envpool needs `pip install 'explab[envpool]'`)")
+            if name != "minigrid":
+                continue
+            try:
+                cfg = Config()
+                cfg.minigrid.backend = "envpool"
+                n = len(list_env_ids("minigrid", cfg))
+                print(f"  ({n} MiniGrid ids also run on minigrid.backend=envpool, in C++, symbolic view)")
+            except ExplabError:
+                print("  (minigrid.backend=envpool needs `pip install 'explab[envpool]'`)")
     if what in ("all", "algos"):
         print("algorithms (algo=):")
         for name, cls in LEARNERS.items():

@@ -222,8 +222,10 @@ def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, Any]:
 
     A MiniGrid file holds ``image`` (the top-down rendering), ``start`` and ``goals``; a file
     from a binned probe (e.g. MountainCar's position x velocity) holds ``extent``
-    ([xmin, xmax, ymin, ymax]) and ``labels`` ([xlabel, ylabel]) instead. Both hold
-    ``first_visit``, ``counts`` and ``reachable`` indexed [x, y]."""
+    ([xmin, xmax, ymin, ymax]) and ``labels`` ([xlabel, ylabel]) instead, and a binned map
+    of a 3-D world's floor (ViZDoom's) adds a ``plan`` picture and ``spawns`` and ``goals``
+    (see :func:`_check_plan`). All hold ``first_visit``, ``counts`` and ``reachable`` indexed
+    [x, y]."""
     if kind not in _KINDS:
         raise ExplabError(f"heatmap kind '{kind}' is not one of {', '.join(_KINDS)}")
     path = run_dir / _VISITS
@@ -257,7 +259,24 @@ def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, Any]:
     if "extent" in visits:
         visits["extent"] = _check_extent(path, visits["extent"])
         visits["labels"] = _check_labels(path, visits["labels"])
+        _check_plan(path, visits)
     return visits
+
+
+def _check_plan(path: Path, visits: dict[str, Any]) -> None:
+    """A binned file may carry a floor plan to draw under the map (``plan``: an [H, W] or
+    [H, W, 3|4] picture over ``extent``, top row at ymax) and ``spawns`` / ``goals`` as
+    [K, 2] points in the axes' units."""
+    if "plan" in visits:
+        plan = np.asarray(visits["plan"])
+        if not (plan.ndim == 2 or (plan.ndim == 3 and plan.shape[2] in (3, 4))) or plan.size == 0:
+            raise ExplabError(f"'{path}': 'plan' must be an [H, W] or [H, W, 3|4] image, got "
+                              f"shape {plan.shape}")
+    for key in ("spawns", "goals"):
+        if key in visits:
+            points = np.asarray(visits[key])
+            if points.ndim != 2 or points.shape[1] != 2 or not np.issubdtype(points.dtype, np.number):
+                raise ExplabError(f"'{path}': '{key}' must be [K, 2] points, got shape {points.shape}")
 
 
 def _check_extent(path: Path, extent: np.ndarray) -> np.ndarray:
@@ -364,15 +383,27 @@ def _grid_figure(v: dict[str, Any], head: str, kind: str) -> Figure:
 
 def _binned_figure(v: dict[str, Any], head: str, kind: str) -> Figure:
     """A map over binned continuous quantities (bin [i, j] spans the i-th x and j-th y
-    interval of ``extent``), y growing upwards as on any plot; unvisited bins stay blank."""
+    interval of ``extent``), y growing upwards as on any plot; unvisited bins stay blank.
+    A ``plan`` (a floor plan) is drawn under the bins, to scale, with the ``spawns`` (red
+    circles) and ``goals`` (green stars) on top."""
     xmin, xmax, ymin, ymax = (float(e) for e in v["extent"])
     xlabel, ylabel = v["labels"]
     fig = Figure(figsize=(5.6, 4.8))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     overlay, colour, bar_label = _overlay(v, kind)
-    im = ax.imshow(overlay, extent=(xmin, xmax, ymin, ymax), origin="lower", aspect="auto",
-                   interpolation="nearest", cmap="viridis", **colour)
+    plan = v.get("plan")
+    if plan is not None:  # a floor plan (a 3-D world's walls) under the cells, to scale
+        ax.imshow(np.asarray(plan), extent=(xmin, xmax, ymin, ymax), origin="upper",
+                  interpolation="nearest", cmap="gray", vmin=0, vmax=255)
+    im = ax.imshow(overlay, extent=(xmin, xmax, ymin, ymax), origin="lower",
+                   aspect="auto" if plan is None else "equal", interpolation="nearest",
+                   cmap="viridis", alpha=None if plan is None else 0.75, **colour)
+    for key, style in (("spawns", {"marker": "o", "facecolors": "none", "edgecolors": "red"}),
+                       ("goals", {"marker": "*", "color": "limegreen", "edgecolors": "black"})):
+        if key in v:
+            points = np.asarray(v[key], dtype=np.float64).reshape(-1, 2)
+            ax.scatter(points[:, 0], points[:, 1], s=60, linewidths=1.5, zorder=3, **style)
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_xlabel(xlabel)
@@ -399,7 +430,7 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None,
     the training step it was first reached at, ``kind='counts'`` by how often it was visited
     (log scale). A MiniGrid file is drawn over the grid's own rendering, start outlined red,
     goal(s) green; a binned file (``extent`` and ``labels`` instead of ``image``) over its
-    labelled axes. Unvisited cells stay blank; the title gives the coverage of reachable
+    labelled axes, and over its floor plan where it has one. Unvisited cells stay blank; the title gives the coverage of reachable
     cells. Returns ``out``."""
     out = Path(out)
     fig = heatmap_figure(run_dir, title=title, kind=kind)

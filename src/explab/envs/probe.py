@@ -1,7 +1,8 @@
 """Exploration probes: what maps a step to a cell of the first-visit and visit-count maps.
 
 A probe turns each environment's step into a 2-D cell ``(x, y)``: MiniGrid's agent cell, or
-two observation dimensions binned (MountainCar's position x velocity). The visit tracker
+two observation dimensions binned (MountainCar's position x velocity), or a 3-D world's (x, y)
+position binned over its floor plan (ViZDoom). The visit tracker
 counts cells; ``background()`` is what the heatmap is drawn over, saved with the maps.
 """
 
@@ -82,4 +83,39 @@ class BinnedProbe(Probe):
         return {
             "extent": np.asarray([self.low[0], self.high[0], self.low[1], self.high[1]]),
             "labels": np.asarray(self.labels),
+        }
+
+
+class PositionProbe(Probe):
+    """World positions (``info[key]``, ``[N, 2]``) in square cells of ``cell`` units from
+    ``low``: a 3-D world's floor plan. ``extra`` goes into the background as it is (a
+    ``plan`` picture of the map, ``spawns`` and ``goals`` in world units, say)."""
+
+    def __init__(self, low: tuple[float, float], cell: float, shape: tuple[int, int],
+                 reachable: np.ndarray | None = None, labels: tuple[str, str] = ("x", "y"),
+                 key: str = "position", extra: dict[str, Any] | None = None) -> None:
+        self.low = np.asarray(low, dtype=np.float64)
+        self.cell = float(cell)
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.reachable = reachable
+        self.labels = labels
+        self.key = key
+        self.extra = dict(extra or {})
+
+    def _bin(self, pos: np.ndarray) -> np.ndarray:
+        idx = np.floor((np.asarray(pos, dtype=np.float64).reshape(-1, 2) - self.low) / self.cell)
+        return np.clip(idx.astype(np.int64), 0, np.asarray(self.shape) - 1)
+
+    def cells(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        return self._bin(info[self.key])
+
+    def final_cells(self, info: dict[str, Any], idx: np.ndarray) -> np.ndarray:
+        return self._bin(np.stack([np.asarray(info["final_info"][self.key][i]) for i in idx]))
+
+    def background(self) -> dict[str, Any]:
+        high = self.low + self.cell * np.asarray(self.shape)
+        return {
+            "extent": np.asarray([self.low[0], high[0], self.low[1], high[1]]),
+            "labels": np.asarray(self.labels),
+            **self.extra,
         }

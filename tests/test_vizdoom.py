@@ -1,0 +1,287 @@
+"""The vizdoom: suite: MyWayHome's three starts, the goal and the time limit, the patched WAD,
+seeding, split workers, the floor-plan probe and a short train-and-resume."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("vizdoom")
+
+from explab.config import build_config
+from explab.envs import get_suite, list_env_ids
+from explab.envs import vizdoom as V
+from explab.envs.suite import vectorize
+from explab.errors import ConfigError
+
+GOAL = np.asarray(V.GOAL)
+FORWARD, LEFT = 1, 2
+
+
+def _angle(env: V.VizDoomEnv) -> float:
+    import vizdoom
+
+    return float(env.game.get_game_variable(vizdoom.GameVariable.ANGLE))
+
+
+def _cfg(env_id: str, *extra: str):
+    return build_config({"env": {"id": f"vizdoom:{env_id}", "num_envs": 2}}, overrides=list(extra))
+
+
+@pytest.fixture(scope="module")
+def sparse():
+    env = V.VizDoomEnv("MyWayHome-Sparse", cheats=True)
+    yield env
+    env.close()
+
+
+@pytest.mark.parametrize("name,pos,angle", [("MyWayHome-Sparse", (240, -176), 0.0),
+                                            ("MyWayHome-VerySparse", (544, -672), 180.0)])
+def test_the_sparse_variants_always_start_on_their_spot_and_facing(name, pos, angle):
+    env = V.VizDoomEnv(name)
+    try:
+        for seed in range(3):
+            obs, info = env.reset(seed=seed)
+            np.testing.assert_allclose(info["position"], pos, atol=0.5)
+            assert abs(_angle(env) - angle) < 0.5
+            assert obs.shape == (42, 42, 1) and obs.dtype == np.uint8
+    finally:
+        env.close()
+
+
+def test_dense_starts_on_many_mapspots_and_a_seed_fixes_the_episode():
+    spots = {tid: np.asarray(xy) for tid, xy in V.map_geometry().spots.items()}
+    assert sorted(spots) == list(range(10, 27))
+    env = V.VizDoomEnv("MyWayHome-Dense")
+    try:
+        hit, angles = set(), set()
+        for seed in range(12):
+            _, info = env.reset(seed=seed)
+            tid = min(spots, key=lambda t: np.linalg.norm(spots[t] - info["position"]))
+            assert np.linalg.norm(spots[tid] - info["position"]) < 0.5
+            hit.add(tid)
+            angles.add(round(_angle(env)))
+        assert len(hit) >= 6 and len(angles) >= 6
+        runs = []
+        for _ in range(2):  # the same seed: the same start, frames and positions
+            obs, info = env.reset(seed=7)
+            frames, positions = [obs], [info["position"]]
+            for a in [FORWARD] * 5 + [LEFT] * 3 + [FORWARD] * 5:
+                obs, _, _, _, info = env.step(a)
+                frames.append(obs)
+                positions.append(info["position"])
+            runs.append((np.stack(frames), np.stack(positions)))
+        np.testing.assert_array_equal(runs[0][0], runs[1][0])
+        np.testing.assert_array_equal(runs[0][1], runs[1][1])
+        assert np.linalg.norm(runs[0][1][-1] - runs[0][1][0]) > 50  # it moved
+    finally:
+        env.close()
+
+
+def test_the_armour_gives_one_and_ends_the_episode_as_a_success(sparse):
+    sparse.reset(seed=0)
+    sparse.game.send_game_command("warp 1040 -352")  # onto the armour; a step picks it up
+    obs, reward, terminated, truncated, info = sparse.step(FORWARD)
+    assert reward == 1.0 and terminated and not truncated and info["is_success"] is True
+    assert np.linalg.norm(info["position"] - GOAL) < 40  # read from the ended game
+    assert obs.shape == (42, 42, 1)
+    # The next episode starts over, with no living reward on the way.
+    _, info = sparse.reset()
+    np.testing.assert_allclose(info["position"], (240, -176), atol=0.5)
+    assert sparse.step(0)[1] == 0.0
+
+
+def test_the_time_limit_truncates_without_success():
+    env = V.VizDoomEnv("MyWayHome-Sparse", max_episode_steps=6)
+    try:
+        env.reset(seed=0)
+        for t in range(6):
+            _, reward, terminated, truncated, info = env.step(LEFT)
+            assert reward == 0.0 and not terminated
+            assert truncated == (t == 5)
+        assert info["is_success"] is False
+        np.testing.assert_allclose(info["position"], (240, -176), atol=0.5)
+    finally:
+        env.close()
+
+
+def test_the_default_limit_is_2100_tics_and_max_episode_steps_overrides_it():
+    suite = get_suite(_cfg("MyWayHome-Sparse"))
+    cfg = _cfg("MyWayHome-Sparse")
+    assert suite.make_env(cfg).max_episode_steps == 525
+    assert suite.make_env(_cfg("MyWayHome-Sparse", "vizdoom.frame_skip=2")).max_episode_steps == 1050
+    assert suite.make_env(_cfg("MyWayHome-Sparse", "env.max_episode_steps=99")).max_episode_steps == 99
+
+
+def test_frame_stack_and_the_colour_render_give_the_same_pixels():
+    plain = V.VizDoomEnv("MyWayHome-Dense", frame_stack=3)
+    coloured = V.VizDoomEnv("MyWayHome-Dense", frame_stack=3, render_mode="rgb_array")
+    try:
+        a, _ = plain.reset(seed=3)
+        b, _ = coloured.reset(seed=3)
+        assert a.shape == (42, 42, 3) and (a[..., 0] == a[..., 2]).all()
+        for action in (FORWARD, FORWARD, LEFT):
+            a, *_ = plain.step(action)
+            b, *_ = coloured.step(action)
+        np.testing.assert_array_equal(a, b)  # GRAY8 is floor(0.21 R + 0.72 G + 0.07 B)
+        assert not np.array_equal(a[..., 0], a[..., 2])
+        frame = coloured.render()
+        assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+        assert plain.render() is None
+    finally:
+        plain.close()
+        coloured.close()
+
+
+def test_the_patched_wads_differ_from_the_original_only_in_the_spots_and_the_angle():
+    original = V.source_wad().read_bytes()
+    offset, _size = V.read_lumps(original)["BEHAVIOR"]
+    where = V.locate(original[offset:offset + _size])
+    intended = set(range(offset + where.spots_at, offset + where.spots_at + 8))
+    intended |= set(range(offset + where.angle_at, offset + where.angle_at + 8))
+    for name, spot, angle in (("MyWayHome-Sparse", 10, V.EAST), ("MyWayHome-VerySparse", 15, V.WEST)):
+        patched = V.variant_wad(name).read_bytes()
+        assert len(patched) == len(original)
+        diff = {i for i, (x, y) in enumerate(zip(original, patched)) if x != y}
+        assert diff and diff <= intended
+        code = patched[offset:offset + _size]
+        ops = V.disassemble(code, where.angle_at, 4)
+        assert [(op, arg) for _, op, arg in ops] == [
+            (V.PUSHBYTE, b"\x00"), (V.PUSHNUMBER, angle.to_bytes(4, "little")), (V.DUP, b""),
+            (V.RANDOM, b"")]
+        assert int.from_bytes(code[where.spots_at:where.spots_at + 4], "little") == spot
+    assert V.variant_wad("MyWayHome-Dense") == V.source_wad()
+    with pytest.raises(ConfigError, match="not MyWayHome"):
+        V.locate(original[offset:offset + _size].replace(b"\x39\xf0\x24", b"\x39\xf0\x25"))
+
+
+def test_the_patched_wad_is_cached_once_under_xdg_cache_home(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    path = V.variant_wad("MyWayHome-VerySparse")
+    assert path.parent == tmp_path / "explab" / "vizdoom" and "VerySparse" in path.name
+    stamp = path.stat().st_mtime_ns
+    assert V.variant_wad("MyWayHome-VerySparse") == path and path.stat().st_mtime_ns == stamp
+    assert [p.name for p in path.parent.iterdir()] == [path.name]  # no temporary left
+
+
+def test_split_workers_give_what_sync_gives():
+    fns = [lambda: V.VizDoomEnv("MyWayHome-Dense", max_episode_steps=15)] * 3
+    sync, split = vectorize(fns, "sync"), vectorize(fns, "split", num_workers=1)
+    try:
+        rng = np.random.default_rng(0)
+        a, ia = sync.reset(seed=11)
+        b, ib = split.reset(seed=11)
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(ia["position"], ib["position"])
+        for _ in range(20):  # through one truncation and into the next episode
+            actions = rng.integers(0, 4, size=3)
+            sa, sb = sync.step(actions), split.step(actions)
+            for x, y in zip(sa[:4], sb[:4]):
+                np.testing.assert_array_equal(x, y)
+            np.testing.assert_array_equal(sa[4]["position"], sb[4]["position"])
+            if sa[3].any():
+                np.testing.assert_array_equal(sa[4]["final_info"]["position"], sb[4]["final_info"]["position"])
+                assert not sb[4]["final_info"]["is_success"].any()
+    finally:
+        sync.close()
+        split.close()
+
+
+@pytest.mark.parametrize("name", list(V.VARIANTS))
+def test_the_probe_maps_the_maze_with_spawns_and_goal_reachable(name):
+    cfg = _cfg(name)
+    probe = get_suite(cfg).probe(cfg, None)
+    bg = probe.background()
+    xmin, xmax, ymin, ymax = bg["extent"]
+    assert xmin <= 160 and xmax >= 1120 and ymin <= -704 and ymax >= 128
+    assert probe.shape == (30, 26) and list(bg["labels"]) == ["x", "y"]
+    assert bg["plan"].ndim == 3 and bg["plan"].shape[2] == 3
+    n = int(probe.reachable.sum())
+    assert 0.25 * probe.reachable.size < n < 0.6 * probe.reachable.size  # corridors, not the box
+    for x, y in np.vstack([bg["spawns"], bg["goals"]]):
+        cx, cy = probe.cells(None, {"position": np.asarray([[x, y]])})[0]
+        assert probe.reachable[cx, cy]
+    assert len(bg["spawns"]) == (17 if name == "MyWayHome-Dense" else 1)
+    corner = probe.cells(None, {"position": np.asarray([[xmax + 100, ymin - 100]])})[0]
+    assert tuple(corner) == (probe.shape[0] - 1, 0)  # clipped into the map
+
+
+def test_unknown_ids_bad_settings_and_a_missing_package_are_one_clear_error(monkeypatch):
+    with pytest.raises(ConfigError, match="Did you mean 'vizdoom:MyWayHome-Sparse'"):
+        _cfg("MyWayHome-Sprase")
+    with pytest.raises(ConfigError, match="vizdoom.obs_size"):
+        _cfg("MyWayHome-Sparse", "vizdoom.obs_size=500")
+    with pytest.raises(ConfigError, match="vizdoom.frame_skip"):
+        _cfg("MyWayHome-Sparse", "vizdoom.frame_skip=0")
+    assert "vizdoom:MyWayHome-VerySparse" in list_env_ids("vizdoom")
+    monkeypatch.setitem(sys.modules, "vizdoom", None)  # import vizdoom now fails
+    with pytest.raises(ConfigError, match=r"pip install 'explab\[vizdoom\]'"):
+        _cfg("MyWayHome-Sparse")
+
+
+def test_a_short_run_maps_exploration_and_resumes_from_fresh_episodes(tmp_path):
+    from explab.analysis import plot_heatmap
+    from explab.training import Trainer
+    from explab.training.metrics import read_csv
+
+    overrides = [
+        "env.id=vizdoom:MyWayHome-Dense", "env.num_envs=2", "env.vectorization=split",
+        "env.num_workers=1", "algo=a2c", "model.core=lstm", "model.lstm_hidden=32",
+        "total_steps=160", "a2c.num_steps=20", "eval.every_steps=0", "eval.episodes=1",
+        "eval.num_envs=1", "env.max_episode_steps=30", "checkpoint_every_steps=0",
+        "progress=false", "tensorboard=false", f"run_root={tmp_path}",
+    ]
+    cfg = build_config(overrides=overrides)
+    trainer = Trainer(cfg)
+    try:
+        trainer.train()
+    finally:
+        trainer.close()
+    run = tmp_path / "run" / "seed_0"
+    assert len(read_csv(run / "metrics.csv")) == 4
+    with np.load(run / "exploration" / "visits.npz") as v:
+        assert v["first_visit"].shape == (30, 26) and (v["first_visit"] >= 0).sum() >= 2
+        assert ((v["first_visit"] >= 0) <= v["reachable"]).all()  # visits lie on the floor
+        assert "plan" in v.files
+    assert plot_heatmap(run, tmp_path / "map.png").stat().st_size > 0
+
+    from explab.training.trainer import resume_config
+
+    trainer = Trainer(resume_config(run, ["total_steps=240"]), run_dir=run, resume=True)
+    try:
+        assert trainer.global_step == 160
+        trainer.train()
+        assert trainer.global_step == 240
+    finally:
+        trainer.close()
+    assert "from fresh episodes" in (run / "log.txt").read_text()
+    assert len(read_csv(run / "metrics.csv")) == 6
+
+
+def test_the_box_filter_gives_each_pixel_the_mean_of_its_area():
+    w = V.box_weights(160, 42)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-6)
+    assert ((w > 0).sum(axis=1) <= 5).all()
+    env = V.VizDoomEnv("MyWayHome-Dense")
+    try:
+        env.reset(seed=1)
+        frame = env.game.get_state().screen_buffer
+        ours = env._frame(frame).astype(np.float64)
+    finally:
+        env.close()
+    # Exactly: blow each pixel up to 7 x 21 (120 * 7 = 42 * 20, 160 * 21 = 42 * 80) and take
+    # the mean of each 20 x 80 block.
+    big = np.repeat(np.repeat(frame.astype(np.float64), 7, axis=0), 21, axis=1)
+    exact = big.reshape(42, 20, 42, 80).mean(axis=(1, 3))
+    assert np.abs(ours - exact).max() <= 0.5 + 1e-3
+
+
+def test_explab_list_envs_shows_the_ids(capsys):
+    from explab.cli import main
+
+    main(["list", "envs"])
+    out = capsys.readouterr().out
+    for name in V.VARIANTS:
+        assert f"  vizdoom:{name}\n" in out
