@@ -29,7 +29,8 @@ LEARNER_CASES = {
 
 def _method_overrides(method: str) -> tuple[str, ...]:
     small = {"rnd": ("intrinsic.rnd.hidden=[32]", "intrinsic.rnd.embed_dim=8"),
-             "icm": ("intrinsic.icm.hidden=[32]", "intrinsic.icm.feature_dim=16", "intrinsic.icm.encoder_hidden=[32]")}
+             "icm": ("intrinsic.icm.hidden=[32]", "intrinsic.icm.feature_dim=16", "intrinsic.icm.encoder_hidden=[32]"),
+             "sgem": tuple(f"intrinsic.sgem.{kv}" for kv in ("lstm_hidden=16", "z_dim=8", "target_dim=8", "feature_dim=16", "encoder_hidden=[32]", "target_hidden=[32]", "action_embed=8", "decoder_hidden=[32]"))}
     return (f"intrinsic.method={method}", *small.get(method, ()))
 
 

@@ -34,9 +34,11 @@ def make_intrinsic(
 
 from explab.intrinsic.icm import ICM
 from explab.intrinsic.rnd import RND
+from explab.intrinsic.sgem import SGEM
 
 METHODS.setdefault("rnd", RND)
 METHODS.setdefault("icm", ICM)
+METHODS.setdefault("sgem", SGEM)
 
-__all__ = ["ICM", "METHODS", "RND", "Bonus", "IntrinsicReward", "check_method",
+__all__ = ["ICM", "METHODS", "RND", "SGEM", "Bonus", "IntrinsicReward", "check_method",
            "make_intrinsic"]

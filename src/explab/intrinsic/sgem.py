@@ -1,0 +1,401 @@
+"""Sequential Generative Exploration Model (SGEM): a multi-step, sequential prediction error
+of a fixed random embedding, for partially observable tasks.
+
+A fixed random network ``f*`` (an RND target, never trained) embeds each observation,
+``x_k = f*(o_k)``. SGEM predicts ``x_k`` from the episode's observations up to ``o_{k-δ}``
+and the δ actions ``a_{k-δ..k-1}`` taken since (``a_t`` is taken at ``o_t``):
+
+* ``LSTM_o`` filters the embedded observations ``o_1 .. o_{k-δ}`` of the episode, giving
+  ``h_o``; ``LSTM_a`` runs over the δ embedded actions of the window from a fresh state,
+  giving ``h_a`` (both of size ``lstm_hidden``);
+* the belief is ``b = [h_o, h_a, h_o ⊙ h_a]``; one linear layer ``f_p`` maps it to the mean
+  ``μ`` and the standard deviation ``σ = softplus(·) + SIGMA_MIN`` of ``q(z | b)``;
+* a decoder ``g`` maps ``z`` to the mean of a unit-variance Gaussian over ``x_k``.
+
+Training minimises ``½‖g(z) - x_k‖² + β·KL(q ‖ N(0, I))`` with the reparameterised
+``z = μ + σ·ε`` (the negative ELBO, up to a constant), averaged over the predictions of the
+rollout. The bonus of observation ``o_k`` is ``η/2·‖g(μ_k) - x_k‖²``: the decoded *mean*
+latent, so that the bonus is deterministic. It exists for ``k > δ`` only (1-based, ``o_1``
+opening the episode). In explab the bonus of transition ``t`` (``obs[t]`` to its successor)
+is that of the successor, so transition ``j`` (0-based within its episode) has one iff
+``j >= δ - 1``; the others are returned as invalid in :class:`Bonus` and the trainer gives
+them 0 and keeps them out of its normaliser.
+
+Per environment the method keeps, across rollouts (Algorithm 1, lines 10-13), the last
+``δ - 1`` observations and actions, where the episode of each started, how many transitions
+the current episode has had (up to ``δ - 1``), and the ``LSTM_o`` state from before those
+kept observations. Each rollout runs ``LSTM_o`` from that state through the kept context and
+the rollout (backpropagating through all of it on update, the kept state detached), so a
+rollout's bonuses do not depend on where the rollouts were cut, and ``state_dict`` saves it
+all for an exact resume.
+
+Deviations from the paper, and what it leaves open:
+
+* The paper trains SGEM and the policy under one objective, ``-λ·L_SGEM`` (Eq. 2). Here
+  SGEM shares no parameters with the policy and has its own Adam optimizer; Adam is
+  invariant to a constant weight on the loss, so λ would change nothing but the gradient
+  clip's effect, and there is no ``lam`` setting (``lr=0`` is the analogue of λ=0).
+* ``f*`` sees the raw observation (pixels scaled to [0, 1]), not RND's running whitening, so
+  the prediction target never drifts; the trainer's running scaling of the bonus stands in
+  for RND's normalisation of the reward.
+* Layer sizes, ``β``, ``lr``, the clip, the σ parameterisation, and the target network's
+  shape are ours (the paper gives none); δ = 6 is the paper's ViZDoom setting.
+
+The return stream is not episodic (``episodic = False``), as RND's and ICM's: the bonus
+measures how well a model trained across all episodes predicts, so an observation that is new
+stays worth reaching from the episode before; only the belief restarts with an episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from explab.core.optim import adam
+from explab.core.rollout import Transitions
+from explab.errors import ConfigError
+from explab.intrinsic.base import Bonus, IntrinsicReward
+from explab.intrinsic.icm import PixelEncoder, VectorEncoder
+from explab.nets import LSTMCore, layer_init, mlp
+
+#: Floor on the posterior's σ, so that log σ² and the KL stay finite.
+SIGMA_MIN = 1e-3
+
+
+@dataclass
+class SGEMConfig:
+    """The ``intrinsic.sgem.`` section. Defaults other than ``delta`` are ours."""
+
+    # Prediction horizon: x_k is predicted from o_{1:k-δ} and a_{k-δ..k-1}. 6 in the paper's
+    # ViZDoom runs; 1 is its one-step ablation.
+    delta: int = 6
+    # Bonus scale: bonus = eta / 2 * ||g(mu) - x||^2.
+    eta: float = 1.0
+    # Weight of the KL term in the loss.
+    beta: float = 0.1
+    lr: float = 5e-4
+    # Size l of h_o and h_a.
+    lstm_hidden: int = 256
+    z_dim: int = 64
+    # Size of the random target embedding x = f*(o).
+    target_dim: int = 128
+    # Observation embedding of the MLP encoder (non-pixel observations); for pixels the
+    # conv stack's output decides (288 for 42 x 42).
+    feature_dim: int = 288
+    encoder_hidden: list[int] = field(default_factory=lambda: [256])
+    # Hidden layers of f* for non-pixel observations.
+    target_hidden: list[int] = field(default_factory=lambda: [256])
+    action_embed: int = 64
+    decoder_hidden: list[int] = field(default_factory=lambda: [256])
+    epochs: int = 1
+    # Clip on the global gradient norm of each step; None: no clipping.
+    max_grad_norm: float | None = 5.0
+
+    def check(self, cfg: Any = None) -> None:
+        """One :class:`ConfigError` naming the first bad key."""
+        key = "config key 'intrinsic.sgem."
+        for name in ("delta", "epochs", "lstm_hidden", "z_dim", "target_dim", "feature_dim",
+                     "action_embed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{key}{name}' must be an integer >= 1, got {value!r}")
+        for name in ("eta", "beta", "lr"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ConfigError(f"{key}{name}' must be a finite number >= 0, got {value!r}")
+        for name in ("encoder_hidden", "target_hidden", "decoder_hidden"):
+            value = getattr(self, name)
+            if not all(isinstance(h, int) and h >= 1 for h in value):
+                raise ConfigError(f"{key}{name}' must list positive layer sizes, got {value!r}")
+        g = self.max_grad_norm
+        if g is not None and not (isinstance(g, (int, float)) and g > 0):
+            raise ConfigError(f"{key}max_grad_norm' must be positive or null, got {g!r}")
+
+
+def kl_standard_normal(mu: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
+    """``KL(N(μ, σ²) ‖ N(0, I))`` in closed form, summed over the last axis."""
+    var = sigma.pow(2)
+    return 0.5 * (var + mu.pow(2) - 1.0 - var.log()).sum(-1)
+
+
+class RandomTarget(nn.Module):
+    """``f*``: a fixed random embedding (RND's target), on pixels scaled to [0, 1] or on the
+    flattened vector."""
+
+    def __init__(self, shape: tuple[int, ...], cfg: SGEMConfig, pixels: bool) -> None:
+        super().__init__()
+        if pixels:
+            body = PixelEncoder(shape)
+            self.net = nn.Sequential(body, layer_init(nn.Linear(body.out_dim, cfg.target_dim), gain=1.0))
+        else:
+            self.net = nn.Sequential(
+                nn.Flatten(), mlp(math.prod(shape), cfg.target_hidden, cfg.target_dim, act=nn.ELU)
+            )
+        self.pixels = pixels
+        for p in self.parameters():
+            p.requires_grad_(False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs if self.pixels else obs.float())
+
+
+class SGEMNet(nn.Module):
+    """The trained part: embeddings, the two LSTMs, ``f_p`` and the decoder ``g``."""
+
+    def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: SGEMConfig, pixels: bool) -> None:
+        super().__init__()
+        self.obs_embed: nn.Module = (
+            PixelEncoder(shape) if pixels else VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim)
+        )
+        self.act_embed = nn.Sequential(layer_init(nn.Linear(act_dim, cfg.action_embed)), nn.ELU())
+        l = cfg.lstm_hidden
+        self.lstm_o = LSTMCore(self.obs_embed.out_dim, l)
+        self.lstm_a = nn.LSTM(cfg.action_embed, l)
+        self.posterior = layer_init(nn.Linear(3 * l, 2 * cfg.z_dim), gain=1.0)
+        self.decoder = mlp(cfg.z_dim, cfg.decoder_hidden, cfg.target_dim, act=nn.ELU)
+
+    def latent(self, h_o: torch.Tensor, h_a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``μ, σ = f_p([h_o, h_a, h_o ⊙ h_a])``."""
+        mu, s = self.posterior(torch.cat([h_o, h_a, h_o * h_a], -1)).chunk(2, -1)
+        return mu, F.softplus(s) + SIGMA_MIN
+
+
+class EnvState(NamedTuple):
+    """Per-environment memory between rollouts (K = δ - 1 kept transitions)."""
+
+    h: torch.Tensor  # [1, N, l] LSTM_o state before ctx_obs[0]
+    c: torch.Tensor  # [1, N, l]
+    ctx_obs: torch.Tensor  # [K, N, ...] observations of the last K transitions
+    ctx_act: torch.Tensor  # [K, N] action indices or [K, N, A] clipped vectors
+    ctx_start: torch.Tensor  # [K, N] 1 where a kept observation opens an episode (or is padding)
+    ep_step: torch.Tensor  # [N] transitions of the current episode so far, capped at K
+
+
+class Pass(NamedTuple):
+    """One forward pass over a rollout."""
+
+    bonus: torch.Tensor  # [T, N], 0 where invalid
+    valid: torch.Tensor  # [T, N] float
+    loss: torch.Tensor | None  # scalar with graph, None without valid predictions or sampling
+    recon: torch.Tensor | None
+    kl: torch.Tensor | None
+    state: EnvState  # the state after the rollout
+    x: torch.Tensor | None = None  # f* of the valid transitions' successors
+
+
+class SGEM(IntrinsicReward):
+    name = "sgem"
+    config_class = SGEMConfig
+    needs_warmup = False
+    episodic = False
+    description = "Sequential Generative Exploration Model: multi-step dual-LSTM VAE prediction error of an RND embedding"
+
+    def __init__(
+        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: SGEMConfig,
+        pixels: bool = False, device: str | torch.device = "cpu",
+    ) -> None:
+        super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
+        cfg.check()
+        if isinstance(action_space, gym.spaces.Discrete):
+            self.discrete = True
+            self.act_dim = int(action_space.n)
+            self.act_start = int(action_space.start)
+            self.act_shape: tuple[int, ...] = ()
+        elif isinstance(action_space, gym.spaces.Box):
+            self.discrete = False
+            self.act_dim = math.prod(action_space.shape)
+            self.act_shape = (self.act_dim,)
+            self.act_low = torch.as_tensor(action_space.low, dtype=torch.float32, device=self.device).flatten()
+            self.act_high = torch.as_tensor(action_space.high, dtype=torch.float32, device=self.device).flatten()
+        else:
+            raise TypeError(f"SGEM supports Discrete and Box action spaces, not {action_space}")
+        self.K = cfg.delta - 1
+        shape = tuple(obs_space.shape)
+        self.obs_shape = shape
+        self.obs_dtype = torch.from_numpy(np.zeros(0, obs_space.dtype)).dtype
+        self.net = SGEMNet(shape, self.act_dim, cfg, pixels).to(self.device)
+        self.target = RandomTarget(shape, cfg, pixels).to(self.device)
+        self.optimizer = adam(self.net.parameters(), lr=cfg.lr)
+        self.gen = torch.Generator(device=self.device)
+        self.gen.manual_seed(int(torch.randint(0, 2**31 - 1, ()).item()))
+        self.env_state = self.initial_state()
+
+    def initial_state(self) -> EnvState:
+        """No context: padding slots marked as episode starts, so nothing leaks from them."""
+        N, K, l, dev = self.num_envs, self.K, self.cfg.lstm_hidden, self.device
+        act_dtype = torch.long if self.discrete else torch.float32
+        return EnvState(
+            h=torch.zeros(1, N, l, device=dev), c=torch.zeros(1, N, l, device=dev),
+            ctx_obs=torch.zeros(K, N, *self.obs_shape, dtype=self.obs_dtype, device=dev),
+            ctx_act=torch.zeros(K, N, *self.act_shape, dtype=act_dtype, device=dev),
+            ctx_start=torch.ones(K, N, device=dev),
+            ep_step=torch.zeros(N, dtype=torch.long, device=dev),
+        )
+
+    # -- pieces ---------------------------------------------------------------------------
+
+    def _actions(self, actions: torch.Tensor) -> torch.Tensor:
+        """``[T, N]`` indices from 0 (Discrete) or ``[T, N, A]`` clipped vectors (Box)."""
+        actions = actions.to(self.device)
+        if self.discrete:
+            return actions.reshape(actions.shape[:2]).long() - self.act_start
+        a = actions.reshape(*actions.shape[:2], -1).float()
+        return torch.maximum(torch.minimum(a, self.act_high), self.act_low)
+
+    def _embed_actions(self, a: torch.Tensor) -> torch.Tensor:
+        return self.net.act_embed(F.one_hot(a, self.act_dim).float() if self.discrete else a)
+
+    def _episode_index(self, starts: torch.Tensor, ep_step: torch.Tensor) -> torch.Tensor:
+        """``[T, N]`` index of each transition within its episode (0-based), capped at K."""
+        T = starts.shape[0]
+        t = torch.arange(T, device=starts.device).unsqueeze(1)
+        last = torch.where(starts > 0, t, -1).cummax(0).values  # latest start at or before t
+        return torch.where(last >= 0, t - last, ep_step.unsqueeze(0) + t).clamp(max=self.K)
+
+    def targets(self, batch: Transitions, flat_idx: torch.Tensor) -> torch.Tensor:
+        """``x = f*(successor)`` of the transitions at flat indices ``t * N + env``."""
+        with torch.no_grad():
+            return self.target(batch.gather_next(flat_idx.cpu()).to(self.device))
+
+    def _belief(self, batch: Transitions) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, EnvState]:
+        """``LSTM_o`` over the kept context and the rollout, from the kept state.
+
+        Returns ``h_o`` at sequence positions ``0 .. T-1`` of ``[context; rollout]``
+        (``[T * N, l]``), the sequence's actions (``[K + T, N, ...]``), the validity mask and
+        the state after the rollout. The prediction for transition ``t`` reads ``h_o`` at
+        position ``t`` (the observation ``K`` steps before it) and the actions at positions
+        ``t .. t + K`` (the window ``a_{k-δ..k-1}``, ending with ``a_t``). Only the first
+        ``T`` positions' observations go through the encoder and ``LSTM_o``: the last ``K``
+        become the next rollout's context and are embedded then."""
+        T, N = batch.num_steps, batch.num_envs
+        if N != self.num_envs:
+            raise ValueError(f"SGEM keeps state for {self.num_envs} environments, got a batch of {N}")
+        if batch.actions is None:
+            raise ValueError("SGEM needs the actions of the transitions")
+        K, st, dev = self.K, self.env_state, self.device
+        starts = (torch.zeros(T, N, device=dev) if batch.episode_starts is None
+                  else batch.episode_starts.to(dev).float())
+        seq_obs = torch.cat([st.ctx_obs, batch.obs.to(dev)])
+        seq_act = torch.cat([st.ctx_act, self._actions(batch.actions)])
+        seq_start = torch.cat([st.ctx_start, starts])
+        j = self._episode_index(starts, st.ep_step)
+        emb = self.net.obs_embed(seq_obs[:T].reshape(T * N, *self.obs_shape)).view(T, N, -1)
+        h_o, (h, c) = self.net.lstm_o(emb, seq_start[:T], (st.h, st.c))
+        new_state = EnvState(
+            h=h.detach(), c=c.detach(), ctx_obs=seq_obs[T:], ctx_act=seq_act[T:],
+            ctx_start=seq_start[T:], ep_step=(j[-1] + 1).clamp(max=K),
+        )
+        return h_o.flatten(0, 1), seq_act, j >= K, new_state
+
+    def _latent(self, h_o: torch.Tensor, seq_act: torch.Tensor, idx: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``μ, σ`` of the transitions at flat indices ``idx``: ``LSTM_a`` runs over their
+        windows of δ actions at once, each from a zero state."""
+        T = seq_act.shape[0] - self.K
+        a_emb = self._embed_actions(seq_act)  # [K + T, N, E]
+        windows = torch.stack([a_emb[k:k + T] for k in range(self.K + 1)])  # [δ, T, N, E]
+        _, (h_a, _) = self.net.lstm_a(windows.flatten(1, 2)[:, idx])
+        return self.net.latent(h_o[idx], h_a[0])
+
+    def _pass(self, batch: Transitions, sample: bool, x: torch.Tensor | None = None) -> Pass:
+        """Bonuses (and, with ``sample``, the loss) of the rollout's valid transitions."""
+        T, N = batch.num_steps, batch.num_envs
+        h_o, seq_act, valid, new_state = self._belief(batch)
+        idx = torch.nonzero(valid.flatten()).flatten()  # flat t * N + env
+        bonus = torch.zeros(T * N, device=self.device)
+        if len(idx) == 0:
+            return Pass(bonus.view(T, N), valid.float(), None, None, None, new_state, x)
+        mu, sigma = self._latent(h_o, seq_act, idx)
+        if x is None:
+            x = self.targets(batch, idx)
+        # g(μ) on its own (not batched with g(z)), so that score's bonus is compute's bit for bit
+        bonus[idx] = 0.5 * self.cfg.eta * (self.net.decoder(mu).detach() - x).pow(2).sum(-1)
+        if not sample:
+            return Pass(bonus.view(T, N), valid.float(), None, None, None, new_state, x)
+        z = mu + sigma * torch.randn(mu.shape, generator=self.gen, device=self.device)
+        x_z = self.net.decoder(z)
+        recon = 0.5 * (x_z - x).pow(2).sum(-1).mean()
+        kl = kl_standard_normal(mu, sigma).mean()
+        return Pass(bonus.view(T, N), valid.float(), recon + self.cfg.beta * kl, recon, kl,
+                    new_state, x)
+
+    def predict(self, batch: Transitions) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``x̂ = g(μ)`` and ``x = f*(successor)`` for every transition (``[T, N, D]``; where
+        the mask is 0 they are computed from padding or another episode and mean nothing),
+        and the mask, from the model and state as they are. For tests and analysis."""
+        T, N = batch.num_steps, batch.num_envs
+        with torch.no_grad():
+            h_o, seq_act, valid, _ = self._belief(batch)
+            mu, _ = self._latent(h_o, seq_act, torch.arange(T * N, device=self.device))
+            x_hat = self.net.decoder(mu).view(T, N, -1)
+            x = self.targets(batch, torch.arange(T * N)).view(T, N, -1)
+        return x_hat, x, valid.float()
+
+    def _step(self, loss: torch.Tensor) -> None:
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.cfg.max_grad_norm is not None:
+            nn.utils.clip_grad_norm_(self.net.parameters(), self.cfg.max_grad_norm)
+        self.optimizer.step()
+
+    def _train(self, batch: Transitions, first: Pass) -> dict[str, float]:
+        """Step on ``first`` (epoch 1's pass), run the other epochs from the same kept state,
+        then keep the state after the rollout, as the model before this update saw it."""
+        passes = [first]
+        if first.loss is not None:
+            self._step(first.loss)
+            for _ in range(self.cfg.epochs - 1):  # f* is fixed: its x serve every epoch
+                p = self._pass(batch, sample=True, x=first.x)
+                self._step(p.loss)
+                passes.append(p)
+        self.env_state = first.state
+        if first.loss is None:
+            return {}
+        return {
+            "sgem/loss": float(torch.stack([p.loss.detach() for p in passes]).mean()),
+            "sgem/recon": float(torch.stack([p.recon.detach() for p in passes]).mean()),
+            "sgem/kl": float(torch.stack([p.kl.detach() for p in passes]).mean()),
+        }
+
+    # -- the interface --------------------------------------------------------------------
+
+    def compute(self, batch: Transitions) -> Bonus:
+        """The bonuses of the rollout from the kept state; changes nothing (``update`` moves
+        the state on)."""
+        with torch.no_grad():
+            p = self._pass(batch, sample=False)
+        return Bonus(p.bonus.to(batch.obs.device), p.valid.to(batch.obs.device))
+
+    def update(self, batch: Transitions) -> dict[str, float]:
+        return self._train(batch, self._pass(batch, sample=True))
+
+    def score(self, batch: Transitions) -> tuple[Bonus, dict[str, float]]:
+        """``compute`` then ``update``, sharing the first forward pass: its bonus (from μ)
+        is what ``compute`` gives, since the model has not been stepped yet (up to rounding:
+        torch's LSTM runs another kernel under ``no_grad``)."""
+        first = self._pass(batch, sample=True)
+        bonus = Bonus(first.bonus.to(batch.obs.device), first.valid.to(batch.obs.device))
+        return bonus, self._train(batch, first)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "net": self.net.state_dict(),
+            "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "generator": self.gen.get_state(),
+            "env_state": {k: v.detach().cpu().clone() for k, v in self.env_state._asdict().items()},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.net.load_state_dict(state["net"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.gen.set_state(state["generator"])
+        self.env_state = EnvState(**{k: v.to(self.device) for k, v in state["env_state"].items()})
