@@ -107,6 +107,9 @@ DOOM_METHODS: dict[str, dict[str, Any]] = {
                                   "forward_trains_encoder": True}}},
     # Burda et al.'s RND as the spine has it (ext 2, int 1, bonus scaled by its running std).
     "rnd": {"intrinsic": {"method": "rnd"}},
+    # SGEM with the paper's delta = 6 for ViZDoom; its bonus is scaled and mixed as RND's is,
+    # since it predicts an RND target (the paper gives no scale; eta cancels in the scaling).
+    "sgem": {"intrinsic": {"method": "sgem", "sgem": {"delta": 6}}},
 }
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -194,6 +197,7 @@ DESCRIPTIONS = {
     "vizdoom-a2c": "LSTM-A2C on vizdoom:MyWayHome-Sparse (set env.id for Dense or VerySparse)",
     "vizdoom-icm": "LSTM-A2C + ICM, Pathak et al.'s ViZDoom settings, on MyWayHome-Sparse",
     "vizdoom-rnd": "LSTM-A2C + RND on MyWayHome-Sparse",
+    "vizdoom-sgem": "LSTM-A2C + SGEM (delta 6) on MyWayHome-Sparse",
 }
 
 

@@ -39,8 +39,9 @@ from torch import nn
 
 from explab.core.optim import adam
 from explab.core.rollout import Transitions
-from explab.intrinsic.base import IntrinsicReward
-from explab.nets import layer_init, mlp
+from explab.intrinsic.base import Bonus, IntrinsicReward
+from explab.nets import mlp
+from explab.nets.encoders import UniverseConv
 
 CHUNK = 1024  # transitions per forward pass when scoring a whole rollout
 
@@ -66,24 +67,9 @@ class ICMConfig:
     forward_trains_encoder: bool = False
 
 
-class PixelEncoder(nn.Module):
-    """Pathak's "universe head": four 3x3 stride-2 convs of 32 filters with ELUs, flattened."""
-
-    def __init__(self, shape: tuple[int, ...]) -> None:
-        super().__init__()
-        h, w, c = shape
-        layers: list[nn.Module] = []
-        for i in range(4):
-            layers += [
-                layer_init(nn.Conv2d(c if i == 0 else 32, 32, 3, stride=2, padding=1)),
-                nn.ELU(),
-            ]
-        self.conv = nn.Sequential(*layers, nn.Flatten())
-        with torch.no_grad():
-            self.out_dim = int(self.conv(torch.zeros(1, c, h, w)).shape[1])
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.conv(obs.float().permute(0, 3, 1, 2) / 255.0)
+#: Pathak's "universe head": four 3x3 stride-2 convs of 32 filters with ELUs, flattened (the
+#: policy's ``model.encoder=universe`` uses the same stack)
+PixelEncoder = UniverseConv
 
 
 class VectorEncoder(nn.Module):
@@ -169,7 +155,11 @@ class ICM(IntrinsicReward):
         """Per-sample inverse and forward losses, ``[B]`` each."""
         B = obs.shape[0]
         phi = self.net.encoder(torch.cat([obs, next_obs]).to(self.device))
-        phi_s, phi_next = phi[:B], phi[B:]
+        return self._heads(phi[:B], phi[B:], actions)
+
+    def _heads(
+        self, phi_s: torch.Tensor, phi_next: torch.Tensor, actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         a = self._actions(actions)
         pred_a = self.net.inverse(torch.cat([phi_s, phi_next], dim=1))
         if self.discrete:
@@ -203,6 +193,45 @@ class ICM(IntrinsicReward):
         bonus = torch.cat([self.bonus(*self._gather(batch, idx)) for idx in chunks])
         return bonus.view(batch.num_steps, batch.num_envs).to(batch.obs.device)
 
+    def score(self, batch: Transitions) -> tuple[Bonus, dict[str, float]]:
+        """With one pass over the whole rollout (``epochs`` = ``num_minibatches`` = 1, as on
+        ViZDoom), the bonus and the update share one forward pass, and each of the rollout's
+        ``T + 1`` frames (and each episode's final one) is encoded once instead of once as
+        ``s`` and once as ``s'``: a third of the convolutions of compute-then-update, with
+        the same bonus (the model before its step) and the same step, up to rounding."""
+        cfg = self.cfg
+        if cfg.epochs != 1 or cfg.num_minibatches != 1 or batch.successors is None:
+            return super().score(batch)
+        if batch.actions is None:
+            raise ValueError("ICM needs the actions of the transitions")
+        T, N = batch.num_steps, batch.num_envs
+        frames = torch.cat([batch.obs, batch.successors[-1:]]).to(self.device)
+        phi = self.net.encoder(frames.reshape(-1, *frames.shape[2:])).view(T + 1, N, -1)
+        phi_s, phi_next = phi[:T].reshape(T * N, -1), phi[1:].reshape(T * N, -1)
+        if batch.finals:
+            idx = torch.tensor([t * N + i for t, i in batch.finals], device=self.device)
+            phi_f = self.net.encoder(torch.stack(list(batch.finals.values())).to(self.device))
+            phi_next = phi_next.index_copy(0, idx, phi_f)
+        actions = batch.actions.reshape(T * N, *batch.actions.shape[2:])
+        inv, fwd = self._heads(phi_s, phi_next, actions)
+        bonus = (cfg.eta * fwd.detach()).view(T, N).to(batch.obs.device)
+        metrics = self._step(inv.mean(), fwd.mean())
+        return Bonus(bonus), {"icm/inverse_loss": metrics[0], "icm/forward_loss": metrics[1]}
+
+    def _step(self, inv: torch.Tensor, fwd: torch.Tensor) -> tuple[float, float]:
+        # A head whose weight is zero gets no gradient at all (rather than a zero one), so
+        # Adam leaves its parameters exactly as they are.
+        terms = []
+        if self.cfg.beta < 1:
+            terms.append((1 - self.cfg.beta) * inv)
+        if self.cfg.beta > 0:
+            terms.append(self.cfg.beta * fwd)
+        loss = torch.stack(terms).sum()
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        return float(inv.detach()), float(fwd.detach())
+
     def update(self, batch: Transitions) -> dict[str, float]:
         cfg = self.cfg
         B = len(batch)
@@ -211,24 +240,10 @@ class ICM(IntrinsicReward):
             order = torch.from_numpy(self.rng.permutation(B))
             for idx in torch.chunk(order, cfg.num_minibatches):
                 inv, fwd = self._losses(*self._gather(batch, idx))
-                inv, fwd = inv.mean(), fwd.mean()
-                # A head whose weight is zero gets no gradient at all (rather than a zero one),
-                # so Adam leaves its parameters exactly as they are.
-                terms = []
-                if cfg.beta < 1:
-                    terms.append((1 - cfg.beta) * inv)
-                if cfg.beta > 0:
-                    terms.append(cfg.beta * fwd)
-                loss = torch.stack(terms).sum()
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                self.optimizer.step()
-                inv_losses.append(inv.detach())
-                fwd_losses.append(fwd.detach())
-        return {
-            "icm/inverse_loss": float(torch.stack(inv_losses).mean()),
-            "icm/forward_loss": float(torch.stack(fwd_losses).mean()),
-        }
+                i, f = self._step(inv.mean(), fwd.mean())
+                inv_losses.append(i)
+                fwd_losses.append(f)
+        return {"icm/inverse_loss": float(np.mean(inv_losses)), "icm/forward_loss": float(np.mean(fwd_losses))}
 
     def state_dict(self) -> dict[str, Any]:
         return {
