@@ -29,7 +29,11 @@ LEARNER_CASES = {
 
 def _method_overrides(method: str) -> tuple[str, ...]:
     small = {"rnd": ("intrinsic.rnd.hidden=[32]", "intrinsic.rnd.embed_dim=8"),
-             "icm": ("intrinsic.icm.hidden=[32]", "intrinsic.icm.feature_dim=16", "intrinsic.icm.encoder_hidden=[32]")}
+             "icm": ("intrinsic.icm.hidden=[32]", "intrinsic.icm.feature_dim=16", "intrinsic.icm.encoder_hidden=[32]"),
+             "ec": ("intrinsic.ec.embed_dim=8", "intrinsic.ec.hidden=[16]", "intrinsic.ec.comparator_hidden=[16]",
+                    "intrinsic.ec.capacity=8", "intrinsic.ec.k=1", "intrinsic.ec.gamma=2", "intrinsic.ec.segment_len=16",
+                    "intrinsic.ec.pair_buffer=64", "intrinsic.ec.batch_size=8", "intrinsic.ec.pretrain_steps=32",
+                    "intrinsic.ec.pretrain_counts=false", "intrinsic.ec.online=true")}
     return (f"intrinsic.method={method}", *small.get(method, ()))
 
 

@@ -32,6 +32,7 @@ def make_intrinsic(
     return cls(obs_space, action_space, num_envs, section, pixels=pixels, device=device)
 
 
+from explab.intrinsic.ec import EC  # noqa: F401  (registers "ec")
 from explab.intrinsic.icm import ICM
 from explab.intrinsic.rnd import RND
 

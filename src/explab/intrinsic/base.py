@@ -9,7 +9,11 @@ computed by a model that is never trained.
 What a method may declare:
 
 - ``config_class``: a dataclass, its config section ``intrinsic.<name>.``;
-- ``needs_warmup``: feed it random-action observations first (:meth:`warmup`);
+- ``needs_warmup``: feed it random-action observations first (:meth:`warmup_rollout`,
+  which by default hands them to :meth:`warmup` flattened); how many steps per env it wants
+  (:meth:`warmup_steps_per_env`, else ``intrinsic.warmup_steps``) and whether they count as
+  training steps (``warmup_counts``: Episodic Curiosity's pre-training does, a normaliser's
+  warm-up does not);
 - ``episodic``: its return stream is episodic, so its GAE is cut at episode ends (Episodic
   Curiosity's is; RND's is not);
 - a validity mask: ``compute`` may return a :class:`Bonus` whose ``valid`` is 0 where there
@@ -43,6 +47,10 @@ class IntrinsicReward(ABC):
     name: ClassVar[str] = "base"
     config_class: ClassVar[type | None] = None
     needs_warmup: ClassVar[bool] = False
+    # True: the warm-up's agent steps count toward the run's steps (global_step), so the
+    # method's curves are shifted by them (EC's pre-training). A method may set either per
+    # instance (a property) when its settings decide.
+    warmup_counts: ClassVar[bool] = False
     episodic: ClassVar[bool] = False
     description: ClassVar[str] = ""
 
@@ -60,6 +68,20 @@ class IntrinsicReward(ABC):
 
     def warmup(self, obs: torch.Tensor) -> None:
         """Observe ``[B, ...]`` observations before training (e.g. for normalisers)."""
+
+    def warmup_rollout(self, obs: torch.Tensor, episode_starts: torch.Tensor) -> None:
+        """Observe one chunk of random-action steps, ``[T, N, ...]``, before training.
+
+        ``obs[t]`` is the observation after step ``t``; ``episode_starts[t]`` is 1 where it
+        opens an episode (the step before ended one). Methods that need trajectories (pairs of
+        steps from one episode) override this; the default flattens to :meth:`warmup`.
+        """
+        self.warmup(obs.reshape(-1, *obs.shape[2:]))
+
+    def warmup_steps_per_env(self, num_envs: int) -> int | None:
+        """Random-action steps per environment this method wants; None: the trainer's
+        ``intrinsic.warmup_steps``."""
+        return None
 
     @abstractmethod
     def compute(self, batch: Transitions) -> torch.Tensor | Bonus:

@@ -90,7 +90,12 @@ class Trainer:
             action_shape=act_shape, action_dtype=act_dtype,
         )
         self.steps_per_update = N * self.learner.num_steps
-        self.num_updates = max(1, cfg.total_steps // self.steps_per_update)
+        self.warmup_per_env = self._warmup_per_env()
+        # A warm-up that counts (EC's pre-training) spends part of the run's steps budget.
+        self.warmup_counted = (
+            self.warmup_per_env * N if self.warmup_per_env and self.intrinsic.warmup_counts else 0
+        )
+        self.num_updates = max(1, (cfg.total_steps - self.warmup_counted) // self.steps_per_update)
         self.evaluator = Evaluator(cfg, cfg.eval.num_envs, seed=cfg.seed + 100_000)
 
         obs, info = self.envs.reset(seed=cfg.seed)
@@ -126,20 +131,38 @@ class Trainer:
             fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} step {self.global_step}: {text}\n")
 
     # ----------------------------------------------------------------------------- rollout
+    def _warmup_per_env(self, wanted_only: bool = True) -> int:
+        """Random-action steps per env of the warm-up: the method's own number, else
+        ``intrinsic.warmup_steps``; 0 (with ``wanted_only``) for a method that wants none."""
+        if self.intrinsic is None or (wanted_only and not self.intrinsic.needs_warmup):
+            return 0
+        wanted = self.intrinsic.warmup_steps_per_env(self.num_envs)
+        return int(self.cfg.intrinsic.warmup_steps) if wanted is None else int(wanted)
+
     def warmup(self) -> None:
-        """Random-action steps that initialise the bonus model's observation normaliser
-        (Burda et al.'s M steps). They train nothing and count no training steps."""
-        steps = int(self.cfg.intrinsic.warmup_steps)
+        """Random-action steps for the bonus model before training: Burda et al.'s M steps
+        that initialise RND's observation normaliser (they count no training steps), or EC's
+        R-network pre-training (they do, where the method says ``warmup_counts``: then they
+        are added to ``global_step``, as the EC paper shifts its curves by them)."""
+        steps = self._warmup_per_env(wanted_only=False)
+        counts = bool(self.intrinsic is not None and self.intrinsic.warmup_counts)
+        if counts and self.warmup_counted >= self.cfg.total_steps:
+            self.note(f"the warm-up's {self.warmup_counted} counted steps are not below total_steps="
+                      f"{self.cfg.total_steps}: one update follows it")
         rng = np.random.default_rng(self.cfg.seed + 1)
-        chunk = []
+        chunk: list[torch.Tensor] = []
+        starts: list[torch.Tensor] = []
         for t in range(steps):
             obs, _, term, trunc, _ = self.envs.step(random_actions(self.action_space, rng, self.num_envs))
-            chunk.append(torch.from_numpy(obs))
-            if len(chunk) == self.learner.num_steps or t == steps - 1:
-                self.intrinsic.warmup(torch.cat(chunk))
-                chunk = []
             self.obs = torch.from_numpy(obs)
             self.starts = torch.from_numpy((term | trunc).astype(np.float32))
+            chunk.append(self.obs)
+            starts.append(self.starts)
+            if counts:
+                self.global_step += self.num_envs
+            if len(chunk) == self.learner.num_steps or t == steps - 1:
+                self.intrinsic.warmup_rollout(torch.stack(chunk), torch.stack(starts))
+                chunk, starts = [], []
         self.episodes.reset()
         self.warmed_up = True
 
@@ -251,7 +274,8 @@ class Trainer:
         if cfg.progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=self.num_updates * self.steps_per_update, initial=self.global_step,
+            bar = tqdm(total=self.warmup_counted + self.num_updates * self.steps_per_update,
+                       initial=self.global_step,
                        unit="step", unit_scale=True, desc=cfg.name, dynamic_ncols=True,
                        position=bar_position)
         interrupted = False

@@ -1,0 +1,526 @@
+"""Episodic Curiosity through reachability (Savinov et al. 2019).
+
+An R-network, an embedding network ``E`` and a comparator ``C``, estimates the probability
+that two observations are within ``k`` steps of each other. Each environment keeps an
+episodic memory of embeddings, emptied at every episode start. A new observation's
+similarities to the memory are aggregated by a percentile, ``C(M, e)``, and its bonus is
+``b = alpha * (beta - C(M, e))``; if ``b > novelty_threshold`` it is added to the memory (a
+random entry is replaced once the memory is full). The bonus of transition ``t`` is that of
+its successor observation, as RND's and ICM's are. The bonus is episodic (the intrinsic GAE
+is cut at episode ends).
+
+The R-network learns from pairs of one episode's observations: positives at most ``k`` steps
+apart, negatives more than ``gamma * k`` apart, as many of each, with a cross-entropy loss.
+It is pre-trained on random-policy steps before training (``pretrain_steps``, in all envs
+together; the reference's VizDoom runs use 0.6M) and/or trained online on the agent's own
+rollouts (``online``, the reference's "ECO"). The paper's pre-training "frames" are agent
+steps here (one env step, however many frames the env repeats an action for). With
+``pretrain_counts`` (the default) these steps count toward the run's ``total_steps`` and its
+``global_step``, so EC's curves are shifted by them, as the paper shifts its curves.
+
+The memory holds embeddings, not observations: re-embedding 200 entries per env whenever
+``E`` changes would cost more than the bonus itself. With online training an entry is
+therefore from the ``E`` of the rollout that added it (at most one episode old); after
+pre-training alone ``E`` is frozen and every entry is current.
+
+Constants taken from google-research/episodic-curiosity:
+
+* capacity 200, 90th-percentile aggregation, random replacement: ``scripts/launcher_script.py``
+  (``EpisodicMemory.capacity``, ``similarity_to_memory.similarity_aggregation``,
+  ``EpisodicMemory.replacement``) and ``episodic_memory.py`` (``np.percentile(..., 90)``);
+* ``beta = 0.5`` and the novelty rule: ``curiosity_env_wrapper.py`` (bonus ``0.5 - s``, add when
+  ``s < similarity_threshold = 0.5``, i.e. ``b > 0``: ``novelty_threshold = 0``); the memory of
+  a new episode starts with its first observation;
+* ``k = 5`` and ``gamma = 5``: ``constants.py`` (``MAX_ACTION_DISTANCE``,
+  ``NEGATIVE_SAMPLE_MULTIPLIER``), negatives outside ``[i - gamma k, i + gamma k]``
+  (``r_network_training.py``, ``generate_negative_example``); pairs in random order;
+* Adam at ``lr = 1e-4``, batches of 64: ``constants.py`` (``ADAM_PARAMS``, ``BATCH_SIZE``);
+  10 epochs of online training: ``launcher_script.py`` (``RNetworkTrainer.num_epochs``).
+
+Differences from the reference, and why:
+
+* ``E`` is a small conv stack for 42 x 42 inputs (ICM's four 3 x 3 stride-2 convs of 32 with
+  ELUs, then a linear layer to ``embed_dim``) or an MLP for vectors, not a ResNet-18 on
+  120 x 160 x 3 frames with 512-d embeddings; ``embed_dim`` is 64 by default.
+* ``C`` is an MLP on ``[e_query, e_memory]`` (``comparator_hidden``, ReLU) with one logit,
+  not four 512-unit layers with batch norm and a two-way softmax: a sigmoid of one logit is
+  the same family as a two-way softmax, and batch norm's batch statistics would make the
+  memory's scores depend on which entries are scored together. Its first layer is applied to
+  the query and to the memory entries separately and summed, which is the same function, so
+  that one rollout step scores all ``N x capacity`` pairs for the price of the later layers.
+* ``alpha`` defaults to 1: the reference's DMLab value (0.030) only rescales the bonus, and the
+  trainer divides the bonus by the running std of its discounted return anyway.
+* The reference's bonus is 0 on the step that ends an episode (its successor there is the
+  next episode's first observation); here that step is scored with its true final
+  observation against the ending episode's memory.
+* Pairs are sampled per stretch of one env's episode (``segment_len`` steps at most, so that
+  a long episode is cut into stretches rather than held whole), about ``pairs_per_step`` per
+  step, balanced within each stretch, into a bounded reservoir (``pair_buffer``) from which
+  the R-network trains ``epochs`` times per pair on average, chunk by chunk, rather than on a
+  stored dataset of the whole pre-training (0.6M 42 x 42 frames are about 1 GB). Online, it
+  learns from each rollout's observations in the same way rather than every 60k steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from explab.core.optim import adam
+from explab.core.rollout import Transitions
+from explab.errors import ConfigError
+from explab.intrinsic.base import IntrinsicReward
+from explab.intrinsic.icm import PixelEncoder
+from explab.nets import layer_init, mlp
+from explab.registry import METHODS
+
+CHUNK = 1024  # observations per forward pass when embedding a whole rollout
+REPLACEMENTS = ("random", "fifo")
+
+
+@dataclass
+class ECConfig:
+    """The ``intrinsic.ec.`` section."""
+
+    embed_dim: int = 64
+    # Hidden layers of the MLP embedding (non-pixel observations only).
+    hidden: list[int] = field(default_factory=lambda: [256])
+    # Hidden layers of the comparator on [e_query, e_memory]; at least one.
+    comparator_hidden: list[int] = field(default_factory=lambda: [128, 128])
+    capacity: int = 200
+    percentile: float = 90.0
+    # bonus = alpha * (beta - C(M, e)); an embedding joins the memory if bonus > threshold.
+    alpha: float = 1.0
+    beta: float = 0.5
+    novelty_threshold: float = 0.0
+    # Which entry a full memory gives up: "random" (the reference's) or "fifo" (the oldest).
+    replacement: str = "random"
+    # Positives at most k steps apart, negatives more than gamma * k apart.
+    k: int = 5
+    gamma: float = 5.0
+    # Random-policy agent steps (all envs together) to pre-train the R-network on; 0: none.
+    pretrain_steps: int = 600_000
+    # Whether they count toward total_steps / global_step (the paper's shifted curves).
+    pretrain_counts: bool = True
+    # Train the R-network on the agent's rollouts too (the reference's online variant).
+    online: bool = False
+    lr: float = 1e-4
+    batch_size: int = 64
+    # Gradient steps per new pair, in units of pair_buffer passes: each pair is seen about
+    # this many times while the reservoir is not full.
+    epochs: float = 10.0
+    # Training pairs drawn per stored step (the reference's v2 sampling makes about 1 per 4).
+    pairs_per_step: float = 0.25
+    # Longest stretch of one episode kept to draw pairs from (a longer one is cut).
+    segment_len: int = 500
+    # Pairs kept (a uniform reservoir of all pairs drawn so far) to draw minibatches from.
+    pair_buffer: int = 10_000
+
+    def check(self, cfg: Any = None) -> None:
+        from explab.config import check_positive
+
+        check_positive({"intrinsic.ec.capacity": self.capacity, "intrinsic.ec.embed_dim": self.embed_dim,
+                        "intrinsic.ec.k": self.k, "intrinsic.ec.batch_size": self.batch_size,
+                        "intrinsic.ec.epochs": self.epochs, "intrinsic.ec.pairs_per_step": self.pairs_per_step,
+                        "intrinsic.ec.pair_buffer": self.pair_buffer})
+
+        def bad(key: str, why: str) -> ConfigError:
+            return ConfigError(f"config key 'intrinsic.ec.{key}' {why}")
+
+        if not 0.0 <= self.percentile <= 100.0:
+            raise bad("percentile", f"must lie in [0, 100], got {self.percentile}")
+        if self.replacement not in REPLACEMENTS:
+            raise bad("replacement", f"must be one of {', '.join(REPLACEMENTS)}, got '{self.replacement}'")
+        if not self.comparator_hidden or min(self.comparator_hidden) < 1:
+            raise bad("comparator_hidden", f"needs at least one positive layer size, got {self.comparator_hidden}")
+        if self.hidden and min(self.hidden) < 1:
+            raise bad("hidden", f"layer sizes must be positive, got {self.hidden}")
+        if self.gamma < 1.0:
+            raise bad("gamma", f"must be >= 1 (negatives farther than the positives), got {self.gamma}")
+        if self.pretrain_steps < 0:
+            raise bad("pretrain_steps", f"must be >= 0, got {self.pretrain_steps}")
+        if self.pretrain_steps == 0 and not self.online:
+            raise bad("pretrain_steps", "is 0 and intrinsic.ec.online is false: the R-network would never train")
+        if self.pairs_per_step > 1.0:
+            raise bad("pairs_per_step", f"must lie in (0, 1], got {self.pairs_per_step}")
+        if self.lr < 0:
+            raise bad("lr", f"must be >= 0, got {self.lr}")
+        if self.segment_len < negative_gap(self.k, self.gamma) + 2:
+            raise bad("segment_len", f"must be at least gamma * k + 2 = {negative_gap(self.k, self.gamma) + 2} "
+                      f"to hold a negative pair, got {self.segment_len}")
+        if self.pair_buffer < self.batch_size:
+            raise bad("pair_buffer", f"must hold a batch (batch_size={self.batch_size}), got {self.pair_buffer}")
+
+
+def negative_gap(k: int, gamma: float) -> int:
+    """Negatives are more than ``gamma * k`` steps apart: at least ``gap + 1``."""
+    return math.floor(gamma * k)
+
+
+# ----------------------------------------------------------------------------- pairs
+def sample_pairs(
+    length: int, k: int, gamma: float, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` positive and ``n`` negative index pairs within one stretch of ``length`` steps
+    of a single episode, in random order: positives ``1..k`` steps apart, negatives more than
+    ``gamma * k``. None at all where the stretch cannot hold a negative, so that every batch
+    stays balanced. Returns ``(i, j, label)``."""
+    gap = negative_gap(k, gamma)
+    if n <= 0 or length < gap + 2:
+        empty = np.zeros(0, np.int64)
+        return empty, empty, np.zeros(0, np.float32)
+    # Positives: an anchor with a successor, then a distance within k that stays inside.
+    pi = rng.integers(0, length - 1, n)
+    reach = np.minimum(k, length - 1 - pi)
+    pj = pi + 1 + np.floor(rng.random(n) * reach).astype(np.int64)
+    # Negatives: an anchor with a partner farther than gap, then a partner uniformly.
+    anchors = np.arange(length)
+    left = np.maximum(0, anchors - gap)  # partners 0 .. i - gap - 1
+    right = np.maximum(0, length - 1 - anchors - gap)  # partners i + gap + 1 .. length - 1
+    valid = anchors[left + right > 0]
+    ni = valid[rng.integers(0, len(valid), n)]
+    u = np.floor(rng.random(n) * (left[ni] + right[ni])).astype(np.int64)
+    nj = np.where(u < left[ni], u, ni + gap + 1 + (u - left[ni]))
+    i, j = np.concatenate([pi, ni]), np.concatenate([pj, nj])
+    swap = rng.random(2 * n) < 0.5
+    i, j = np.where(swap, j, i), np.where(swap, i, j)
+    labels = np.concatenate([np.ones(n, np.float32), np.zeros(n, np.float32)])
+    return i, j, labels
+
+
+class PairReservoir:
+    """Per-env stretches of the current episode, cut into balanced pairs as they close, kept
+    in a bounded uniform reservoir of pairs (Vitter's algorithm R) that minibatches come from.
+
+    A stretch closes at an episode start (so no pair spans two episodes) or when it reaches
+    ``segment_len`` steps. Everything is saved in ``state_dict`` for an exact resume.
+    """
+
+    def __init__(self, num_envs: int, shape: tuple[int, ...], dtype: torch.dtype, cfg: ECConfig,
+                 rng: np.random.Generator) -> None:
+        self.cfg, self.rng, self.shape = cfg, rng, shape
+        self.segments = torch.zeros((num_envs, cfg.segment_len, *shape), dtype=dtype)
+        self.lengths = np.zeros(num_envs, np.int64)
+        self.x1 = torch.zeros((cfg.pair_buffer, *shape), dtype=dtype)
+        self.x2 = torch.zeros((cfg.pair_buffer, *shape), dtype=dtype)
+        self.labels = torch.zeros(cfg.pair_buffer)
+        self.size = 0
+        self.seen = 0  # pairs ever offered to the reservoir
+
+    def push(self, obs: torch.Tensor, starts: torch.Tensor | None) -> int:
+        """Append ``[T, N, ...]`` observations; returns the number of pairs drawn."""
+        T, N = obs.shape[:2]
+        st = np.zeros((T, N), bool) if starts is None else starts.cpu().numpy() > 0
+        obs = obs.cpu()
+        new = 0
+        for n in range(N):
+            t = 0
+            cuts = list(np.flatnonzero(st[:, n])) + [T]
+            for cut in cuts:
+                while t < cut:  # steps t .. cut - 1 continue the current stretch
+                    room = self.cfg.segment_len - self.lengths[n]
+                    take = min(room, cut - t)
+                    self.segments[n, self.lengths[n]:self.lengths[n] + take] = obs[t:t + take, n]
+                    self.lengths[n] += take
+                    t += take
+                    if self.lengths[n] == self.cfg.segment_len:
+                        new += self.close(n)
+                if cut < T:  # obs[cut] opens an episode
+                    new += self.close(n)
+        return new
+
+    def close(self, n: int) -> int:
+        """Draw pairs from env ``n``'s stretch and start an empty one."""
+        length = int(self.lengths[n])
+        self.lengths[n] = 0
+        count = math.floor(length * self.cfg.pairs_per_step / 2 + self.rng.random())
+        i, j, y = sample_pairs(length, self.cfg.k, self.cfg.gamma, count, self.rng)
+        seg = self.segments[n]
+        for a, b, label in zip(i.tolist(), j.tolist(), y.tolist()):
+            if self.size < self.cfg.pair_buffer:
+                slot = self.size
+                self.size += 1
+            else:
+                slot = int(self.rng.integers(0, self.seen + 1))
+            self.seen += 1
+            if slot < self.cfg.pair_buffer:
+                self.x1[slot], self.x2[slot], self.labels[slot] = seg[a], seg[b], label
+        return len(y)
+
+    def close_all(self) -> int:
+        return sum(self.close(n) for n in range(len(self.lengths)) if self.lengths[n] > 0)
+
+    def sample(self, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        idx = torch.from_numpy(self.rng.integers(0, self.size, batch))
+        return self.x1[idx], self.x2[idx], self.labels[idx]
+
+    def state_dict(self) -> dict[str, Any]:
+        s = self.size
+        return {"segments": self.segments.clone(), "lengths": self.lengths.copy(),
+                "x1": self.x1[:s].clone(), "x2": self.x2[:s].clone(), "labels": self.labels[:s].clone(),
+                "size": s, "seen": self.seen}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        s = state["size"]
+        self.segments.copy_(state["segments"])
+        self.lengths[:] = state["lengths"]
+        self.x1[:s], self.x2[:s], self.labels[:s] = state["x1"], state["x2"], state["labels"]
+        self.size, self.seen = s, state["seen"]
+
+
+# ----------------------------------------------------------------------------- networks
+class Embedding(nn.Module):
+    """``E``: a small conv stack for pixels (HWC uint8), an MLP for anything else."""
+
+    def __init__(self, shape: tuple[int, ...], cfg: ECConfig, pixels: bool) -> None:
+        super().__init__()
+        if pixels:
+            conv = PixelEncoder(shape)
+            self.net: nn.Module = nn.Sequential(conv, layer_init(nn.Linear(conv.out_dim, cfg.embed_dim), gain=1.0))
+        else:
+            self.net = nn.Sequential(nn.Flatten(), mlp(math.prod(shape), cfg.hidden, cfg.embed_dim, act=nn.ELU))
+        self.pixels = pixels
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs if self.pixels else obs.float())
+
+
+class Comparator(nn.Module):
+    """``C([e_query, e_memory])`` -> logit that the two are within k steps.
+
+    The first layer ``W [q, m] + b`` is kept as two halves so that memory entries can be
+    projected once (:meth:`project_memory`) and each query once (:meth:`project_query`).
+    """
+
+    def __init__(self, embed_dim: int, hidden: list[int]) -> None:
+        super().__init__()
+        self.query = layer_init(nn.Linear(embed_dim, hidden[0]))
+        self.memory = nn.Linear(embed_dim, hidden[0], bias=False)  # the query half has the bias
+        nn.init.orthogonal_(self.memory.weight, math.sqrt(2))
+        self.rest = nn.Sequential(nn.ReLU(), mlp(hidden[0], hidden[1:], 1))
+
+    def project_query(self, e: torch.Tensor) -> torch.Tensor:
+        return self.query(e)
+
+    def project_memory(self, m: torch.Tensor) -> torch.Tensor:
+        return self.memory(m)
+
+    def head(self, h: torch.Tensor) -> torch.Tensor:
+        """Logits from summed first-layer projections ``[..., hidden[0]]``."""
+        return self.rest(h).squeeze(-1)
+
+    def forward(self, e_query: torch.Tensor, e_memory: torch.Tensor) -> torch.Tensor:
+        return self.head(self.project_query(e_query) + self.project_memory(e_memory))
+
+
+def masked_percentile(values: torch.Tensor, sizes: torch.Tensor, q: float) -> torch.Tensor:
+    """Row-wise ``np.percentile(values[r, :sizes[r]], q)`` (linear interpolation) for
+    ``[R, C]`` values whose first ``sizes[r] >= 1`` entries are valid."""
+    C = values.shape[1]
+    cols = torch.arange(C, device=values.device)
+    filled = values.masked_fill(cols >= sizes.unsqueeze(1), math.inf)
+    ordered = filled.sort(dim=1).values
+    pos = (q / 100.0) * (sizes - 1).to(values.dtype)
+    lo = pos.floor().long()
+    hi = torch.minimum(lo + 1, sizes - 1)
+    v_lo = ordered.gather(1, lo.unsqueeze(1)).squeeze(1)
+    v_hi = ordered.gather(1, hi.unsqueeze(1)).squeeze(1)
+    return v_lo + (pos - lo.to(values.dtype)) * (v_hi - v_lo)
+
+
+# ----------------------------------------------------------------------------- the method
+class EC(IntrinsicReward):
+    name = "ec"
+    config_class = ECConfig
+    episodic = True
+    description = "Episodic Curiosity (Savinov et al. 2019): reachability to an episodic memory"
+
+    def __init__(
+        self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: ECConfig,
+        pixels: bool = False, device: str | torch.device = "cpu",
+    ) -> None:
+        super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
+        cfg.check()
+        shape = tuple(obs_space.shape)
+        self.embed_net = Embedding(shape, cfg, pixels).to(self.device)
+        self.comparator = Comparator(cfg.embed_dim, cfg.comparator_hidden).to(self.device)
+        self.optimizer = adam([*self.embed_net.parameters(), *self.comparator.parameters()], lr=cfg.lr)
+        seed = int(torch.randint(0, 2**31 - 1, ()).item())
+        self.rng = np.random.default_rng(seed)  # memory replacement
+        self.train_rng = np.random.default_rng(seed + 1)  # pairs and minibatches
+        N, D = num_envs, cfg.embed_dim
+        self.memory = torch.zeros((N, cfg.capacity, D), device=self.device)
+        self.sizes = torch.zeros(N, dtype=torch.long, device=self.device)
+        self.added = torch.zeros(N, dtype=torch.long, device=self.device)  # this episode's additions
+        obs_dtype = torch.from_numpy(np.zeros(0, obs_space.dtype)).dtype
+        self.pairs: PairReservoir | None = PairReservoir(N, shape, obs_dtype, cfg, self.train_rng)
+        self.pending = 0.0  # gradient steps owed to pairs drawn so far
+        self.pretrain_left = self.pretrain_per_env(num_envs)
+
+    # -- warm-up: pre-training the R-network ----------------------------------------------
+    @property
+    def needs_warmup(self) -> bool:  # type: ignore[override]
+        return self.cfg.pretrain_steps > 0
+
+    @property
+    def warmup_counts(self) -> bool:  # type: ignore[override]
+        return self.cfg.pretrain_counts
+
+    def pretrain_per_env(self, num_envs: int) -> int:
+        return -(-self.cfg.pretrain_steps // num_envs)
+
+    def warmup_steps_per_env(self, num_envs: int) -> int | None:
+        return self.pretrain_per_env(num_envs)
+
+    def warmup_rollout(self, obs: torch.Tensor, episode_starts: torch.Tensor) -> None:
+        """Pre-train on a chunk of random-policy steps; after the last one, the open
+        stretches are used too, and without online training the pair store is dropped."""
+        self._learn_from(obs, episode_starts)
+        self.pretrain_left -= obs.shape[0]
+        if self.pretrain_left <= 0 and self.pairs is not None:
+            self._train(self.pairs.close_all())
+            if not self.cfg.online:
+                self.pairs = None
+
+    # -- pieces ---------------------------------------------------------------------------
+    def _embed(self, obs: torch.Tensor) -> torch.Tensor:
+        """``[B, D]`` embeddings of ``[B, ...]`` observations, in chunks."""
+        outs = [self.embed_net(part.to(self.device)) for part in obs.split(CHUNK)]
+        return torch.cat(outs) if outs else torch.zeros((0, self.cfg.embed_dim), device=self.device)
+
+    def _similarities(self, proj: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+        """``[N, capacity]`` probabilities ``C(e_n, M_n,i)`` from projected memories
+        ``[N, capacity, H]`` and query embeddings ``[N, D]``: one comparator call."""
+        q = self.comparator.project_query(e)
+        return torch.sigmoid(self.comparator.head(proj + q.unsqueeze(1)))
+
+    def _project(self, m: torch.Tensor) -> torch.Tensor:
+        return self.comparator.project_memory(m)
+
+    def _insert(self, envs: torch.Tensor, e: torch.Tensor, proj: torch.Tensor) -> None:
+        """Write embeddings ``e[k]`` into env ``envs[k]``'s memory (and its projection)."""
+        cap = self.cfg.capacity
+        sizes = self.sizes[envs]
+        full = sizes >= cap
+        slots = sizes.clone()
+        if bool(full.any()):
+            if self.cfg.replacement == "random":
+                draw = torch.from_numpy(self.rng.integers(0, cap, int(full.sum()))).to(slots.device)
+            else:  # fifo: the oldest entry, a circular buffer
+                draw = self.added[envs][full] % cap
+            slots[full] = draw
+        self.memory[envs, slots] = e
+        proj[envs, slots] = self._project(e)
+        self.sizes[envs] = torch.clamp(sizes + 1, max=cap)
+        self.added[envs] += 1
+
+    def _pair_logits(self, x1: torch.Tensor, x2: torch.Tensor) -> torch.Tensor:
+        e = self._embed(torch.cat([x1, x2]))
+        return self.comparator(e[: len(x1)], e[len(x1):])
+
+    def _train(self, new_pairs: int) -> dict[str, float]:
+        """Gradient steps owed to ``new_pairs`` fresh pairs (``epochs`` passes' worth)."""
+        cfg = self.cfg
+        self.pending += new_pairs * cfg.epochs / cfg.batch_size
+        steps = int(self.pending)
+        self.pending -= steps
+        if self.pairs is None or self.pairs.size == 0 or steps == 0:
+            return {}
+        losses, accs = [], []
+        for _ in range(steps):
+            x1, x2, y = self.pairs.sample(cfg.batch_size)
+            y = y.to(self.device)
+            logits = self._pair_logits(x1, x2)
+            loss = F.binary_cross_entropy_with_logits(logits, y)
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            losses.append(loss.detach())
+            accs.append(((logits.detach() > 0).float() == y).float().mean())
+        return {"ec/r_loss": float(torch.stack(losses).mean()), "ec/r_accuracy": float(torch.stack(accs).mean())}
+
+    def _learn_from(self, obs: torch.Tensor, starts: torch.Tensor | None) -> dict[str, float]:
+        assert self.pairs is not None
+        return self._train(self.pairs.push(obs, starts))
+
+    # -- the interface --------------------------------------------------------------------
+    @torch.no_grad()
+    def compute(self, batch: Transitions) -> torch.Tensor:
+        """Bonus of each transition's successor against its env's memory, which it then
+        joins if novel. Memories are reset where an episode starts and begin with the
+        episode's first observation (as the reference's do)."""
+        cfg = self.cfg
+        T, N = batch.num_steps, batch.num_envs
+        succ = self._embed(batch.gather_next(torch.arange(len(batch)))).view(T, N, -1)
+        starts = (torch.zeros(T, N) if batch.episode_starts is None else batch.episode_starts).bool().cpu()
+        starts = starts.clone()
+        starts[0] |= (self.sizes == 0).cpu()  # an env never scored yet starts here too
+        t_idx, n_idx = torch.nonzero(starts, as_tuple=True)
+        firsts = self._embed(batch.obs[t_idx.to(batch.obs.device), n_idx.to(batch.obs.device)])
+        first_at = torch.full((T, N), -1, dtype=torch.long)
+        first_at[t_idx, n_idx] = torch.arange(len(t_idx))
+        proj = self._project(self.memory)
+        bonus = torch.zeros(T, N, device=self.device)
+        envs = torch.arange(N, device=self.device)
+        for t in range(T):
+            reset = starts[t]
+            if bool(reset.any()):
+                where = envs[reset.to(self.device)]
+                self.sizes[where] = 0
+                self.added[where] = 0
+                self._insert(where, firsts[first_at[t][reset].to(self.device)], proj)
+            e = succ[t]
+            agg = masked_percentile(self._similarities(proj, e), self.sizes, cfg.percentile)
+            b = cfg.alpha * (cfg.beta - agg)
+            bonus[t] = b
+            novel = b > cfg.novelty_threshold
+            if bool(novel.any()):
+                self._insert(envs[novel], e[novel], proj)
+        return bonus.to(batch.obs.device)
+
+    def update(self, batch: Transitions) -> dict[str, float]:
+        metrics = {"ec/memory_size": float(self.sizes.float().mean())}
+        if self.cfg.online and self.pairs is not None:
+            metrics.update(self._learn_from(batch.obs, batch.episode_starts))
+        return metrics
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "embed": self.embed_net.state_dict(),
+            "comparator": self.comparator.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "memory": self.memory.clone(),
+            "sizes": self.sizes.clone(),
+            "added": self.added.clone(),
+            "rng": self.rng.bit_generator.state,
+            "train_rng": self.train_rng.bit_generator.state,
+            "pairs": None if self.pairs is None else self.pairs.state_dict(),
+            "pending": self.pending,
+            "pretrain_left": self.pretrain_left,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.embed_net.load_state_dict(state["embed"])
+        self.comparator.load_state_dict(state["comparator"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.memory.copy_(state["memory"])
+        self.sizes.copy_(state["sizes"])
+        self.added.copy_(state["added"])
+        self.rng.bit_generator.state = state["rng"]
+        self.train_rng.bit_generator.state = state["train_rng"]
+        if state["pairs"] is None:
+            self.pairs = None
+        elif self.pairs is not None:
+            self.pairs.load_state_dict(state["pairs"])
+        self.pending = state["pending"]
+        self.pretrain_left = state["pretrain_left"]
+
+
+METHODS.setdefault("ec", EC)

@@ -1,0 +1,355 @@
+"""Episodic Curiosity: the memory, the pairs, the R-network's training and pre-training
+through the trainer, state round-trips and settings."""
+
+from __future__ import annotations
+
+import copy
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from explab.config import build_config
+from explab.core.rollout import Transitions
+from explab.errors import ConfigError
+from explab.intrinsic import METHODS
+from explab.intrinsic.ec import (
+    EC,
+    ECConfig,
+    PairReservoir,
+    masked_percentile,
+    negative_gap,
+    sample_pairs,
+)
+from explab.training import Trainer
+
+VEC = gym.spaces.Box(-100.0, 100.0, (2,), np.float32)
+ACT = gym.spaces.Discrete(3)
+TINY = ("intrinsic.method=ec", "intrinsic.ec.embed_dim=8", "intrinsic.ec.hidden=[16]",
+        "intrinsic.ec.comparator_hidden=[16]", "intrinsic.ec.capacity=8", "intrinsic.ec.k=1",
+        "intrinsic.ec.gamma=2", "intrinsic.ec.segment_len=16", "intrinsic.ec.pair_buffer=64",
+        "intrinsic.ec.batch_size=8", "intrinsic.ec.lr=1e-3")
+
+
+def _stub(ec: EC) -> EC:
+    """Embeddings are the observations; similarity is exp(-distance), so one can say which
+    observations are near and which are far."""
+    ec._embed = lambda obs: obs.float().flatten(1)  # type: ignore[method-assign]
+    ec._project = lambda m: m  # type: ignore[method-assign]
+    ec._similarities = lambda proj, e: torch.exp(-(proj - e.unsqueeze(1)).norm(dim=-1))  # type: ignore[method-assign]
+    return ec
+
+
+def _ec(n: int = 1, **kw) -> EC:
+    torch.manual_seed(0)
+    cfg = ECConfig(embed_dim=2, pretrain_steps=0, online=True, **kw)
+    return EC(VEC, ACT, n, cfg)
+
+
+def _batch(obs: np.ndarray, nxt: np.ndarray, starts: np.ndarray) -> Transitions:
+    """``[T, N, 2]`` observations and successors, ``[T, N]`` starts."""
+    return Transitions.from_next_obs(torch.tensor(obs, dtype=torch.float32), torch.tensor(nxt, dtype=torch.float32),
+                                     episode_starts=torch.tensor(starts, dtype=torch.float32))
+
+
+def _walk(points: list[list[float]], start_first: bool = True) -> Transitions:
+    """One env visiting ``points`` in turn (obs[t] = points[t], successor points[t + 1])."""
+    p = np.asarray(points, np.float32)[:, None, :]
+    starts = np.zeros((len(p) - 1, 1), np.float32)
+    starts[0] = float(start_first)
+    return _batch(p[:-1], p[1:], starts)
+
+
+# ----------------------------------------------------------------------------- memory
+def test_memory_adds_only_novel_observations_and_scores_them():
+    ec = _stub(_ec(alpha=2.0))
+    # Start at 0, stay there twice, then go far away twice (to the same far place).
+    bonus = ec.compute(_walk([[0, 0], [0, 0], [0, 0], [50, 0], [50, 0]]))[:, 0]
+    # First observation in memory; an identical one scores alpha * (0.5 - 1), is not added.
+    assert bonus[0].item() == pytest.approx(2.0 * (0.5 - 1.0))
+    assert bonus[1].item() == pytest.approx(-1.0)
+    # The far one: memory {0}: similarity ~0, bonus ~alpha * 0.5, added; then it is known.
+    assert bonus[2].item() == pytest.approx(1.0, abs=1e-6)
+    assert bonus[3].item() < 0
+    assert ec.sizes.tolist() == [2]
+    assert torch.equal(ec.memory[0, :2], torch.tensor([[0.0, 0.0], [50.0, 0.0]]))
+
+
+def test_novelty_threshold_decides_what_is_added():
+    ec = _stub(_ec(novelty_threshold=0.6))  # nothing can beat alpha * beta = 0.5
+    ec.compute(_walk([[0, 0], [10, 0], [20, 0], [30, 0]]))
+    assert ec.sizes.tolist() == [1]  # only the episode's first observation
+
+
+def test_percentile_aggregation_matches_numpy():
+    g = torch.Generator().manual_seed(0)
+    for q in (0.0, 37.5, 90.0, 100.0):
+        vals = torch.rand(6, 9, generator=g)
+        sizes = torch.tensor([1, 2, 3, 5, 8, 9])
+        got = masked_percentile(vals, sizes, q)
+        want = [np.percentile(vals[r, : sizes[r]].numpy(), q) for r in range(6)]
+        np.testing.assert_allclose(got.numpy(), want, rtol=1e-6)
+
+
+def test_bonus_is_alpha_beta_minus_the_percentile_of_similarities():
+    ec = _stub(_ec(alpha=3.0, beta=0.7, percentile=90.0))
+    pts = [[float(i * 0.5), 0.0] for i in range(6)]  # near one another: some added, some not
+    ec.compute(_walk(pts))
+    mem = ec.memory[0, : ec.sizes[0]].clone()
+    query = torch.tensor([[0.8, 0.3]])
+    bonus = ec.compute(_walk([[2.5, 0.0], [0.8, 0.3]], start_first=False))[0, 0]
+    sims = torch.exp(-(mem - query).norm(dim=-1)).numpy()
+    assert bonus.item() == pytest.approx(3.0 * (0.7 - np.percentile(sims, 90.0)), rel=1e-5)
+
+
+def test_memory_evicts_at_capacity_and_resets_at_episode_starts():
+    ec = _stub(_ec(capacity=3))
+    far = [[100.0 * i, 0.0] for i in range(6)]  # every one novel
+    ec.compute(_walk(far[:3]))
+    assert ec.sizes.tolist() == [3]
+    before = {tuple(r) for r in ec.memory[0].tolist()}
+    ec.compute(_walk([far[2], far[3]], start_first=False))  # full: replaces one at random
+    after = {tuple(r) for r in ec.memory[0].tolist()}
+    assert ec.sizes.tolist() == [3] and len(after) == 3
+    assert tuple(far[3]) in after and len(before - after) == 1  # a replaced entry is gone
+    # A new episode: emptied, then holds its first observation (and its novel successor).
+    ec.compute(_walk([[7.0, 7.0], [7.0, 7.0]], start_first=True))
+    assert ec.sizes.tolist() == [1] and ec.memory[0, 0].tolist() == [7.0, 7.0]
+
+
+def test_envs_have_their_own_memories_and_an_episode_start_mid_rollout_resets_one():
+    ec = _stub(_ec(n=2))
+    obs = np.array([[[0, 0], [0, 0]], [[10, 0], [0, 0]], [[20, 0], [0, 0]]], np.float32)
+    nxt = np.array([[[10, 0], [0, 0]], [[20, 0], [0, 0]], [[30, 0], [0, 0]]], np.float32)
+    starts = np.array([[1, 1], [0, 0], [1, 0]], np.float32)  # env 0's episode restarts at t=2
+    ec.compute(_batch(obs, nxt, starts))
+    # env 0: {0, 10, 20} then reset at t=2 to {20}, then 30 added; env 1 stayed at 0.
+    assert ec.sizes.tolist() == [2, 1]
+    assert ec.memory[0, :2].tolist() == [[20.0, 0.0], [30.0, 0.0]]
+
+
+# ----------------------------------------------------------------------------- pairs
+def test_pairs_are_balanced_near_positives_and_far_negatives():
+    rng = np.random.default_rng(0)
+    for length, k, gamma in ((27, 5, 5.0), (60, 5, 5.0), (12, 2, 2.5), (300, 3, 4.0)):
+        i, j, y = sample_pairs(length, k, gamma, 200, rng)
+        d = np.abs(i - j)
+        assert (y == 1).sum() == (y == 0).sum() == 200
+        assert d[y == 1].min() >= 1 and d[y == 1].max() <= k
+        assert d[y == 0].min() > gamma * k
+        assert i.min() >= 0 and j.min() >= 0 and max(i.max(), j.max()) < length
+        assert (i > j).any() and (i < j).any()  # both orders
+    assert len(sample_pairs(negative_gap(5, 5.0) + 1, 5, 5.0, 10, rng)[2]) == 0  # too short
+
+
+def test_pairs_never_cross_an_episode_boundary():
+    """Observations encode (env, episode, step); every pair must share env and episode."""
+    cfg = ECConfig(k=2, gamma=2.0, segment_len=12, pair_buffer=100_000, pairs_per_step=1.0)
+    res = PairReservoir(3, (3,), torch.float32, cfg, np.random.default_rng(0))
+    rng = np.random.default_rng(1)
+    episode = np.zeros(3, np.int64)
+    step = np.zeros(3, np.int64)
+    for _ in range(6):
+        T = 10
+        obs = np.zeros((T, 3, 3), np.float32)
+        starts = np.zeros((T, 3), np.float32)
+        for t in range(T):
+            for n in range(3):
+                if rng.random() < 0.08:
+                    episode[n] += 1
+                    step[n] = 0
+                    starts[t, n] = 1
+                obs[t, n] = (n, episode[n], step[n])
+                step[n] += 1
+        res.push(torch.from_numpy(obs), torch.from_numpy(starts))
+    res.close_all()
+    x1, x2, y = res.x1[: res.size], res.x2[: res.size], res.labels[: res.size]
+    assert res.size > 20 and 0.3 < float(y.mean()) < 0.7
+    assert torch.equal(x1[:, :2], x2[:, :2])  # same env, same episode
+    d = (x1[:, 2] - x2[:, 2]).abs()
+    assert d[y == 1].max() <= 2 and d[y == 0].min() > 4
+
+
+# ----------------------------------------------------------------------------- R-network
+@pytest.mark.parametrize("pixels", [False, True])
+def test_r_network_loss_falls_on_fixed_pairs(pixels):
+    torch.manual_seed(0)
+    if pixels:
+        space = gym.spaces.Box(0, 255, (42, 42, 1), np.uint8)
+        # A bright column at position p: near columns are "reachable".
+        pos = torch.randint(0, 40, (64,))
+        def img(p):
+            x = torch.zeros(len(p), 42, 42, 1, dtype=torch.uint8)
+            x[torch.arange(len(p)), :, p] = 255
+            return x
+    else:
+        space = gym.spaces.Box(-1, 1, (4,), np.float32)
+        pos = torch.randint(0, 40, (64,))
+        def img(p):
+            return torch.stack([torch.sin(p / 6.0), torch.cos(p / 6.0), torch.sin(p / 13.0), torch.cos(p / 13.0)], 1)
+    ec = EC(space, ACT, 1, ECConfig(lr=1e-3, embed_dim=16, comparator_hidden=[32]), pixels=pixels)
+    near = pos + torch.randint(1, 3, (64,))
+    far = (pos + 20) % 40
+    x1 = img(torch.cat([pos, pos]))
+    x2 = img(torch.cat([near, far]))
+    y = torch.cat([torch.ones(64), torch.zeros(64)])
+    losses = []
+    for _ in range(150):
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(ec._pair_logits(x1, x2), y)
+        ec.optimizer.zero_grad()
+        loss.backward()
+        ec.optimizer.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.5 * losses[0]
+
+
+def test_split_comparator_is_the_comparator_on_the_concatenation():
+    torch.manual_seed(0)
+    ec = EC(VEC, ACT, 2, ECConfig(embed_dim=4, comparator_hidden=[8, 8], capacity=5))
+    mem, e = torch.randn(2, 5, 4), torch.randn(2, 4)
+    split = ec._similarities(ec._project(mem), e)
+    c = ec.comparator
+    full = torch.sigmoid(c.rest(torch.nn.functional.linear(
+        torch.cat([e.unsqueeze(1).expand(-1, 5, -1), mem], -1),
+        torch.cat([c.query.weight, c.memory.weight], 1), c.query.bias)).squeeze(-1))
+    torch.testing.assert_close(split, full)
+
+
+def test_state_round_trip_gives_the_same_bonuses():
+    torch.manual_seed(0)
+    cfg = ECConfig(embed_dim=4, hidden=[8], comparator_hidden=[8], capacity=4, novelty_threshold=-10.0,
+                   pretrain_steps=0, online=True, k=1, gamma=2.0, segment_len=8, pair_buffer=16, batch_size=4)
+    g = torch.Generator().manual_seed(1)
+
+    def batch():
+        o = torch.randn(6, 3, 2, generator=g)
+        return Transitions.from_next_obs(o, torch.randn(6, 3, 2, generator=g),
+                                         episode_starts=(torch.rand(6, 3, generator=g) < 0.1).float())
+
+    a = EC(VEC, ACT, 3, cfg)
+    for _ in range(3):
+        a.score(batch())  # full memories: evictions draw from the RNG
+    state = copy.deepcopy(a.state_dict())
+    b = EC(VEC, ACT, 3, cfg)
+    b.load_state_dict(state)
+    nxt = [batch() for _ in range(3)]
+    for tb in nxt:
+        ba, ma = a.score(tb)
+        bb, mb = b.score(tb)
+        assert torch.equal(ba.values, bb.values) and ma == mb
+    assert torch.equal(a.memory, b.memory)
+
+
+# ----------------------------------------------------------------------------- trainer
+def _weights(tr: Trainer) -> dict[str, torch.Tensor]:
+    out = {}
+    for key, value in tr.learner.state_dict().items():
+        if isinstance(value, dict) and all(isinstance(v, torch.Tensor) for v in value.values()):
+            out.update({f"{key}.{k}": v.clone() for k, v in value.items()})
+    return out
+
+
+def test_pretraining_runs_once_counts_its_steps_and_a_resume_does_not_redo_it(overrides, tmp_path, monkeypatch):
+    calls = []
+    real = EC.warmup_rollout
+
+    def counted(self, obs, starts):
+        calls.append(obs.shape)
+        # starts: 1 where the previous step ended an episode (max_episode_steps=10).
+        assert starts.shape == obs.shape[:2]
+        return real(self, obs, starts)
+
+    monkeypatch.setattr(EC, "warmup_rollout", counted)
+    extra = ("algo=a2c", "a2c.num_steps=8", *TINY, "intrinsic.ec.pretrain_steps=96", "total_steps=256")
+    cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'a'}"))
+    whole = Trainer(cfg)
+    try:
+        assert whole.warmup_counted == 96 and whole.num_updates == (256 - 96) // 32
+        whole.train()
+        assert whole.global_step == 96 + whole.num_updates * 32
+        assert whole.intrinsic.pairs is None  # pre-training only: the pair store is gone
+        rows = whole.logger.logs["train"].path.read_text().splitlines()
+        first_step = int(rows[1].split(",")[0])
+        ref = _weights(whole)
+        ref_r = {k: v.clone() for k, v in whole.intrinsic.comparator.state_dict().items()}
+    finally:
+        whole.close()
+    assert first_step == 96 + 32  # the curve is shifted by the pre-training
+    assert [s[0] for s in calls] == [8, 8, 8]  # 24 steps per env, in chunks of num_steps
+    calls.clear()
+
+    cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'b'}"))
+    part = Trainer(cfg)
+    try:
+        part.train(stop_at_step=96 + 64)
+    finally:
+        part.close()
+    assert len(calls) == 3
+    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
+    try:
+        resumed.train()
+        assert len(calls) == 3  # not pre-trained again
+        assert resumed.global_step == 96 + resumed.num_updates * 32
+        for k, v in ref_r.items():
+            assert torch.equal(v, resumed.intrinsic.comparator.state_dict()[k])
+        got = _weights(resumed)
+        assert ref.keys() == got.keys() and ref
+        assert all(torch.equal(ref[k], got[k]) for k in ref)
+    finally:
+        resumed.close()
+
+
+def test_pretraining_can_be_left_out_of_the_step_count(overrides):
+    cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64",
+                                           "intrinsic.ec.pretrain_counts=false", "total_steps=256"))
+    tr = Trainer(cfg)
+    try:
+        assert tr.warmup_counted == 0 and tr.num_updates == 2
+        tr.train()
+        assert tr.global_step == 256 and tr.warmed_up
+    finally:
+        tr.close()
+
+
+@pytest.mark.parametrize("algo", [("algo=ppo",), ("algo=a2c", "a2c.num_steps=16")])
+def test_short_runs_train_and_log(overrides, algo):
+    cfg = build_config(overrides=overrides(*algo, *TINY, "intrinsic.ec.pretrain_steps=64",
+                                           "intrinsic.ec.online=true", "total_steps=448"))
+    tr = Trainer(cfg)
+    try:
+        tr.train()
+        text = tr.logger.logs["train"].path.read_text()
+        assert "ec/memory_size" in text and "intrinsic/raw_mean" in text
+        assert tr.intrinsic.pairs is not None and tr.intrinsic.pairs.size > 0
+        assert torch.isfinite(tr.buffer.int_rewards).all()
+    finally:
+        tr.close()
+    assert tr.learner.int_episodic  # the intrinsic GAE is cut at episode ends
+
+
+def test_online_only_needs_no_warmup():
+    ec = EC(VEC, ACT, 2, ECConfig(pretrain_steps=0, online=True))
+    assert not ec.needs_warmup and EC.episodic and "ec" in METHODS
+    assert EC(VEC, ACT, 2, ECConfig()).warmup_steps_per_env(16) == 600_000 // 16
+
+
+# ----------------------------------------------------------------------------- settings
+@pytest.mark.parametrize(("override", "needle"), [
+    ("intrinsic.ec.capacity=0", "intrinsic.ec.capacity"),
+    ("intrinsic.ec.percentile=101", "intrinsic.ec.percentile"),
+    ("intrinsic.ec.percentile=-1", "intrinsic.ec.percentile"),
+    ("intrinsic.ec.k=0", "intrinsic.ec.k"),
+    ("intrinsic.ec.gamma=0.5", "intrinsic.ec.gamma"),
+    ("intrinsic.ec.replacement=lru", "intrinsic.ec.replacement"),
+    ("intrinsic.ec.comparator_hidden=[]", "intrinsic.ec.comparator_hidden"),
+    ("intrinsic.ec.pretrain_steps=-1", "intrinsic.ec.pretrain_steps"),
+    ("intrinsic.ec.pretrain_steps=0", "never train"),
+    ("intrinsic.ec.segment_len=20", "intrinsic.ec.segment_len"),
+    ("intrinsic.ec.pair_buffer=8", "intrinsic.ec.pair_buffer"),
+    ("intrinsic.ec.pairs_per_step=2", "intrinsic.ec.pairs_per_step"),
+])
+def test_bad_settings_are_one_clear_error(override, needle):
+    with pytest.raises(ConfigError) as info:
+        build_config(overrides=["intrinsic.method=ec", override])
+    assert needle in str(info.value)
