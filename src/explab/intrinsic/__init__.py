@@ -32,6 +32,7 @@ def make_intrinsic(
     return cls(obs_space, action_space, num_envs, section, pixels=pixels, device=device)
 
 
+from explab.intrinsic.ec import EC
 from explab.intrinsic.icm import ICM
 from explab.intrinsic.rnd import RND
 from explab.intrinsic.sgem import SGEM
@@ -40,5 +41,5 @@ METHODS.setdefault("rnd", RND)
 METHODS.setdefault("icm", ICM)
 METHODS.setdefault("sgem", SGEM)
 
-__all__ = ["ICM", "METHODS", "RND", "SGEM", "Bonus", "IntrinsicReward", "check_method",
+__all__ = ["EC", "ICM", "METHODS", "RND", "SGEM", "Bonus", "IntrinsicReward", "check_method",
            "make_intrinsic"]
