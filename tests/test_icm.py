@@ -429,3 +429,48 @@ def test_state_roundtrip(action_space):
     assert all(
         torch.equal(p, q) for p, q in zip(a.net.parameters(), b.net.parameters(), strict=True)
     )
+
+
+@pytest.mark.parametrize("pixels", [False, True])
+@pytest.mark.parametrize("forward_trains_encoder", [False, True])
+def test_one_batch_score_equals_compute_then_update(pixels: bool, forward_trains_encoder: bool) -> None:
+    """The fused path (one pass, each frame encoded once, finals swapped in) gives the bonus
+    and the weights that compute() then update() give, and is taken only for one batch."""
+    space = gym.spaces.Box(0, 255, (42, 42, 1), np.uint8) if pixels else VEC
+    T, N = 5, 3
+    g = torch.Generator().manual_seed(3)
+    if pixels:
+        frames = torch.randint(0, 256, (T + 1, N, 42, 42, 1), generator=g, dtype=torch.uint8)
+        final = torch.randint(0, 256, (42, 42, 1), generator=g, dtype=torch.uint8)
+    else:
+        frames = torch.randn(T + 1, N, 6, generator=g)
+        final = torch.randn(6, generator=g)
+    actions = torch.randint(0, 4, (T, N), generator=g)
+    batch = Transitions(obs=frames[:-1], actions=actions, episode_starts=torch.zeros(T, N),
+                        dones=torch.zeros(T, N), successors=frames[1:], finals={(2, 1): final})
+    kw = {"pixels": pixels, "num_minibatches": 1, "forward_trains_encoder": forward_trains_encoder}
+    if pixels:
+        kw.update(feature_dim=288)
+    a, b = _icm(space, **kw), _icm(space, **kw)
+    expected = a.compute(batch)
+    a.update(batch)
+    bonus, metrics = b.score(batch)
+    torch.testing.assert_close(bonus.values, expected, rtol=1e-5, atol=1e-6)
+    for pa, pb in zip(a.net.parameters(), b.net.parameters()):
+        torch.testing.assert_close(pa, pb, rtol=1e-5, atol=1e-6)
+    assert set(metrics) == {"icm/inverse_loss", "icm/forward_loss"}
+    # the final observation, not the next episode's first, is the successor at (2, 1)
+    moved = Transitions(obs=batch.obs, actions=actions, episode_starts=batch.episode_starts,
+                        dones=batch.dones, successors=batch.successors, finals={})
+    assert not torch.allclose(_icm(space, **kw).score(moved)[0].values[2, 1], bonus.values[2, 1])
+
+
+def test_score_with_minibatches_is_compute_then_update_exactly() -> None:
+    a, b = _icm(num_minibatches=2), _icm(num_minibatches=2)
+    batch = _random_batch(VEC, DISC, 6, 4, seed=1)
+    expected = a.compute(batch)
+    a.update(batch)
+    bonus, _ = b.score(batch)
+    assert torch.equal(bonus.values, expected)
+    for pa, pb in zip(a.net.parameters(), b.net.parameters()):
+        assert torch.equal(pa, pb)
