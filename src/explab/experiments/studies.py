@@ -23,8 +23,12 @@ def study_vizdoom() -> Study:
     """Seed 000's Table 1 and Figures 5 and 8: ViZDoom MyWayHome with reward dense, sparse and
     very sparse, LSTM-A2C alone and with ICM, EC, RND and SGEM; and SGEM's delta = 6 against
     delta = 1 on very sparse."""
-    methods = tuple(Method(k, _DOOM_LABELS[k], copy.deepcopy(DOOM_METHODS[k]))
-                    for k in ("a2c", "icm", "ec", "rnd", "sgem") if k in DOOM_METHODS)
+    fragments = copy.deepcopy(DOOM_METHODS)
+    # EC's pre-training keeps the paper's share of the budget (0.6M of 10M) at the reduced
+    # budget, where the full 0.6M would leave it 40 % of its steps.
+    fragments["ec"]["intrinsic"]["ec"]["pretrain_steps"] = 60_000
+    methods = tuple(Method(k, _DOOM_LABELS[k], fragments[k])
+                    for k in ("a2c", "icm", "ec", "rnd", "sgem") if k in fragments)
     extra: tuple[tuple[str, Method], ...] = ()
     if "sgem" in DOOM_METHODS:
         d1 = copy.deepcopy(DOOM_METHODS["sgem"])
@@ -43,7 +47,7 @@ def study_vizdoom() -> Study:
         groups=groups,
         methods=methods,
         extra=extra,
-        budgets={"reduced": 2_000_000, "full": 10_000_000},
+        budgets={"reduced": 1_000_000, "full": 10_000_000},
         figures=(
             Figure("fig5", "Figure 5: success ratio during training",
                    ("dense", "sparse", "very_sparse"), tuple(m.key for m in methods)),
