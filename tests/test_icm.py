@@ -474,3 +474,24 @@ def test_score_with_minibatches_is_compute_then_update_exactly() -> None:
     assert torch.equal(bonus.values, expected)
     for pa, pb in zip(a.net.parameters(), b.net.parameters()):
         assert torch.equal(pa, pb)
+
+
+@pytest.mark.parametrize("lr", [1e-3, 0.0])
+def test_losses_fall_on_a_fixed_pixel_batch_with_the_vizdoom_settings(lr: float) -> None:
+    """Pathak's ViZDoom settings (one fused pass a rollout, the forward loss training the
+    encoder) on fixed 42 x 42 frames: both losses fall, and stay put with a zero rate."""
+    space = gym.spaces.Box(0, 255, (42, 42, 1), np.uint8)
+    g = torch.Generator().manual_seed(0)
+    frames = torch.randint(0, 256, (9, 4, 42, 42, 1), generator=g, dtype=torch.uint8)
+    batch = Transitions(obs=frames[:-1], actions=torch.randint(0, 4, (8, 4), generator=g),
+                        episode_starts=torch.zeros(8, 4), dones=torch.zeros(8, 4), successors=frames[1:])
+    icm = _icm(space, pixels=True, feature_dim=288, hidden=[256], num_minibatches=1, lr=lr,
+               eta=0.01, forward_trains_encoder=True)
+    first = icm.score(batch)[1]
+    for _ in range(40):
+        last = icm.score(batch)[1]
+    for key in ("icm/inverse_loss", "icm/forward_loss"):
+        if lr > 0:
+            assert last[key] < 0.5 * first[key], key
+        else:
+            assert last[key] == pytest.approx(first[key]), key
