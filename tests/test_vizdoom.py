@@ -221,6 +221,23 @@ def test_unknown_ids_bad_settings_and_a_missing_package_are_one_clear_error(monk
         _cfg("MyWayHome-Sparse")
 
 
+def test_explab_imports_and_trains_elsewhere_without_the_vizdoom_package():
+    import subprocess
+
+    code = (
+        "import sys; sys.modules['vizdoom'] = None\n"
+        "from explab.config import build_config\n"
+        "from explab.errors import ConfigError\n"
+        "build_config({'env': {'id': 'gym:CartPole-v1'}})\n"
+        "try:\n"
+        "    build_config({'env': {'id': 'vizdoom:MyWayHome-Sparse'}})\n"
+        "except ConfigError as err:\n"
+        "    print(err)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "pip install 'explab[vizdoom]'" in out.stdout
+
+
 def test_a_short_run_maps_exploration_and_resumes_from_fresh_episodes(tmp_path):
     from explab.analysis import plot_heatmap
     from explab.training import Trainer
