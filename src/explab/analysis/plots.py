@@ -430,8 +430,8 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None,
     the training step it was first reached at, ``kind='counts'`` by how often it was visited
     (log scale). A MiniGrid file is drawn over the grid's own rendering, start outlined red,
     goal(s) green; a binned file (``extent`` and ``labels`` instead of ``image``) over its
-    labelled axes, and over its floor plan where it has one. Unvisited cells stay blank; the title gives the coverage of reachable
-    cells. Returns ``out``."""
+    labelled axes, and over its floor plan where it has one. Unvisited cells stay blank; the
+    title gives the coverage of reachable cells. Returns ``out``."""
     out = Path(out)
     fig = heatmap_figure(run_dir, title=title, kind=kind)
     out.parent.mkdir(parents=True, exist_ok=True)
