@@ -189,6 +189,41 @@ def test_split_workers_give_what_sync_gives():
         split.close()
 
 
+def _engines(pid: int) -> list[int]:
+    """The vizdoom engine processes that process ``pid`` started."""
+    from pathlib import Path
+
+    kids = [int(k) for f in Path(f"/proc/{pid}/task").glob("*/children") for k in f.read_text().split()]
+    return [k for k in kids if Path(f"/proc/{k}/comm").read_text().strip() == "vizdoom"]
+
+
+def test_pin_cores_puts_each_stepping_process_and_its_engines_on_a_core_of_its_own():
+    import os
+
+    assert V.process_index(4, "split", 1) == [0, 0, 1, 1]
+    assert V.process_index(3, "sync", None) == [0, 0, 0]
+    assert V.process_index(3, "async", None) == [1, 2, 3]
+    if len(V._CORES) < 2:
+        pytest.skip("needs two cores")
+    before, running = os.sched_getaffinity(0), set(_engines(os.getpid()))
+    cfg = _cfg("MyWayHome-Sparse", "env.num_envs=4", "env.vectorization=split",
+               "env.num_workers=1", "vizdoom.pin_cores=true")
+    envs = get_suite(cfg).make_vector_env(cfg, 4)
+    try:
+        envs.reset(seed=0)
+        first, second = {V._CORES[0]}, {V._CORES[1]}
+        assert os.sched_getaffinity(0) == first
+        worker = envs.procs[0].pid
+        assert os.sched_getaffinity(worker) == second
+        ours, theirs = set(_engines(os.getpid())) - running, _engines(worker)
+        assert len(ours) == 2 and len(theirs) == 2
+        assert all(os.sched_getaffinity(k) == first for k in ours)
+        assert all(os.sched_getaffinity(k) == second for k in theirs)
+    finally:
+        envs.close()
+        os.sched_setaffinity(0, before)  # the rest of the session runs unpinned
+
+
 @pytest.mark.parametrize("name", list(V.VARIANTS))
 def test_the_probe_maps_the_maze_with_spawns_and_goal_reachable(name):
     cfg = _cfg(name)
@@ -293,6 +328,10 @@ def test_the_box_filter_gives_each_pixel_the_mean_of_its_area():
     big = np.repeat(np.repeat(frame.astype(np.float64), 7, axis=0), 21, axis=1)
     exact = big.reshape(42, 20, 42, 80).mean(axis=(1, 3))
     assert np.abs(ours - exact).max() <= 0.5 + 1e-3
+    dense = V.box_weights(120, 42) @ frame.astype(np.float32) @ V.box_weights(160, 42).T
+    assert np.abs(ours - dense).max() < 0.5 + 1e-3  # one period at a time = the whole at once
+    odd = V.BoxFilter(120, 160, 41)(frame)  # no common period: one dense product each way
+    assert odd.shape == (41, 41) and abs(float(odd.mean()) - float(frame.mean())) < 1.0
 
 
 def test_explab_list_envs_shows_the_ids(capsys):

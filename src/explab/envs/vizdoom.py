@@ -20,6 +20,7 @@ it; choosing a ``vizdoom:`` id then raises one ConfigError naming the extra to i
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import re
 import struct
@@ -415,6 +416,38 @@ def box_weights(n_in: int, n_out: int) -> np.ndarray:
     return (np.clip(overlap, 0.0, None) / width).astype(np.float32)
 
 
+#: the cores this process could use when explab imported this module, before any pin
+_CORES = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+
+
+def pin_to_core(index: int) -> None:
+    """Pin the calling thread (and the processes it starts from now on) to the ``index``-th
+    core, round robin, of those the process could use at import."""
+    if _CORES:
+        os.sched_setaffinity(0, {_CORES[index % len(_CORES)]})
+
+
+class BoxFilter:
+    """``[h, w]`` frames area-filtered to ``[n, n]`` as two matrix products. The weights
+    repeat every ``h / gcd(h, n)`` rows (``w / gcd(w, n)`` columns), so each product runs
+    over one period with the periods side by side: the same result as the dense
+    ``[n, h] @ frame @ [w, n]`` in a quarter of the multiply-adds (and, between two engine
+    tics, half the time)."""
+
+    def __init__(self, h: int, w: int, n: int) -> None:
+        self.h, self.w, self.n = h, w, n
+        self.gr, self.gc = math.gcd(h, n), math.gcd(w, n)
+        self.rows = box_weights(h // self.gr, n // self.gr)  # one period: [n / gr, h / gr]
+        self.cols = np.ascontiguousarray(box_weights(w // self.gc, n // self.gc).T)
+
+    def __call__(self, frame: np.ndarray) -> np.ndarray:
+        h, w, n, gr, gc = self.h, self.w, self.n, self.gr, self.gc
+        x = frame.reshape(gr, h // gr, w).transpose(1, 0, 2).reshape(h // gr, gr * w)
+        y = self.rows @ x.astype(np.float32)  # [n / gr, gr * w]: every period's rows at once
+        y = y.reshape(n // gr, gr, w).transpose(1, 0, 2).reshape(n * gc, w // gc)
+        return ((y @ self.cols).reshape(n, n) + 0.5).astype(np.uint8)
+
+
 class VizDoomEnv(gym.Env):
     """One MyWayHome game. It is created on the first reset in the process that steps it
     (a game cannot be forked or pickled) and re-created if the env finds itself in another
@@ -425,7 +458,7 @@ class VizDoomEnv(gym.Env):
 
     def __init__(self, variant: str = "MyWayHome-Dense", frame_skip: int = 4, obs_size: int = 42,
                  frame_stack: int = 1, max_episode_steps: int = 525, resolution: str = "160x120",
-                 render_mode: str | None = None, cheats: bool = False) -> None:
+                 render_mode: str | None = None, cheats: bool = False, core: int | None = None) -> None:
         if variant not in VARIANTS:
             raise ConfigError(f"unknown MyWayHome variant '{variant}'; choose {', '.join(VARIANTS)}")
         if render_mode not in (None, "rgb_array"):
@@ -439,6 +472,7 @@ class VizDoomEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": max(1, round(35 / frame_skip))}  # real time
         self.cheats = cheats  # sv_cheats, for tests that warp the player
+        self.core = core  # pin_to_core(core) before the game starts (vizdoom.pin_cores)
         self.observation_space = gym.spaces.Box(0, 255, (obs_size, obs_size, frame_stack), np.uint8)
         self.action_space = gym.spaces.Discrete(len(ACTIONS))
         self.game: Any = None
@@ -450,12 +484,13 @@ class VizDoomEnv(gym.Env):
         self._return = 0.0
         self._vars: Any = None
         self._ini: Path | None = None
-        self._rows: np.ndarray | None = None  # the box filter's weights, once the size is known
-        self._cols: np.ndarray | None = None
+        self._resize: BoxFilter | None = None  # made once the render's size is known
 
     # -------------------------------------------------------------------------- game
     def _make_game(self) -> Any:
         vzd = require_vizdoom()
+        if self.core is not None:
+            pin_to_core(self.core)
         game = vzd.DoomGame()
         game.load_config(os.path.join(vzd.scenarios_path, "my_way_home.cfg"))
         game.set_doom_scenario_path(str(variant_wad(self.variant)))
@@ -494,11 +529,9 @@ class VizDoomEnv(gym.Env):
             self._rgb = buffer
             r, g, b = (buffer[..., i].astype(np.float64) for i in range(3))
             buffer = np.floor(0.21 * r + 0.72 * g + 0.07 * b).astype(np.uint8)  # in this order
-        if self._rows is None:
-            self._rows = box_weights(buffer.shape[0], self.obs_size)
-            self._cols = np.ascontiguousarray(box_weights(buffer.shape[1], self.obs_size).T)
-        # The area filter as two small products: half PIL's BOX resize's time per frame.
-        return (self._rows @ buffer.astype(np.float32) @ self._cols + 0.5).astype(np.uint8)
+        if self._resize is None:
+            self._resize = BoxFilter(*buffer.shape, self.obs_size)
+        return self._resize(buffer)
 
     def _observe(self) -> None:
         state = self.game.get_state()
@@ -553,6 +586,19 @@ class VizDoomEnv(gym.Env):
 
 # ------------------------------------------------------------------------------ the suite
 
+def process_index(num_envs: int, mode: str, num_workers: int | None) -> list[int]:
+    """Which process steps each env: 0 for this one, then the split workers' blocks (as
+    :class:`~explab.envs.workers.SplitVectorEnv` cuts them) or one per async env."""
+    if mode == "async":
+        return list(range(1, num_envs + 1))
+    if mode == "split":
+        from explab.envs.workers import _blocks, default_num_workers
+
+        workers = default_num_workers() if num_workers is None else num_workers
+        workers = max(0, min(int(workers), num_envs - 1))
+        return [k for k, (a, b) in enumerate(_blocks(num_envs, workers + 1)) for _ in range(a, b)]
+    return [0] * num_envs
+
 
 @dataclass
 class VizDoomConfig:
@@ -571,6 +617,14 @@ class VizDoomConfig:
     episode_tics: int = 2100
     # Map units per cell of the exploration maps (a player is 32 units wide).
     probe_cell: int = 32
+    # Pin each process that steps games to one core, with its games' engine processes (made
+    # after the pin, they inherit it): this process, then each split worker or async env, on
+    # the cores it may use in turn. A game's engine is a process of its own that the stepping
+    # process waits on at every action; on a VM, waking it on another core costs more than
+    # the tics themselves (about 3x fewer steps/s on this project's 2-core VM). Opt-in: it
+    # pins this process for good (torch threads made later included), and independent runs
+    # started side by side would all take the same first core.
+    pin_cores: bool = False
 
     def check(self, cfg: Any) -> None:
         for key in ("frame_skip", "obs_size", "frame_stack", "episode_tics", "probe_cell"):
@@ -615,16 +669,20 @@ class VizDoomSuite(Suite):
     def snapshot(self, cfg: Any) -> bool:
         return False  # a DoomGame cannot be pickled: a resume starts fresh episodes
 
-    def _factory(self, cfg: Any, render_mode: str | None = None) -> Callable[[], gym.Env]:
+    def _factory(self, cfg: Any, render_mode: str | None = None, core: int | None = None) -> Callable[[], gym.Env]:
         require_vizdoom()
         vz = cfg.vizdoom
         return partial(VizDoomEnv, split_env_id(cfg.env.id)[1], frame_skip=vz.frame_skip,
                        obs_size=vz.obs_size, frame_stack=vz.frame_stack,
                        max_episode_steps=vz.episode_steps(cfg), resolution=vz.resolution,
-                       render_mode=render_mode)
+                       render_mode=render_mode, core=core)
 
     def make_vector_env(self, cfg: Any, num_envs: int, mode: str | None = None) -> gym.vector.VectorEnv:
-        return vectorize([self._factory(cfg)] * num_envs, mode or cfg.env.vectorization, cfg.env.num_workers)
+        mode = mode or cfg.env.vectorization
+        cores: list[int | None] = [None] * num_envs
+        if cfg.vizdoom.pin_cores:
+            cores = process_index(num_envs, mode, cfg.env.num_workers)
+        return vectorize([self._factory(cfg, core=c) for c in cores], mode, cfg.env.num_workers)
 
     def make_env(self, cfg: Any, render_mode: str | None = None) -> gym.Env:
         return self._factory(cfg, render_mode)()
