@@ -483,7 +483,6 @@ class VizDoomEnv(gym.Env):
         self._steps = 0
         self._return = 0.0
         self._vars: Any = None
-        self._ini: Path | None = None
         self._resize: BoxFilter | None = None  # made once the render's size is known
 
     # -------------------------------------------------------------------------- game
@@ -507,10 +506,10 @@ class VizDoomEnv(gym.Env):
         game.set_window_visible(False)
         game.set_sound_enabled(False)
         game.set_mode(vzd.Mode.PLAYER)
-        # The engine writes its settings file on exit; one per game, away from the working
-        # directory, removed on close (every setting comes from here anyway).
-        self._ini = cache_dir() / f"zdoom-{os.getpid()}-{id(self):x}.ini"
-        game.set_doom_config_path(str(self._ini))
+        # The engine rewrites its settings file as it exits (after close() returns): one
+        # shared file in the cache, not one in the working directory. Every setting that
+        # matters comes from here, so a file that another game is rewriting does no harm.
+        game.set_doom_config_path(str(cache_dir() / "_vizdoom.ini"))
         if self.cheats:
             game.add_game_args("+sv_cheats 1")
         game.init()
@@ -579,8 +578,6 @@ class VizDoomEnv(gym.Env):
     def close(self) -> None:
         if self.game is not None and self._pid == os.getpid():
             self.game.close()
-            if self._ini is not None:
-                self._ini.unlink(missing_ok=True)
         self.game = None
 
 
