@@ -8,7 +8,7 @@ map variables and the angle of that script in the compiled ACS (``BEHAVIOR``), c
 for byte against the bundled original first, and cached (see :func:`variant_wad`).
 
 Observations are ``obs_size`` x ``obs_size`` grayscale frames (HWC, ``frame_stack``
-channels), box-filtered down from a small native render; actions are no-op, forward, turn
+channels), area-filtered down from a small native render; actions are no-op, forward, turn
 left, turn right, each repeated ``frame_skip`` tics. The reward is 1 at the armour and 0
 otherwise. A game lives in the process that first resets it (never forked) and cannot be
 saved, so a resumed run starts fresh episodes.
@@ -40,7 +40,9 @@ from explab.registry import SUITES
 
 WAD_NAME = "my_way_home.wad"
 GOAL = (1040.0, -352.0)  # the GreenArmor (TID 22)
-FIRST_SPOT, NUM_SPOTS = 10, 17  # the script's MapSpot TIDs 10..26
+# The script's MapSpot TIDs 10..26. TID 22 is the armour's too, yet GetActorX(22) finds the
+# MapSpot at (694, 58): no dense start lands on the goal (tests draw every spot's start).
+FIRST_SPOT, NUM_SPOTS = 10, 17
 # ACS angles are fixed point turns: 0.0 east, 0.25 north, 0.5 west.
 EAST, WEST = 0x0000, 0x8000
 
