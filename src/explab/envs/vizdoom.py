@@ -41,7 +41,7 @@ from explab.registry import SUITES
 WAD_NAME = "my_way_home.wad"
 GOAL = (1040.0, -352.0)  # the GreenArmor (TID 22)
 # The script's MapSpot TIDs 10..26. TID 22 is the armour's too, yet GetActorX(22) finds the
-# MapSpot at (694, 58): no dense start lands on the goal (tests draw every spot's start).
+# MapSpot at (694, 58): no dense start lands on the goal (150 seeded resets hit all 17 spots).
 FIRST_SPOT, NUM_SPOTS = 10, 17
 # ACS angles are fixed point turns: 0.0 east, 0.25 north, 0.5 west.
 EAST, WEST = 0x0000, 0x8000
