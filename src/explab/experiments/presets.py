@@ -78,13 +78,16 @@ _MOUNTAINCAR: dict[str, Any] = {
 # counterpart of their LSTM-A3C: the "universe" head (4 x 32 3x3 stride-2 convs, ELU, 288
 # features on 42 x 42 frames) into an LSTM of 256, 20-step rollouts, entropy 0.01, gradient
 # norm clipped at 40, gamma 0.99, n-step returns; 16 envs stand in for A3C's workers, in
-# worker processes so that both cores step them. RMSprop at 7e-4 (A2C's usual): one
-# synchronous update per 320 steps makes 16 times fewer updates than 20 asynchronous workers
-# at Pathak's Adam 1e-4, so their rate would learn far more slowly here.
+# worker processes so that both cores step them, each pinned with its games to one core.
+# RMSprop at 7e-4 (A2C's usual): one synchronous update per 320 steps makes 16 times fewer
+# updates than 20 asynchronous workers at Pathak's Adam 1e-4, so their rate would learn far
+# more slowly here.
 _DOOM: dict[str, Any] = {
     "algo": "a2c",
     "total_steps": 2_000_000,
     "env": {"id": "vizdoom:MyWayHome-Sparse", "num_envs": 16, "vectorization": "split"},
+    # each stepping process and its games' engines on one core (see vizdoom.pin_cores)
+    "vizdoom": {"pin_cores": True},
     "model": {"encoder": "universe", "hidden": [], "core": "lstm", "lstm_hidden": 256},
     "a2c": {"num_steps": 20, "lr": 7e-4, "optimizer": "rmsprop", "ent_coef": 0.01,
             "max_grad_norm": 40.0, "gamma": 0.99, "gae_lambda": 1.0},

@@ -221,8 +221,9 @@ def sweep(
     log: Callable[[str], None] = print,
 ) -> list[dict[str, Any]]:
     """Run every cell to the budget. Cells already there are skipped; the others start or
-    resume. ``jobs`` runs go side by side in local processes (one torch thread each, envs
-    stepped in the run's own process when ``jobs`` > 1); ``ray_address`` sends each run to a
+    resume. ``jobs`` runs go side by side in local processes (one torch thread each, each
+    pinned to a core of its own, envs stepped in the run's own process when ``jobs`` > 1);
+    ``ray_address`` sends each run to a
     Ray cluster instead (``"auto"``, ``"local"`` for a Ray instance on this machine, or
     ``ray://host:port``), where ``root`` must be storage that every node sees."""
     from explab.config import _deep_merge, build_config, parse_overrides
@@ -251,12 +252,27 @@ def sweep(
     if jobs == 1:
         return [_run_cell(data, str(run_dir), 2) for _, data, run_dir in todo]
     ctx = mp.get_context("spawn")
-    with ctx.Pool(jobs, maxtasksperchild=1) as pool:
+    slots = ctx.Value("i", 0)
+    with ctx.Pool(jobs, initializer=_take_core, initargs=(slots,)) as pool:
         pending = [pool.apply_async(_run_cell, (data, str(run_dir), 1)) for _, data, run_dir in todo]
         results = [p.get() for p in pending]
         pool.close()
         pool.join()
     return results
+
+
+def _take_core(slots: Any) -> None:
+    """Pin this pool worker, and every process it starts (env workers, a game's engine), to a
+    core of its own, round robin: runs side by side then never share a core, and a process
+    never waits for one it woke on the other core (costly on a VM; see vizdoom.pin_cores)."""
+    import os
+
+    with slots.get_lock():
+        slot = slots.value
+        slots.value += 1
+    if hasattr(os, "sched_getaffinity"):
+        cores = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cores[slot % len(cores)]})
 
 
 def _sweep_ray(todo: list[tuple[Cell, dict[str, Any], Path]], address: str,
