@@ -238,7 +238,7 @@ def bench_doom_train(preset: str, steps: int, threads: int, extra: Sequence[str]
     cfg = build_config(get_preset(preset), overrides=[
         "progress=false", "tensorboard=false", "eval.every_steps=0", "checkpoint_every_steps=0",
         "total_steps=1_000_000_000_000", f"torch_threads={threads}",
-        "intrinsic.warmup_steps=20", "intrinsic.ec.pretrain_steps=0", *extra])
+        "intrinsic.warmup_steps=20", "intrinsic.ec.pretrain_steps=320", *extra])
     with tempfile.TemporaryDirectory(prefix="explab-bench-") as tmp:
         trainer = Trainer(cfg, run_dir=Path(tmp) / "run")
         try:
@@ -275,6 +275,7 @@ def main_vizdoom(args: argparse.Namespace) -> int:
     ] + [(what, (lambda p=preset: bench_doom_train(p, args.steps, args.threads, args.set)))
          for what, preset in train]
     samples: dict[str, list[float]] = {what: [] for what, _ in cases}
+    cores = usable_cores()  # before the pinned envs pin this process to one of them
     t_start = time.perf_counter()
     for r in range(args.rounds):
         for what, fn in cases:
@@ -287,7 +288,7 @@ def main_vizdoom(args: argparse.Namespace) -> int:
     icm = med.get("+ ICM")
     print()
     print(f"ViZDoom MyWayHome (vizdoom-* presets), {args.rounds} alternating rounds of "
-          f"~{args.steps:,} agent steps each, medians; {usable_cores()} usable cores, "
+          f"~{args.steps:,} agent steps each, medians; {cores} usable cores, "
           f"torch {torch.__version__}, {args.threads} torch thread(s)"
           + (f", overrides {' '.join(args.set)}" if args.set else ""))
     print()
