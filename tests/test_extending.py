@@ -97,8 +97,10 @@ def test_an_installed_plugin_distribution_registers_through_its_entry_point(tmp_
     (info / "entry_points.txt").write_text("[explab.plugins]\ncount = explab_count_plugin\n")
     (info / "RECORD").write_text("")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
-    run = lambda *a: subprocess.run([sys.executable, "-m", "explab.cli", *a], cwd=tmp_path,  # noqa: E731
-                                    capture_output=True, text=True, timeout=300, env=env)
+    def run(*a: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "explab.cli", *a], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300, env=env, check=False)
+
     listed = run("list", "intrinsic")
     assert listed.returncode == 0, listed.stderr
     assert "count" in listed.stdout and "1/sqrt(visits)" in listed.stdout

@@ -106,8 +106,11 @@ def test_parallel_sweep_matches_a_serial_one(tmp_path: Path) -> None:
         b = (tmp_path / "pool" / "tiny" / "short" / key / "seed_0" / "metrics.csv").read_text()
         # the same numbers but for the timing column
         i = next(csv.reader(a.splitlines())).index("train/steps_per_s")
-        drop = lambda text: [r[:i] + r[i + 1:] for r in csv.reader(text.splitlines())]  # noqa: E731
-        assert drop(a) == drop(b), key
+        assert _without(a, i) == _without(b, i), key
+
+
+def _without(text: str, column: int) -> list[list[str]]:
+    return [r[:column] + r[column + 1:] for r in csv.reader(text.splitlines())]
 
 
 def test_ray_sweep_on_a_local_instance(tmp_path: Path) -> None:
