@@ -341,3 +341,32 @@ def test_explab_list_envs_shows_the_ids(capsys):
     out = capsys.readouterr().out
     for name in V.VARIANTS:
         assert f"  vizdoom:{name}\n" in out
+
+
+@pytest.mark.parametrize("preset,extra", [
+    ("vizdoom-a2c", ()), ("vizdoom-icm", ()), ("vizdoom-rnd", ()), ("vizdoom-sgem", ()),
+    ("vizdoom-ec", ()),
+    ("vizdoom-sgem", ("algo=ppo", "ppo.num_steps=20", "ppo.num_minibatches=2", "ppo.epochs=2")),
+])
+def test_every_preset_trains_on_the_maze(preset, extra, tmp_path):
+    """The study's presets as they are (networks, settings), at 2 envs and a few updates; and
+    PPO-LSTM in place of A2C."""
+    from explab.experiments.presets import get_preset
+    from explab.training import Trainer
+    from explab.training.metrics import read_csv
+
+    cfg = build_config(get_preset(preset), overrides=[
+        "env.num_envs=2", "env.vectorization=sync", "vizdoom.pin_cores=false", "total_steps=120",
+        "eval.every_steps=0", "eval.episodes=1", "eval.num_envs=1", "checkpoint_every_steps=0",
+        "progress=false", "tensorboard=false", "intrinsic.warmup_steps=4",
+        "intrinsic.ec.pretrain_steps=60", f"run_root={tmp_path}", *extra])
+    trainer = Trainer(cfg)
+    try:
+        trainer.train()
+    finally:
+        trainer.close()
+    rows = read_csv(trainer.run_dir / "metrics.csv")
+    assert rows[-1]["step"] == trainer.global_step >= 100  # EC: its 60 pre-training steps count
+    assert np.isfinite(rows[-1]["train/steps_per_s"])
+    if cfg.intrinsic.method != "none":
+        assert np.isfinite(rows[-1]["intrinsic/norm_mean"])
