@@ -176,3 +176,54 @@ def test_the_vizdoom_study_has_the_papers_grid() -> None:
     assert study.anchors[("very_sparse", "icm")] == pytest.approx(0.686)
     with pytest.raises(ConfigError, match="Did you mean 'vizdoom'"):
         get_study("vizdom")
+
+
+SWEEP_SCRIPT = '''
+import sys
+sys.path.insert(0, {tests!r})
+from test_study import tiny_study
+from explab.experiments.study import sweep
+
+if __name__ == "__main__":
+    try:
+        sweep(tiny_study(), {budget}, seeds=[0, 1], only=["short"], root={root!r}, jobs=2,
+              overrides=["checkpoint_every_steps=0"])
+        print("FINISHED")
+    except KeyboardInterrupt as err:
+        print("STOPPED", err)
+'''
+
+
+def test_ctrl_c_stops_a_parallel_sweep_with_checkpoints_and_it_resumes(tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT to the process group) during a pooled sweep: the running runs save a
+    checkpoint, the others do not start, the sweep says so; the same sweep again resumes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    budget = 40_000
+    script = tmp_path / "sweep.py"
+    script.write_text(SWEEP_SCRIPT.format(tests=str(Path(__file__).parent), budget=budget,
+                                          root=str(tmp_path / "runs")))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    study = tiny_study()
+    dirs = [study.run_dir(c, tmp_path / "runs") for c in study.cells(seeds=[0, 1], only=["short"])]
+    deadline = time.time() + 120
+    # no periodic checkpoints: any checkpoint found below was written by the Ctrl-C
+    while time.time() < deadline and not any((d / "metrics.csv").is_file() for d in dirs):
+        time.sleep(0.2)
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert "STOPPED" in out, (out, err)
+    assert "Traceback" not in err
+    steps = [cell_status(d) for d in dirs]
+    assert any(s for s in steps) and all(s is None or s < budget for s in steps), steps
+    assert sum(s is None for s in steps) >= 1  # runs not started stayed unstarted
+    log: list[str] = []
+    sweep(study, budget, seeds=[0, 1], only=["short"], root=tmp_path / "runs", log=log.append,
+          dry_run=True)
+    assert any(line.strip().startswith("resume") for line in log), log

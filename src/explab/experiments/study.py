@@ -203,9 +203,24 @@ def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int) -> dict[st
     trainer = Trainer(cfg, run_dir=path, resume=resume)
     try:
         result = trainer.train()
+    except KeyboardInterrupt:
+        if _STOP is None:  # one run in this process: Ctrl-C ends the sweep, as it ends a run
+            raise
+        _STOP.set()  # a pool worker: the run saved a checkpoint; the others will stop too
+        return {"run_dir": str(path), "step": trainer.global_step, "stopped": True}
     finally:
         trainer.close()
     return {"run_dir": str(path), "step": trainer.global_step, **result}
+
+
+#: set in a pool worker: when it is set, runs not yet started return at once
+_STOP: Any = None
+
+
+def _run_pooled(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
+    if _STOP is not None and _STOP.is_set():
+        return {"run_dir": run_dir, "step": cell_status(Path(run_dir)) or 0, "stopped": True}
+    return _run_cell(data, run_dir, 1)
 
 
 def sweep(
@@ -252,21 +267,36 @@ def sweep(
     if jobs == 1:
         return [_run_cell(data, str(run_dir), 2) for _, data, run_dir in todo]
     ctx = mp.get_context("spawn")
-    slots = ctx.Value("i", 0)
-    with ctx.Pool(jobs, initializer=_take_core, initargs=(slots,)) as pool:
-        pending = [pool.apply_async(_run_cell, (data, str(run_dir), 1)) for _, data, run_dir in todo]
-        results = [p.get() for p in pending]
+    slots, stop = ctx.Value("i", 0), ctx.Event()
+    with ctx.Pool(jobs, initializer=_init_worker, initargs=(slots, stop)) as pool:
+        pending = [pool.apply_async(_run_pooled, (data, str(run_dir))) for _, data, run_dir in todo]
+        results = []
+        for job in pending:
+            while True:
+                try:
+                    results.append(job.get())
+                    break
+                except KeyboardInterrupt:
+                    # Ctrl-C reaches the workers too: each running run finishes its update and
+                    # saves a checkpoint; the ones not started return at once. Wait for them.
+                    stop.set()
+                    log("stopping: each running run saves a checkpoint; `explab sweep` again resumes them")
         pool.close()
         pool.join()
+    stopped = [r for r in results if r.get("stopped")]
+    if stopped:
+        raise KeyboardInterrupt(f"sweep stopped; {len(stopped)} runs to resume")
     return results
 
 
-def _take_core(slots: Any) -> None:
+def _init_worker(slots: Any, stop: Any) -> None:
     """Pin this pool worker, and every process it starts (env workers, a game's engine), to a
     core of its own, round robin: runs side by side then never share a core, and a process
     never waits for one it woke on the other core (costly on a VM; see vizdoom.pin_cores)."""
     import os
 
+    global _STOP
+    _STOP = stop
     with slots.get_lock():
         slot = slots.value
         slots.value += 1
