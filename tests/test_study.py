@@ -154,15 +154,16 @@ def test_report_puts_ours_beside_the_paper(tmp_path: Path) -> None:
         ("short", "a2c", 0, [(50, 0.0, 4), (100, 1.0, 4), (150, 1.0, 4)]),
         ("short", "a2c", 1, [(50, 0.0, 4), (100, 0.5, 4), (150, 1.0, 4)]),
         ("short", "rnd", 0, [(50, 1.0, 4), (100, 1.0, 4)]),
+        ("acro", "rnd", 0, [(50, 1.0, 1)]),  # one episode: a window not yet full
     ]:
         _write_metrics(root / "tiny" / group / method / f"seed_{seed}", rows)
     out = write_report(study, root=root, out=tmp_path / "page" / "tiny.md", budget=150, window=4)
     text = out.read_text()
     # short/a2c: window of 4 at 150: seed 0 all successes, seed 1 all successes
     assert "| A2C | 100 % (2) | 100 % | not run | – |" in text
-    assert "| RND | 100 % (1), at 100 | – | not run | 50 % |" in text  # its run stopped at 100
+    assert "| RND | 100 % (1), at 100 | – | 100 % (1) ‡, at 50 | 50 % |" in text
     # steps to 100 %: a2c seed 0 at 100, seed 1 at 150 -> mean 125; rnd at 50
-    assert "| A2C | 125 (2/2) | – |" in text and "| RND | 50 (1/1) | – |" in text
+    assert "| A2C | 125 (2/2) | – |" in text and "| RND | 50 (1/1) | not reached (0/1) |" in text
     # the speed-up RND over A2C on 'short': 125 / 50 = 2.5
     assert "| RND / A2C | 2.50× (1 groups) | 2.0× |" in text
     assert (tmp_path / "page" / "img" / "tiny" / "f.png").is_file()

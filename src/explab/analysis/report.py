@@ -94,6 +94,14 @@ class CellResult:
             return math.nan, math.nan
         return float(np.mean(vals)), float(np.std(vals))
 
+    def window_full(self, step: int) -> bool:
+        """Whether every seed had a full window of episodes by ``step``."""
+        for c in self.curves:
+            idx = np.flatnonzero(c.steps <= step)
+            if not len(idx) or not c.full[idx[-1]]:
+                return False
+        return True
+
     @property
     def reached(self) -> int:
         return min(c.last_step for c in self.curves) if self.curves else 0
@@ -213,12 +221,14 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             if res is not None:
                 mean, std = res.at(budget)
                 ours = f"{_pct(mean, std)} ({len(res.curves)})"
+                if not res.window_full(budget):
+                    ours += " ‡"
                 if res.reached < budget:
                     ours += f", at {_steps(res.reached)}"
             paper = study.anchors.get((g.key, mkey))
             row += [ours, _pct(paper) if paper is not None else "–"]
         lines.append("| " + " | ".join(row) + " |")
-    lines.append("")
+    lines += ["", f"‡: fewer than {window} episodes had ended in some seed by then.", ""]
     # ---- steps to 100 %
     lines += ["## Steps to a 100 % success ratio", "",
               (f"The first step at which {window} training episodes in a row were successes; the "
