@@ -29,10 +29,18 @@ class Curve:
     ratio: np.ndarray  # success ratio over the last ``window`` episodes (nan before any)
     full: np.ndarray  # whether ``window`` episodes had ended by then
     wall_s: float  # training time logged, seconds
+    episodes: np.ndarray | None = None  # episodes ended by then
 
     @property
     def last_step(self) -> int:
         return int(self.steps[-1]) if len(self.steps) else 0
+
+    def covers(self, step: int) -> bool:
+        """Whether the run trained up to ``step``: a budget that is no whole number of
+        updates ends one update short of it."""
+        if len(self.steps) < 2:
+            return self.last_step >= step
+        return self.last_step + (self.steps[-1] - self.steps[-2]) > step
 
 
 def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
@@ -56,6 +64,7 @@ def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
     steps_a = np.asarray(steps, dtype=np.float64)
     ratio = np.full(len(steps), np.nan)
     full = np.zeros(len(steps), dtype=bool)
+    ended = np.zeros(len(steps), dtype=np.int64)
     # Per-episode outcomes, oldest first, so that the window holds exactly ``window`` episodes.
     outcomes: list[float] = []
     for i, (n, w) in enumerate(zip(eps, wins)):
@@ -63,11 +72,12 @@ def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
         if k:  # an update's episodes in one block: their order within it is not logged
             wins_here = round(w)
             outcomes += [1.0] * wins_here + [0.0] * (k - wins_here)
+        ended[i] = len(outcomes)
         if outcomes:
             tail = outcomes[-window:]
             ratio[i] = float(np.mean(tail))
             full[i] = len(outcomes) >= window
-    return Curve(steps_a, ratio, full, wall)
+    return Curve(steps_a, ratio, full, wall, ended)
 
 
 def steps_to_full_success(curve: Curve, level: float = 1.0) -> int | None:
@@ -149,7 +159,7 @@ def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:
 
 
 def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str, out: Path,
-                      budget: int) -> Path | None:
+                      budget: int, window: int = 100) -> Path | None:
     from explab.analysis.plots import DPI
 
     spec = next(f for f in study.figures if f.key == fig_key)
@@ -168,7 +178,8 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
             grid = np.linspace(0, hi, 200)
             vals = []
             for c in res.curves:
-                ok = np.isfinite(c.ratio)
+                # from the 20th episode on: the first few alone swing between 0 and 1
+                ok = np.isfinite(c.ratio) & (c.episodes >= min(20, window))
                 if ok.sum() < 1:
                     continue
                 vals.append(np.interp(grid, c.steps[ok], c.ratio[ok], left=0.0))
@@ -185,7 +196,7 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
         ax.set_ylim(-0.03, 1.03)
         ax.grid(True, alpha=0.3)
         if i == 0:
-            ax.set_ylabel("success ratio (last 100 episodes)")
+            ax.set_ylabel(f"success ratio (last {window} episodes)")
         ax.legend(loc="best", fontsize="small")
     fig.suptitle(spec.title)
     fig.tight_layout()
@@ -223,7 +234,7 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
                 ours = f"{_pct(mean, std)} ({len(res.curves)})"
                 if not res.window_full(budget):
                     ours += " ‡"
-                if res.reached < budget:
+                if not all(c.covers(budget) for c in res.curves):
                     ours += f", at {_steps(res.reached)}"
             paper = study.anchors.get((g.key, mkey))
             row += [ours, _pct(paper) if paper is not None else "–"]
@@ -266,7 +277,7 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
     # ---- figures
     figs = []
     for spec in study.figures:
-        path = plot_study_figure(study, results, spec.key, img_dir / f"{spec.key}.png", budget)
+        path = plot_study_figure(study, results, spec.key, img_dir / f"{spec.key}.png", budget, window)
         if path is not None:
             figs.append((spec, path))
     if figs:
