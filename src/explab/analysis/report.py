@@ -197,7 +197,8 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
         ax.grid(True, alpha=0.3)
         if i == 0:
             ax.set_ylabel(f"success ratio (last {window} episodes)")
-        ax.legend(loc="best", fontsize="small")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize="small")
     fig.suptitle(spec.title)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
