@@ -228,3 +228,12 @@ def test_ctrl_c_stops_a_parallel_sweep_with_checkpoints_and_it_resumes(tmp_path:
     sweep(study, budget, seeds=[0, 1], only=["short"], root=tmp_path / "runs", log=log.append,
           dry_run=True)
     assert any(line.strip().startswith("resume") for line in log), log
+
+
+def test_ray_without_a_cluster_is_one_clear_error(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    from explab.errors import ExplabError
+
+    with pytest.raises(ExplabError, match="no Ray cluster could be reached.*--ray local"):
+        sweep(tiny_study(), "reduced", only=["short/a2c"], root=tmp_path, ray_address="auto",
+              log=lambda s: None)

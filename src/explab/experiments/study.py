@@ -311,8 +311,13 @@ def _sweep_ray(todo: list[tuple[Cell, dict[str, Any], Path]], address: str,
         import ray
     except ImportError:
         raise ExplabError("--ray needs Ray: pip install 'explab[cluster]'") from None
-    ray.init(address=None if address == "local" else address, include_dashboard=False,
-             log_to_driver=False, ignore_reinit_error=True)
+    try:
+        ray.init(address=None if address == "local" else address, include_dashboard=False,
+                 log_to_driver=False, ignore_reinit_error=True)
+    except (ConnectionError, RuntimeError, ValueError) as err:
+        raise ExplabError(f"--ray {address}: no Ray cluster could be reached ({err}). Start one "
+                          "(`ray start --head` on the head node), or pass --ray local for a Ray "
+                          "instance on this machine") from None
     try:
         remote = ray.remote(num_cpus=1)(_run_cell)
         refs = [remote.remote(data, str(run_dir.resolve()), 1) for _, data, run_dir in todo]
