@@ -166,6 +166,14 @@ def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> 
         *(PINNED_RND if method != "none" else []),
     ])
     cfg = build_config(overrides=overrides)
+    res, trainer = timed_updates(cfg, steps)
+    return {**res, "encoder": type(trainer.policy.encoder).__name__,
+            "obs_shape": list(trainer.obs_space.shape)}
+
+
+def timed_updates(cfg: Any, steps: int) -> tuple[dict[str, Any], Trainer]:
+    """Whole updates of a real Trainer (the body of Trainer.train, minus logging, evaluation
+    and checkpoints), after the bonus's warm-up and one untimed update (JIT, allocation)."""
     with tempfile.TemporaryDirectory(prefix="explab-bench-") as tmp:
         trainer = Trainer(cfg, run_dir=Path(tmp) / "run")
         try:
@@ -173,14 +181,13 @@ def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> 
                 trainer.warmup()
 
             def update() -> None:
-                # The body of Trainer.train, minus logging, evaluation and checkpoints.
                 st = trainer.state
                 state0 = None if st is None else (st[0].clone(), st[1].clone())
                 trainer.collect()
                 trainer.learn(state0)
                 trainer.update_idx += 1
 
-            update()  # JIT / allocation warm-up, untimed
+            update()
             n_updates = math.ceil(steps / trainer.steps_per_update)
             before = trainer.global_step
             times = []
@@ -191,18 +198,10 @@ def bench_train(args: argparse.Namespace, obs: str, method: str, steps: int) -> 
                 times.append(time.perf_counter() - t)
             elapsed = time.perf_counter() - t0
             n = trainer.global_step - before
-            encoder, obs_shape = trainer.policy.encoder, trainer.obs_space.shape
         finally:
             trainer.close()
-    return {
-        "steps": n,
-        "seconds": elapsed,
-        "steps_per_s": n / elapsed,
-        "updates": n_updates,
-        "median_update_s": float(np.median(times)),
-        "encoder": type(encoder).__name__,
-        "obs_shape": list(obs_shape),
-    }
+    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed, "updates": n_updates,
+            "median_update_s": float(np.median(times))}, trainer
 
 
 DOOM_TRAIN = (("LSTM-A2C", "vizdoom-a2c"), ("+ ICM", "vizdoom-icm"), ("+ RND", "vizdoom-rnd"),
@@ -239,30 +238,7 @@ def bench_doom_train(preset: str, steps: int, threads: int, extra: Sequence[str]
         "progress=false", "tensorboard=false", "eval.every_steps=0", "checkpoint_every_steps=0",
         "total_steps=1_000_000_000_000", f"torch_threads={threads}",
         "intrinsic.warmup_steps=20", "intrinsic.ec.pretrain_steps=320", *extra])
-    with tempfile.TemporaryDirectory(prefix="explab-bench-") as tmp:
-        trainer = Trainer(cfg, run_dir=Path(tmp) / "run")
-        try:
-            if trainer.intrinsic is not None and trainer.intrinsic.needs_warmup:
-                trainer.warmup()
-
-            def update() -> None:
-                st = trainer.state
-                state0 = None if st is None else (st[0].clone(), st[1].clone())
-                trainer.collect()
-                trainer.learn(state0)
-                trainer.update_idx += 1
-
-            update()
-            n_updates = math.ceil(steps / trainer.steps_per_update)
-            before = trainer.global_step
-            t0 = time.perf_counter()
-            for _ in range(n_updates):
-                update()
-            elapsed = time.perf_counter() - t0
-            n = trainer.global_step - before
-        finally:
-            trainer.close()
-    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed}
+    return timed_updates(cfg, steps)[0]
 
 
 def main_vizdoom(args: argparse.Namespace) -> int:

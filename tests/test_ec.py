@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from test_spine import _weights
 
 from explab.config import build_config
 from explab.core.rollout import Transitions
@@ -242,12 +243,6 @@ def test_state_round_trip_gives_the_same_bonuses():
 
 
 # ----------------------------------------------------------------------------- trainer
-def _weights(tr: Trainer) -> dict[str, torch.Tensor]:
-    out = {}
-    for key, value in tr.learner.state_dict().items():
-        if isinstance(value, dict) and all(isinstance(v, torch.Tensor) for v in value.values()):
-            out.update({f"{key}.{k}": v.clone() for k, v in value.items()})
-    return out
 
 
 def test_pretraining_runs_once_counts_its_steps_and_a_resume_does_not_redo_it(overrides, tmp_path, monkeypatch):
