@@ -132,18 +132,23 @@ def base_overrides(args: argparse.Namespace, obs: str, extra: Sequence[str] = ()
 
 def bench_env(args: argparse.Namespace, obs: str, steps: int) -> dict[str, Any]:
     """Random actions through explab's vector env; ``num_envs`` steps per vector step."""
-    cfg = build_config(overrides=base_overrides(args, obs))
+    return random_steps(build_config(overrides=base_overrides(args, obs)), steps, warmup=16)
+
+
+def random_steps(cfg: Any, steps: int, warmup: int) -> dict[str, Any]:
+    """Random actions through the vector env the config trains on, after ``warmup`` untimed
+    vector steps."""
     envs = make_vector_env(cfg)
     try:
         envs.reset(seed=cfg.seed)
         n_act = int(envs.single_action_space.n)
         rng = np.random.default_rng(cfg.seed)
         vec_steps = math.ceil(steps / cfg.env.num_envs)
-        actions = rng.integers(n_act, size=(vec_steps + 16, cfg.env.num_envs))
-        for a in actions[:16]:  # warm-up
+        actions = rng.integers(n_act, size=(vec_steps + warmup, cfg.env.num_envs))
+        for a in actions[:warmup]:
             envs.step(a)
         t0 = time.perf_counter()
-        for a in actions[16:]:
+        for a in actions[warmup:]:
             envs.step(a)
         elapsed = time.perf_counter() - t0
     finally:
@@ -212,22 +217,7 @@ def bench_doom_env(steps: int, vectorization: str, extra: Sequence[str]) -> dict
     from explab.experiments.presets import get_preset
 
     cfg = build_config(get_preset("vizdoom-a2c"), overrides=[f"env.vectorization={vectorization}", *extra])
-    envs = make_vector_env(cfg)
-    try:
-        envs.reset(seed=cfg.seed)
-        rng = np.random.default_rng(cfg.seed)
-        vec_steps = math.ceil(steps / cfg.env.num_envs)
-        actions = rng.integers(int(envs.single_action_space.n), size=(vec_steps + 8, cfg.env.num_envs))
-        for a in actions[:8]:
-            envs.step(a)
-        t0 = time.perf_counter()
-        for a in actions[8:]:
-            envs.step(a)
-        elapsed = time.perf_counter() - t0
-    finally:
-        envs.close()
-    n = vec_steps * cfg.env.num_envs
-    return {"steps": n, "seconds": elapsed, "steps_per_s": n / elapsed}
+    return random_steps(cfg, steps, warmup=8)
 
 
 def bench_doom_train(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
