@@ -237,3 +237,14 @@ def test_ray_without_a_cluster_is_one_clear_error(tmp_path: Path) -> None:
     with pytest.raises(ExplabError, match="no Ray cluster could be reached.*--ray local"):
         sweep(tiny_study(), "reduced", only=["short/a2c"], root=tmp_path, ray_address="auto",
               log=lambda s: None)
+
+
+def test_report_gives_the_share_of_the_map_visited(tmp_path: Path) -> None:
+    run = tmp_path / "runs" / "tiny" / "short" / "a2c" / "seed_0"
+    run.mkdir(parents=True)
+    (run / "metrics.csv").write_text("step,train/success,train/episodes,train/steps_per_s,explore/coverage\n"
+                                     "100,0.0,4,100.0,0.25\n200,0.0,4,100.0,0.5\n300,0.0,4,100.0,0.75\n")
+    text = write_report(tiny_study(), root=tmp_path / "runs", out=tmp_path / "r.md", budget=200,
+                        window=4).read_text()
+    assert "## Exploration: share of the map visited by 200 steps" in text
+    assert "| A2C | 50 % | – |" in text

@@ -30,6 +30,7 @@ class Curve:
     full: np.ndarray  # whether ``window`` episodes had ended by then
     wall_s: float  # training time logged, seconds
     episodes: np.ndarray | None = None  # episodes ended by then
+    coverage: np.ndarray | None = None  # share of the probe's reachable cells visited
 
     @property
     def last_step(self) -> int:
@@ -45,7 +46,7 @@ class Curve:
 
 def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
     rows = read_csv(Path(run_dir) / "metrics.csv")
-    steps, eps, wins, wall = [], [], [], 0.0
+    steps, eps, wins, cover, wall = [], [], [], [], 0.0
     prev = 0.0
     for row in rows:
         step = row.get("step", math.nan)
@@ -59,6 +60,7 @@ def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
         s = row.get("train/success", math.nan)
         ok = math.isfinite(n) and n > 0 and math.isfinite(s)
         steps.append(step)
+        cover.append(row.get("explore/coverage", math.nan))
         eps.append(n if ok else 0.0)
         wins.append(s * n if ok else 0.0)
     steps_a = np.asarray(steps, dtype=np.float64)
@@ -77,7 +79,7 @@ def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
             tail = outcomes[-window:]
             ratio[i] = float(np.mean(tail))
             full[i] = len(outcomes) >= window
-    return Curve(steps_a, ratio, full, wall, ended)
+    return Curve(steps_a, ratio, full, wall, ended, np.asarray(cover, dtype=np.float64))
 
 
 def steps_to_full_success(curve: Curve, level: float = 1.0) -> int | None:
@@ -87,10 +89,14 @@ def steps_to_full_success(curve: Curve, level: float = 1.0) -> int | None:
 
 
 def ratio_at(curve: Curve, step: int) -> float:
+    return _value_at(curve, curve.ratio, step)
+
+
+def _value_at(curve: Curve, values: np.ndarray | None, step: int) -> float:
     idx = np.flatnonzero(curve.steps <= step)
-    if not len(idx):
+    if values is None or not len(idx):
         return math.nan
-    return float(curve.ratio[idx[-1]])
+    return float(values[idx[-1]])
 
 
 @dataclass
@@ -100,6 +106,15 @@ class CellResult:
 
     def at(self, step: int) -> tuple[float, float]:
         vals = [v for v in (ratio_at(c, step) for c in self.curves) if math.isfinite(v)]
+        if not vals:
+            return math.nan, math.nan
+        return float(np.mean(vals)), float(np.std(vals))
+
+    def coverage_at(self, step: int) -> tuple[float, float]:
+        """Over the seeds that trained to ``step`` (a run still short of it would be read
+        at an earlier step)."""
+        vals = [v for v in (_value_at(c, c.coverage, step) for c in self.curves if c.covers(step))
+                if math.isfinite(v)]
         if not vals:
             return math.nan, math.nan
         return float(np.mean(vals)), float(np.std(vals))
@@ -139,7 +154,7 @@ def _pct(mean: float, std: float | None = None) -> str:
     if not math.isfinite(mean):
         return "–"
     text = f"{100 * mean:.0f} %"
-    if std is not None and math.isfinite(std) and std > 0:
+    if std is not None and math.isfinite(std) and round(100 * std) > 0:
         text += f" ± {100 * std:.0f}"
     return text
 
@@ -241,6 +256,21 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             row += [ours, _pct(paper) if paper is not None else "–"]
         lines.append("| " + " | ".join(row) + " |")
     lines += ["", f"‡: fewer than {window} episodes had ended in some seed by then.", ""]
+    # ---- exploration
+    covered = {k: r.coverage_at(budget) for k, r in results.items()}
+    if any(math.isfinite(m) for m, _ in covered.values()):
+        lines += [f"## Exploration: share of the map visited by {_steps(budget)} steps", "",
+                  "The exploration probe's reachable cells that training had visited (all "
+                  "envs, all episodes); mean ± std over the seeds that reached the budget.", "",
+                  "| method | " + " | ".join(g.label for g in study.groups) + " |",
+                  "|---|" + "---:|" * len(study.groups)]
+        for mkey in study.method_keys():
+            cells = [covered.get(f"{g.key}/{mkey}") for g in study.groups]
+            if all(c is None for c in cells):
+                continue
+            lines.append(f"| {study.method(mkey).label} | " + " | ".join(
+                "–" if c is None else _pct(*c) for c in cells) + " |")
+        lines.append("")
     # ---- steps to 100 %
     lines += ["## Steps to a 100 % success ratio", "",
               (f"The first step at which {window} training episodes in a row were successes; the "
