@@ -260,8 +260,8 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
     covered = {k: r.coverage_at(budget) for k, r in results.items()}
     if any(math.isfinite(m) for m, _ in covered.values()):
         lines += [f"## Exploration: share of the map visited by {_steps(budget)} steps", "",
-                  "The exploration probe's reachable cells that training had visited (all "
-                  "envs, all episodes); mean ± std over the seeds that reached the budget.", "",
+                  ("The exploration probe's reachable cells that training had visited (all "
+                  "envs, all episodes); mean ± std over the seeds that reached the budget."), "",
                   "| method | " + " | ".join(g.label for g in study.groups) + " |",
                   "|---|" + "---:|" * len(study.groups)]
         for mkey in study.method_keys():
@@ -315,6 +315,27 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
         lines += ["## Figures", ""]
         for spec, path in figs:
             lines += [f"![{spec.title}]({path.relative_to(out.parent).as_posix()})", ""]
+    # ---- where each method went
+    if study.heatmap_group is not None:
+        from explab.analysis.plots import plot_heatmap
+
+        maps = []
+        for mkey in study.method_keys():
+            res = results.get(f"{study.heatmap_group}/{mkey}")
+            if res is None:
+                continue
+            seed = min(res.seeds)
+            cell = next(c for c in study.cells(seeds=[seed]) if c.key == f"{study.heatmap_group}/{mkey}")
+            run = study.run_dir(cell, root)
+            if (run / "exploration" / "visits.npz").is_file():
+                path = plot_heatmap(run, img_dir / f"{study.heatmap_group}_{mkey}_first_visits.png",
+                                    title=f"{study.method(mkey).label}, seed {seed}")
+                maps.append(path)
+        if maps:
+            lines += [f"## First visits: {study.group(study.heatmap_group).label}", "",
+                      ("The training step at which each cell of the map was first visited "
+                      "(any env), at the end of the run so far."), ""]
+            lines += [f"![]({m.relative_to(out.parent).as_posix()})" for m in maps] + [""]
     # ---- what ran
     lines += ["## Runs", "", "| cell | seeds | steps (least) | training time per seed |", "|---|---|---:|---:|"]
     for key, res in sorted(results.items()):

@@ -56,6 +56,7 @@ def study_vizdoom() -> Study:
         ),
         anchors={(g.key, m): v for m, vals in paper.items() for g, v in zip(groups, vals)},
         speedups={("sgem", "icm"): 3.1, ("sgem", "rnd"): 2.0},
+        heatmap_group="very_sparse",
         notes=(
             ("Pathak et al. (2017), ICM + A3C: 100 % success on sparse; on very sparse a perfect "
             "score in 66 % of runs. Plain A3C never succeeds on sparse or very sparse."),

@@ -77,6 +77,8 @@ class Study:
     #: (method, baseline) pairs whose speed-up to a 100 % success ratio the report gives,
     #: with the paper's figure for each
     speedups: dict[tuple[str, str], float] = field(default_factory=dict)
+    #: the group whose first-visit maps (the lowest seed of each method) the report shows
+    heatmap_group: str | None = None
 
     def group(self, key: str) -> Group:
         for g in self.groups:
