@@ -248,3 +248,26 @@ def test_report_gives_the_share_of_the_map_visited(tmp_path: Path) -> None:
                         window=4).read_text()
     assert "## Exploration: share of the map visited by 200 steps" in text
     assert "| A2C | 50 % | – |" in text
+
+
+def test_report_shows_each_methods_first_visits_in_the_heatmap_group(tmp_path: Path) -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from explab.envs.probe import BinnedProbe
+    from explab.training.exploration import VisitTracker
+
+    study = dataclasses.replace(tiny_study(), heatmap_group="short")
+    for method in ("a2c", "rnd"):
+        run = tmp_path / "runs" / "tiny" / "short" / method / "seed_0"
+        _write_metrics(run, [(100, 0.0, 4)])
+        visits = VisitTracker(np.ones((4, 4), bool))
+        visits.record(np.array([[0, 0], [1, 2]]), np.array([10, 20]))
+        probe = BinnedProbe(dims=(0, 1), low=(0, 0), high=(1, 1), labels=("a", "b"), bins=4)
+        visits.save(run / "exploration" / "visits.npz", probe.background())
+    text = write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md", budget=100, window=4).read_text()
+    assert "## First visits: short" in text
+    for method in ("a2c", "rnd"):
+        assert f"img/tiny/short_{method}_first_visits.png" in text
+        assert (tmp_path / "img" / "tiny" / f"short_{method}_first_visits.png").stat().st_size > 0
