@@ -271,3 +271,12 @@ def test_report_shows_each_methods_first_visits_in_the_heatmap_group(tmp_path: P
     for method in ("a2c", "rnd"):
         assert f"img/tiny/short_{method}_first_visits.png" in text
         assert (tmp_path / "img" / "tiny" / f"short_{method}_first_visits.png").stat().st_size > 0
+
+
+def test_a_budget_between_updates_counts_as_done(tmp_path: Path) -> None:
+    study = tiny_study()  # 2 envs x 8 steps = 16 steps an update
+    sweep(study, 140, only=["short/a2c"], root=tmp_path, log=lambda s: None)
+    assert cell_status(study.run_dir(study.cells(only=["short/a2c"])[0], tmp_path)) == 128
+    log: list[str] = []
+    assert sweep(study, 140, only=["short/a2c"], root=tmp_path, log=log.append) == []
+    assert log[0].strip().startswith("done")

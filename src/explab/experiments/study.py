@@ -185,6 +185,18 @@ def cell_status(run_dir: Path) -> int | None:
     return files[-1][0] if files else 0
 
 
+def _update_size(run_dir: Path) -> int:
+    """Steps per update of a started run: a budget that is no whole number of updates ends
+    within one update short of it, and the run is then as finished as it will get."""
+    from explab.config import load_yaml
+
+    try:
+        saved = load_yaml(run_dir / "config.yaml")
+        return int(saved["env"]["num_envs"]) * int(saved[saved["algo"]]["num_steps"])
+    except (OSError, KeyError, TypeError, ValueError, ExplabError):
+        return 1
+
+
 def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int) -> dict[str, Any]:
     """Train one cell to ``data['total_steps']``: start it, or resume and extend it."""
     from explab.config import build_config
@@ -256,7 +268,7 @@ def sweep(
         build_config(data)  # a bad override fails here, before anything trains
         run_dir = study.run_dir(cell, root)
         done = cell_status(run_dir)
-        if done is not None and done >= steps:
+        if done is not None and done > steps - _update_size(run_dir):
             log(f"  done     {cell.key} seed {cell.seed} ({done:,} steps)")
             continue
         log(f"  {'resume' if done else 'start':8s} {cell.key} seed {cell.seed} "
