@@ -255,7 +255,9 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             paper = study.anchors.get((g.key, mkey))
             row += [ours, _pct(paper) if paper is not None else "–"]
         lines.append("| " + " | ".join(row) + " |")
-    lines += ["", f"‡: fewer than {window} episodes had ended in some seed by then.", ""]
+    if any("‡" in line for line in lines):
+        lines += ["", f"‡: fewer than {window} episodes had ended in some seed by then."]
+    lines.append("")
     # ---- exploration
     covered = {k: r.coverage_at(budget) for k, r in results.items()}
     if any(math.isfinite(m) for m, _ in covered.values()):
