@@ -40,6 +40,7 @@ from explab.intrinsic.sgem import SGEM
 METHODS.setdefault("rnd", RND)
 METHODS.setdefault("icm", ICM)
 METHODS.setdefault("sgem", SGEM)
+METHODS.setdefault("ec", EC)
 
 __all__ = ["EC", "ICM", "METHODS", "RND", "SGEM", "Bonus", "IntrinsicReward", "check_method",
            "make_intrinsic"]

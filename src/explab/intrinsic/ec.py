@@ -79,7 +79,6 @@ from explab.errors import ConfigError
 from explab.intrinsic.base import IntrinsicReward
 from explab.intrinsic.icm import PixelEncoder
 from explab.nets import layer_init, mlp
-from explab.registry import METHODS
 
 CHUNK = 1024  # observations per forward pass when embedding a whole rollout
 REPLACEMENTS = ("random", "fifo")
@@ -523,4 +522,3 @@ class EC(IntrinsicReward):
         self.pretrain_left = state["pretrain_left"]
 
 
-METHODS.setdefault("ec", EC)

@@ -39,6 +39,7 @@ from torch import nn
 
 from explab.core.optim import adam
 from explab.core.rollout import Transitions
+from explab.intrinsic.actions import ActionCoding
 from explab.intrinsic.base import Bonus, IntrinsicReward
 from explab.nets import mlp
 from explab.nets.encoders import UniverseConv
@@ -117,37 +118,12 @@ class ICM(IntrinsicReward):
     ) -> None:
         super().__init__(obs_space, action_space, num_envs, cfg, pixels)
         self.device = torch.device(device)
-        if isinstance(action_space, gym.spaces.Discrete):
-            self.discrete = True
-            self.act_dim = int(action_space.n)
-            self.act_start = int(action_space.start)
-        elif isinstance(action_space, gym.spaces.Box):
-            self.discrete = False
-            self.act_dim = math.prod(action_space.shape)
-            self.act_low = torch.as_tensor(
-                action_space.low, dtype=torch.float32, device=self.device
-            ).flatten()
-            self.act_high = torch.as_tensor(
-                action_space.high, dtype=torch.float32, device=self.device
-            ).flatten()
-        else:
-            raise TypeError(f"ICM supports Discrete and Box action spaces, not {action_space}")
-        self.net = ICMNet(tuple(obs_space.shape), self.act_dim, cfg, pixels).to(self.device)
+        self.actions = ActionCoding(action_space, self.device, "ICM")
+        self.net = ICMNet(tuple(obs_space.shape), self.actions.dim, cfg, pixels).to(self.device)
         self.optimizer = adam(self.net.parameters(), lr=cfg.lr)
         self.rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
 
     # -- pieces ---------------------------------------------------------------------------
-
-    def _actions(self, actions: torch.Tensor) -> torch.Tensor:
-        """``[B]`` action indices (discrete) or ``[B, A]`` clipped vectors (Box), on device."""
-        actions = actions.to(self.device)
-        if self.discrete:
-            return actions.reshape(-1).long() - self.act_start
-        a = actions.reshape(actions.shape[0], -1).float()
-        return torch.maximum(torch.minimum(a, self.act_high), self.act_low)
-
-    def _encode_action(self, a: torch.Tensor) -> torch.Tensor:
-        return F.one_hot(a, self.act_dim).float() if self.discrete else a
 
     def _losses(
         self, obs: torch.Tensor, next_obs: torch.Tensor, actions: torch.Tensor
@@ -160,15 +136,15 @@ class ICM(IntrinsicReward):
     def _heads(
         self, phi_s: torch.Tensor, phi_next: torch.Tensor, actions: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        a = self._actions(actions)
+        a = self.actions.read(actions)
         pred_a = self.net.inverse(torch.cat([phi_s, phi_next], dim=1))
-        if self.discrete:
+        if self.actions.discrete:
             inv = F.cross_entropy(pred_a, a, reduction="none")
         else:
             inv = (pred_a - a).pow(2).mean(1)
         if not self.cfg.forward_trains_encoder:
             phi_s, phi_next = phi_s.detach(), phi_next.detach()
-        phi_hat = self.net.forward_model(torch.cat([phi_s, self._encode_action(a)], dim=1))
+        phi_hat = self.net.forward_model(torch.cat([phi_s, self.actions.encode(a)], dim=1))
         fwd = 0.5 * (phi_hat - phi_next).pow(2).sum(1)
         return inv, fwd
 

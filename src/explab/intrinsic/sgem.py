@@ -61,6 +61,7 @@ from torch import nn
 from explab.core.optim import adam
 from explab.core.rollout import Transitions
 from explab.errors import ConfigError
+from explab.intrinsic.actions import ActionCoding
 from explab.intrinsic.base import Bonus, IntrinsicReward
 from explab.intrinsic.icm import PixelEncoder, VectorEncoder
 from explab.nets import LSTMCore, layer_init, mlp
@@ -203,24 +204,12 @@ class SGEM(IntrinsicReward):
     ) -> None:
         super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
         cfg.check()
-        if isinstance(action_space, gym.spaces.Discrete):
-            self.discrete = True
-            self.act_dim = int(action_space.n)
-            self.act_start = int(action_space.start)
-            self.act_shape: tuple[int, ...] = ()
-        elif isinstance(action_space, gym.spaces.Box):
-            self.discrete = False
-            self.act_dim = math.prod(action_space.shape)
-            self.act_shape = (self.act_dim,)
-            self.act_low = torch.as_tensor(action_space.low, dtype=torch.float32, device=self.device).flatten()
-            self.act_high = torch.as_tensor(action_space.high, dtype=torch.float32, device=self.device).flatten()
-        else:
-            raise TypeError(f"SGEM supports Discrete and Box action spaces, not {action_space}")
+        self.actions = ActionCoding(action_space, self.device, "SGEM")
         self.K = cfg.delta - 1
         shape = tuple(obs_space.shape)
         self.obs_shape = shape
         self.obs_dtype = torch.from_numpy(np.zeros(0, obs_space.dtype)).dtype
-        self.net = SGEMNet(shape, self.act_dim, cfg, pixels).to(self.device)
+        self.net = SGEMNet(shape, self.actions.dim, cfg, pixels).to(self.device)
         self.target = RandomTarget(shape, cfg, pixels).to(self.device)
         self.optimizer = adam(self.net.parameters(), lr=cfg.lr)
         self.gen = torch.Generator(device=self.device)
@@ -230,27 +219,15 @@ class SGEM(IntrinsicReward):
     def initial_state(self) -> EnvState:
         """No context: padding slots marked as episode starts, so nothing leaks from them."""
         N, K, l, dev = self.num_envs, self.K, self.cfg.lstm_hidden, self.device
-        act_dtype = torch.long if self.discrete else torch.float32
         return EnvState(
             h=torch.zeros(1, N, l, device=dev), c=torch.zeros(1, N, l, device=dev),
             ctx_obs=torch.zeros(K, N, *self.obs_shape, dtype=self.obs_dtype, device=dev),
-            ctx_act=torch.zeros(K, N, *self.act_shape, dtype=act_dtype, device=dev),
+            ctx_act=torch.zeros(K, N, *self.actions.shape, dtype=self.actions.dtype, device=dev),
             ctx_start=torch.ones(K, N, device=dev),
             ep_step=torch.zeros(N, dtype=torch.long, device=dev),
         )
 
     # -- pieces ---------------------------------------------------------------------------
-
-    def _actions(self, actions: torch.Tensor) -> torch.Tensor:
-        """``[T, N]`` indices from 0 (Discrete) or ``[T, N, A]`` clipped vectors (Box)."""
-        actions = actions.to(self.device)
-        if self.discrete:
-            return actions.reshape(actions.shape[:2]).long() - self.act_start
-        a = actions.reshape(*actions.shape[:2], -1).float()
-        return torch.maximum(torch.minimum(a, self.act_high), self.act_low)
-
-    def _embed_actions(self, a: torch.Tensor) -> torch.Tensor:
-        return self.net.act_embed(F.one_hot(a, self.act_dim).float() if self.discrete else a)
 
     def _episode_index(self, starts: torch.Tensor, ep_step: torch.Tensor) -> torch.Tensor:
         """``[T, N]`` index of each transition within its episode (0-based), capped at K."""
@@ -283,7 +260,7 @@ class SGEM(IntrinsicReward):
         starts = (torch.zeros(T, N, device=dev) if batch.episode_starts is None
                   else batch.episode_starts.to(dev).float())
         seq_obs = torch.cat([st.ctx_obs, batch.obs.to(dev)])
-        seq_act = torch.cat([st.ctx_act, self._actions(batch.actions)])
+        seq_act = torch.cat([st.ctx_act, self.actions.read(batch.actions)])
         seq_start = torch.cat([st.ctx_start, starts])
         j = self._episode_index(starts, st.ep_step)
         emb = self.net.obs_embed(seq_obs[:T].reshape(T * N, *self.obs_shape)).view(T, N, -1)
@@ -299,7 +276,7 @@ class SGEM(IntrinsicReward):
         """``μ, σ`` of the transitions at flat indices ``idx``: ``LSTM_a`` runs over their
         windows of δ actions at once, each from a zero state."""
         T = seq_act.shape[0] - self.K
-        a_emb = self._embed_actions(seq_act)  # [K + T, N, E]
+        a_emb = self.net.act_embed(self.actions.encode(seq_act))  # [K + T, N, E]
         windows = torch.stack([a_emb[k:k + T] for k in range(self.K + 1)])  # [δ, T, N, E]
         _, (h_a, _) = self.net.lstm_a(windows.flatten(1, 2)[:, idx])
         return self.net.latent(h_o[idx], h_a[0])
