@@ -19,8 +19,14 @@ from explab.registry import SUITES
 OBS_MODES = ("symbolic", "rgb", "full", "full_rgb")
 
 
-def registered_ids() -> list[str]:
+def _register() -> None:
     import minigrid  # noqa: F401  (registers the MiniGrid-* ids)
+
+    import explab.envs.thesis_grids  # noqa: F401  (registers the thesis's own MiniGrid-* ids)
+
+
+def registered_ids() -> list[str]:
+    _register()
 
     return sorted(k for k in gym.registry if k.startswith(("MiniGrid-", "BabyAI-")))
 
@@ -116,7 +122,7 @@ def make_minigrid(
     tile_size: int = 8,
     render_mode: str | None = None,
 ) -> gym.Env:
-    import minigrid  # noqa: F401
+    _register()  # also in worker processes, which build envs from this function alone
     from minigrid.wrappers import (
         FullyObsWrapper,
         ImgObsWrapper,
