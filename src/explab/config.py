@@ -43,6 +43,43 @@ class ModelConfig:
     lstm_hidden: int = 128
     # Box actions: the Gaussian head's learned, state-independent log-std starts here.
     log_std_init: float = 0.0
+    # The critic gets an encoder of its own (the same encoder and hidden sizes), and both
+    # value heads sit on it, so that value regression cannot pull on the policy's features
+    # (Spinning Up's PPO, which the thesis uses). Feed-forward only.
+    separate_critic: bool = False
+    # Freeze the first k Linear layers of the actor's MLP, and everything in its encoder
+    # below them (convolutions), so that fine-tuning keeps what pre-training learnt there
+    # (the thesis freezes the first actor layer). With a shared critic the encoder is the
+    # critic's too, so the frozen layers are frozen for both.
+    freeze_actor_layers: int = 0
+
+    def check(self, cfg: Config) -> None:
+        """The model keys that only make sense together, or only for an actor-critic."""
+        if self.separate_critic and self.core == "lstm":
+            raise ConfigError(
+                "config key 'model.separate_critic' is for feed-forward policies; with "
+                "model.core=lstm the critic would need an LSTM of its own. Use model.core=ff, "
+                "or model.separate_critic=false"
+            )
+        if self.freeze_actor_layers < 0:
+            raise ConfigError(
+                f"config key 'model.freeze_actor_layers' must be >= 0, got {self.freeze_actor_layers}"
+            )
+        if self.freeze_actor_layers > len(self.hidden):
+            raise ConfigError(
+                f"config key 'model.freeze_actor_layers' ({self.freeze_actor_layers}) is more than "
+                f"the actor's {len(self.hidden)} hidden layers (model.hidden={self.hidden})"
+            )
+        if self.separate_critic or self.freeze_actor_layers:
+            from explab.agents.base import ActorCriticLearner
+            from explab.registry import LEARNERS
+
+            if not issubclass(LEARNERS.get_or_raise(cfg.algo), ActorCriticLearner):
+                key = "separate_critic" if self.separate_critic else "freeze_actor_layers"
+                raise ConfigError(
+                    f"config key 'model.{key}' is for actor-critic learners (ppo, a2c); "
+                    f"algo={cfg.algo} has no actor or critic"
+                )
 
 
 class _Sectioned:
@@ -397,6 +434,7 @@ def validate(cfg: Config) -> Config:
     for component, section in ((suite, cfg.suite), (learner, cfg.algo)):
         if getattr(component, "config_class", None) is not None:
             _check_section(getattr(cfg, section), cfg)
+    cfg.model.check(cfg)
     suite().check(cfg)
     if ic.warmup_steps is None:
         ic.warmup_steps = 50 * int(getattr(getattr(cfg, cfg.algo, None), "num_steps", 128))

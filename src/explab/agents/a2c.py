@@ -55,9 +55,9 @@ class A2C(ActorCriticLearner):
         super().__init__(obs_space, action_space, cfg, pixels, use_intrinsic, int_episodic)
         sec = self.section
         if sec.optimizer == "rmsprop":
-            self.optimizer = torch.optim.RMSprop(self.policy.parameters(), lr=sec.lr, alpha=0.99, eps=1e-5)
+            self.optimizer = torch.optim.RMSprop(self.policy.trainable_parameters(), lr=sec.lr, alpha=0.99, eps=1e-5)
         else:
-            self.optimizer = adam(self.policy.parameters(), lr=sec.lr, eps=1e-5)
+            self.optimizer = adam(self.policy.trainable_parameters(), lr=sec.lr, eps=1e-5)
 
     def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
         cfg = self.section
@@ -75,7 +75,7 @@ class A2C(ActorCriticLearner):
             loss = loss + cfg.vf_coef * v_loss_int
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
-        grad_norm = nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.max_grad_norm)
+        grad_norm = nn.utils.clip_grad_norm_(self.policy.trainable_parameters(), cfg.max_grad_norm)
         self.optimizer.step()
         return {"loss/pg": float(pg_loss.detach()), "loss/v_ext": float(v_loss_ext.detach()), "loss/v_int": float(v_loss_int.detach()),
                 "loss/ent": float(ent.mean().detach()), "a2c/grad_norm": float(grad_norm)}

@@ -150,9 +150,15 @@ class ActorCriticLearner(Learner):
             last_ext, last_int = self.policy.values(self._dev(last_obs), self._dev(last_starts), state)
         two_stream_advantages(self, buf, last_ext.cpu().clone(), last_int.cpu().clone(), self.gae_lambda)
         if self.section.anneal_lr:
-            for group in self.optimizer.param_groups:
-                group["lr"] = self.section.lr * (1.0 - progress)
+            for optimizer, lr in self.scheduled_optimizers():
+                for group in optimizer.param_groups:
+                    group["lr"] = lr * (1.0 - progress)
         return self.update(buf.to(self.device), state0)
+
+    def scheduled_optimizers(self) -> list[tuple[torch.optim.Optimizer, float]]:
+        """Each optimiser with the learning rate it starts at, which ``anneal_lr`` decays
+        linearly to 0 over the run."""
+        return [(self.optimizer, self.section.lr)]
 
     @property
     def gae_lambda(self) -> float:

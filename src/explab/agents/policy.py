@@ -3,6 +3,8 @@ value heads (extrinsic and intrinsic)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import gymnasium as gym
 import numpy as np
 import torch
@@ -17,7 +19,14 @@ State = tuple[torch.Tensor, torch.Tensor] | None
 
 class ActorCritic(nn.Module):
     """One network for every intrinsic method: the intrinsic value head is always built, so
-    checkpoints keep one shape, and it is trained only when a bonus is used."""
+    checkpoints keep one shape, and it is trained only when a bonus is used.
+
+    By default the actor head and both value heads share ``encoder`` (and the LSTM core).
+    With ``model.separate_critic`` the value heads read ``critic_encoder``, a second encoder
+    of the same kind, built after the rest so that the actor starts as it would shared; the
+    shared case keeps its module names, so its checkpoints load as before.
+    ``model.freeze_actor_layers`` turns off the gradients of the actor's first layers
+    (:func:`frozen_prefix`)."""
 
     def __init__(self, obs_space: gym.spaces.Box, action_space: gym.Space, cfg: ModelConfig, pixels: bool) -> None:
         super().__init__()
@@ -28,23 +37,60 @@ class ActorCritic(nn.Module):
             self.core = LSTMCore(feat, cfg.lstm_hidden)
             feat = cfg.lstm_hidden
         self.actor = build_head(feat, action_space, cfg.log_std_init)
+        self.critic_encoder: nn.Module | None = None
+        if cfg.separate_critic:
+            if self.core is not None:
+                raise ValueError("model.separate_critic needs a feed-forward policy (model.core=ff)")
+            self.critic_encoder = build_encoder(cfg.encoder, tuple(obs_space.shape), cfg.hidden, pixels)
+            feat = self.critic_encoder.out_dim
         self.critic_ext = layer_init(nn.Linear(feat, 1), gain=1.0)
         self.critic_int = layer_init(nn.Linear(feat, 1), gain=1.0)
+        for p in frozen_prefix(self.encoder, cfg.freeze_actor_layers):
+            p.requires_grad_(False)
 
     @property
     def recurrent(self) -> bool:
         return self.core is not None
 
+    @property
+    def separate_critic(self) -> bool:
+        return self.critic_encoder is not None
+
     def initial_state(self, batch: int) -> State:
         return self.core.initial_state(batch) if self.core is not None else None
 
+    def trainable_parameters(self) -> list[nn.Parameter]:
+        """What an optimiser gets: every parameter but the frozen ones."""
+        return [p for p in self.parameters() if p.requires_grad]
+
+    def critic_parameters(self) -> list[nn.Parameter]:
+        """The critic's own trainable parameters: its encoder and both value heads. Only a
+        separate critic has an encoder of its own to train on its own."""
+        mods = [self.critic_encoder, self.critic_ext, self.critic_int]
+        return [p for m in mods if m is not None for p in m.parameters() if p.requires_grad]
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        """Every trainable parameter that is not :meth:`critic_parameters`."""
+        critic = {id(p) for p in self.critic_parameters()}
+        return [p for p in self.trainable_parameters() if id(p) not in critic]
+
     def _features(self, obs: torch.Tensor, starts: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
-        """``obs`` is [T, B, ...]; returns features [T, B, F]."""
+        """``obs`` is [T, B, ...]; returns the actor's features [T, B, F] (the critic's too
+        when it is shared)."""
         T, B = obs.shape[:2]
         feat = self.encoder(obs.reshape(T * B, *obs.shape[2:]))
         if self.core is None:
             return feat.view(T, B, -1), None
         return self.core(feat.view(T, B, -1), starts, state)
+
+    def _critic_features(self, obs: torch.Tensor) -> torch.Tensor:
+        """A separate critic's features [T, B, F] for [T, B, ...] observations."""
+        assert self.critic_encoder is not None
+        T, B = obs.shape[:2]
+        return self.critic_encoder(obs.reshape(T * B, *obs.shape[2:])).view(T, B, -1)
+
+    def _values(self, feat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.critic_ext(feat).squeeze(-1), self.critic_int(feat).squeeze(-1)
 
     def act(
         self, obs: torch.Tensor, starts: torch.Tensor, state: State, deterministic: bool = False
@@ -53,11 +99,15 @@ class ActorCritic(nn.Module):
         feat, state = self._features(obs.unsqueeze(0), starts.unsqueeze(0), state)
         feat = feat[0]
         action, logp = self.actor.sample(feat, deterministic)
-        return action, logp, self.critic_ext(feat).squeeze(-1), self.critic_int(feat).squeeze(-1), state
+        vfeat = feat if self.critic_encoder is None else self._critic_features(obs.unsqueeze(0))[0]
+        return action, logp, *self._values(vfeat), state
 
     def values(self, obs: torch.Tensor, starts: torch.Tensor, state: State) -> tuple[torch.Tensor, torch.Tensor]:
+        """V_ext and V_int for N envs' observations."""
+        if self.critic_encoder is not None:
+            return self._values(self._critic_features(obs.unsqueeze(0))[0])
         feat, _ = self._features(obs.unsqueeze(0), starts.unsqueeze(0), state)
-        return self.critic_ext(feat[0]).squeeze(-1), self.critic_int(feat[0]).squeeze(-1)
+        return self._values(feat[0])
 
     def evaluate(
         self, obs: torch.Tensor, actions: torch.Tensor, starts: torch.Tensor, state: State
@@ -66,7 +116,44 @@ class ActorCritic(nn.Module):
         entropy, V_ext, V_int, each [T, B]."""
         feat, _ = self._features(obs, starts, state)
         logp, ent = self.actor.log_prob_entropy(feat, actions)
-        return logp, ent, self.critic_ext(feat).squeeze(-1), self.critic_int(feat).squeeze(-1)
+        vfeat = feat if self.critic_encoder is None else self._critic_features(obs)
+        return logp, ent, *self._values(vfeat)
+
+    def evaluate_actor(
+        self, obs: torch.Tensor, actions: torch.Tensor, starts: torch.Tensor, state: State
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Log-prob and entropy only, [T, B] each: the actor's update, which then runs no
+        separate critic."""
+        feat, _ = self._features(obs, starts, state)
+        return self.actor.log_prob_entropy(feat, actions)
+
+    def evaluate_values(self, obs: torch.Tensor, starts: torch.Tensor, state: State) -> tuple[torch.Tensor, torch.Tensor]:
+        """V_ext and V_int [T, B] for [T, B] sequences; a separate critic runs alone."""
+        if self.critic_encoder is not None:
+            return self._values(self._critic_features(obs))
+        feat, _ = self._features(obs, starts, state)
+        return self._values(feat)
 
     def env_action(self, action: torch.Tensor) -> np.ndarray:
         return self.actor.env_action(action)
+
+
+def frozen_prefix(encoder: nn.Module, k: int) -> Iterator[nn.Parameter]:
+    """The parameters of ``encoder`` up to and including its k-th ``nn.Linear`` layer: the
+    first k layers of its MLP and whatever comes before them (a CNN's convolutions), since a
+    layer whose input keeps changing keeps nothing of what it learnt. Relies on the
+    encoders registering their modules in the order they run (all of ``nets/encoders.py``
+    do)."""
+    if k <= 0:
+        return
+    linears = [m for m in encoder.modules() if isinstance(m, nn.Linear)]
+    if k > len(linears):
+        raise ValueError(f"model.freeze_actor_layers={k}, but the encoder has {len(linears)} Linear layers")
+    last = {id(p) for p in linears[k - 1].parameters()}
+    seen = 0
+    for p in encoder.parameters():
+        yield p
+        if id(p) in last:
+            seen += 1
+            if seen == len(last):
+                return

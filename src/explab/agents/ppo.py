@@ -1,7 +1,18 @@
-"""PPO with the clipped objective, two value streams and sequence minibatches for LSTMs."""
+"""PPO with the clipped objective, two value streams and sequence minibatches for LSTMs.
+
+Two ways to update, from the same loss code:
+
+* joint (the default): one loss, policy and value terms together, for ``epochs`` passes of
+  ``num_minibatches`` minibatches (CleanRL's and Burda et al.'s PPO);
+* actor, then critic (``ppo.critic_epochs`` set, which needs ``model.separate_critic``): the
+  actor's passes first, stopped early by the KL, then the critic's own passes over minibatches
+  of their own, as OpenAI Spinning Up fits V after pi. With ``num_minibatches=1`` each pass is
+  one full-batch step, so ``epochs=80 critic_epochs=80`` is Spinning Up's 80 + 80 iterations.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,16 +42,35 @@ class PPOConfig:
     clip_vloss: bool = True
     ent_coef: float = 0.01
     vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
+    # None: no clipping (Spinning Up clips nothing). Each optimiser clips its own parameters.
+    max_grad_norm: float | None = 0.5
     norm_adv: bool = True
+    # Stop the actor's passes once a minibatch's approximate KL to the rollout's policy
+    # exceeds kl_stop_factor * target_kl (Spinning Up: 1.5 x 0.01). Joint updates stop after
+    # that minibatch's step; actor-then-critic ones before it, as Spinning Up does.
     target_kl: float | None = None
+    kl_stop_factor: float = 1.0
+    # A separate critic's own Adam at this rate (Spinning Up: 1e-3 beside the actor's 3e-4);
+    # needs model.separate_critic. Unset: one Adam over everything at ppo.lr.
+    critic_lr: float | None = None
+    # Set: the critic's own passes, after the actor's (see the module docstring); needs
+    # model.separate_critic. Unset: the value loss trains with the policy loss.
+    critic_epochs: int | None = None
 
     def check(self, cfg: Any) -> None:
         from explab.config import check_positive
 
         check_positive({"ppo.num_steps": self.num_steps, "ppo.epochs": self.epochs,
-                        "ppo.num_minibatches": self.num_minibatches})
+                        "ppo.num_minibatches": self.num_minibatches,
+                        "ppo.kl_stop_factor": self.kl_stop_factor, "ppo.critic_lr": self.critic_lr,
+                        "ppo.critic_epochs": self.critic_epochs})
         check_minibatches("ppo", self.num_minibatches, self.num_steps, cfg)
+        for key, value in (("critic_lr", self.critic_lr), ("critic_epochs", self.critic_epochs)):
+            if value is not None and not cfg.model.separate_critic:
+                raise ConfigError(
+                    f"config key 'ppo.{key}' needs model.separate_critic=true: with a shared "
+                    "encoder the critic has no parameters of its own to train apart from the actor"
+                )
 
 
 def check_minibatches(section: str, k: int, num_steps: int, cfg: Any) -> None:
@@ -58,6 +88,22 @@ def check_minibatches(section: str, k: int, num_steps: int, cfg: Any) -> None:
         )
 
 
+@dataclass
+class _Minibatch:
+    """One minibatch's slice of the rollout, shaped [T, B] (T = 1 for shuffled transitions)."""
+
+    obs: torch.Tensor
+    starts: torch.Tensor
+    actions: torch.Tensor
+    state: State
+    sel: tuple[Any, torch.Tensor]
+    shape: torch.Size
+
+
+# A minibatch's loss and, for the actor's passes, its approximate KL (None: no KL to stop on).
+LossFn = Callable[[RolloutBuffer, _Minibatch], tuple[torch.Tensor, torch.Tensor | None]]
+
+
 @LEARNERS.register()
 class PPO(ActorCriticLearner):
     """Advantages from a filled rollout, then epochs of clipped minibatch updates."""
@@ -69,8 +115,21 @@ class PPO(ActorCriticLearner):
     def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Any, pixels: bool,
                  use_intrinsic: bool, int_episodic: bool = False) -> None:
         super().__init__(obs_space, action_space, cfg, pixels, use_intrinsic, int_episodic)
-        self.optimizer = adam(self.policy.parameters(), lr=self.section.lr, eps=1e-5)
+        sec = self.section
+        self.critic_optimizer: torch.optim.Optimizer | None = None
+        if sec.critic_lr is None:
+            self.optimizer = adam(self.policy.trainable_parameters(), lr=sec.lr, eps=1e-5)
+        else:
+            self.optimizer = adam(self.policy.actor_parameters(), lr=sec.lr, eps=1e-5)
+            self.critic_optimizer = adam(self.policy.critic_parameters(), lr=sec.critic_lr, eps=1e-5)
         self.rng = np.random.default_rng(cfg.seed)
+        self._stats: dict[str, list[torch.Tensor]] = {}
+
+    def scheduled_optimizers(self) -> list[tuple[torch.optim.Optimizer, float]]:
+        out = super().scheduled_optimizers()
+        if self.critic_optimizer is not None:
+            out.append((self.critic_optimizer, self.section.critic_lr))
+        return out
 
     def _minibatches(self, T: int, N: int) -> list[tuple[slice | torch.Tensor, torch.Tensor]]:
         """Index sets into the [T, N] rollout. Feed-forward: random transitions. Recurrent:
@@ -82,70 +141,138 @@ class PPO(ActorCriticLearner):
         flat = torch.from_numpy(self.rng.permutation(T * N))
         return [(chunk // N, chunk % N) for chunk in torch.chunk(flat, k)]
 
-    def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
-        cfg, policy = self.section, self.policy
-        T, N = buf.num_steps, buf.num_envs
-        obs = buf.obs[:-1]
-        starts = buf.episode_starts[:-1]
+    def _slice(self, buf: RolloutBuffer, state0: State, t_idx: slice | torch.Tensor,
+               e_idx: torch.Tensor) -> _Minibatch:
+        e_idx = e_idx.to(self.device)
+        obs, starts = buf.obs[:-1], buf.episode_starts[:-1]
+        if self.policy.recurrent:
+            sel: tuple[Any, torch.Tensor] = (slice(None), e_idx)
+            assert state0 is not None
+            state: State = (state0[0][:, e_idx], state0[1][:, e_idx])
+            mb_obs, mb_starts = obs[sel], starts[sel]
+        else:
+            assert isinstance(t_idx, torch.Tensor)
+            sel = (t_idx.to(self.device), e_idx)
+            state = None
+            mb_obs, mb_starts = obs[sel].unsqueeze(0), starts[sel].unsqueeze(0)
+        shape = mb_obs.shape[:2]
+        actions = buf.actions[sel].reshape(*shape, *buf.actions.shape[2:])
+        return _Minibatch(mb_obs, mb_starts, actions, state, sel, shape)
+
+    # The two losses every update is made of.
+
+    def _policy_loss(self, buf: RolloutBuffer, mb: _Minibatch, logp: torch.Tensor,
+                     ent: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The clipped surrogate minus the entropy bonus, and the approximate KL (the
+        low-variance ``(r - 1) - log r`` estimator); statistics go to ``self._stats``."""
+        cfg = self.section
+        old_logp = buf.logprobs[mb.sel].reshape(mb.shape)
+        adv = buf.advantages[mb.sel].reshape(mb.shape)
+        if cfg.norm_adv and adv.numel() > 1:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        log_ratio = logp - old_logp
+        ratio = log_ratio.exp()
+        pg_loss = torch.max(
+            -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
+        ).mean()
+        with torch.no_grad():
+            kl = ((ratio - 1) - log_ratio).mean()
+            self._stats["pg"].append(pg_loss.detach())
+            self._stats["ent"].append(ent.mean().detach())
+            self._stats["kl"].append(kl)
+            self._stats["clip"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean())
+        return pg_loss - cfg.ent_coef * ent.mean(), kl
+
+    def _add_value_loss(self, loss: torch.Tensor | float, buf: RolloutBuffer, mb: _Minibatch,
+                        v_ext: torch.Tensor, v_int: torch.Tensor) -> torch.Tensor:
+        """``loss`` plus ``vf_coef`` times each value stream's loss (V_I's only with a bonus),
+        clipped around the rollout's values when ``clip_vloss``."""
+        cfg = self.section
         vclip = cfg.clip_coef if cfg.clip_vloss else None
-        stats: dict[str, list[torch.Tensor]] = {k: [] for k in ("pg", "v_ext", "v_int", "ent", "kl", "clip")}
-        for _epoch in range(cfg.epochs):
-            stop = False
-            for t_idx, e_idx in self._minibatches(T, N):
-                e_idx = e_idx.to(self.device)
-                if policy.recurrent:
-                    sel = (slice(None), e_idx)
-                    state = (state0[0][:, e_idx], state0[1][:, e_idx])
-                    mb_obs, mb_starts = obs[sel], starts[sel]
-                else:
-                    sel = (t_idx.to(self.device), e_idx)
-                    state = None
-                    mb_obs, mb_starts = obs[sel].unsqueeze(0), starts[sel].unsqueeze(0)
-                mb_act = buf.actions[sel].reshape(*mb_obs.shape[:2], *buf.actions.shape[2:])
-                logp, ent, v_ext, v_int = policy.evaluate(mb_obs, mb_act, mb_starts, state)
-                shape = logp.shape
-                old_logp = buf.logprobs[sel].reshape(shape)
-                adv = buf.advantages[sel].reshape(shape)
-                if cfg.norm_adv and adv.numel() > 1:
-                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                log_ratio = logp - old_logp
-                ratio = log_ratio.exp()
-                pg_loss = torch.max(
-                    -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
-                ).mean()
-                v_loss_ext = self.value_loss(v_ext, buf.values_ext[sel].reshape(shape), buf.returns_ext[sel].reshape(shape), vclip)
-                loss = pg_loss - cfg.ent_coef * ent.mean() + cfg.vf_coef * v_loss_ext
-                v_loss_int = torch.zeros((), device=self.device)
-                if self.use_intrinsic:
-                    v_loss_int = self.value_loss(v_int, buf.values_int[sel].reshape(shape), buf.returns_int[sel].reshape(shape), vclip)
-                    loss = loss + cfg.vf_coef * v_loss_int
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                nn.utils.clip_grad_norm_(policy.parameters(), cfg.max_grad_norm)
-                self.optimizer.step()
-                with torch.no_grad():
-                    kl = ((ratio - 1) - log_ratio).mean()
-                    stats["pg"].append(pg_loss.detach())
-                    stats["v_ext"].append(v_loss_ext.detach())
-                    stats["v_int"].append(v_loss_int.detach())
-                    stats["ent"].append(ent.mean().detach())
-                    stats["kl"].append(kl)
-                    stats["clip"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean())
-                if cfg.target_kl is not None and float(kl) > cfg.target_kl:
-                    stop = True
-                    break
-            if stop:
-                break
-        out = {f"loss/{k}": float(torch.stack(v).mean()) for k, v in stats.items() if k in ("pg", "v_ext", "v_int", "ent")}
+        sel, shape = mb.sel, mb.shape
+        v_loss_ext = self.value_loss(v_ext, buf.values_ext[sel].reshape(shape), buf.returns_ext[sel].reshape(shape), vclip)
+        loss = loss + cfg.vf_coef * v_loss_ext
+        v_loss_int = torch.zeros((), device=self.device)
+        if self.use_intrinsic:
+            v_loss_int = self.value_loss(v_int, buf.values_int[sel].reshape(shape), buf.returns_int[sel].reshape(shape), vclip)
+            loss = loss + cfg.vf_coef * v_loss_int
+        self._stats["v_ext"].append(v_loss_ext.detach())
+        self._stats["v_int"].append(v_loss_int.detach())
+        assert isinstance(loss, torch.Tensor)
+        return loss
+
+    def _joint_loss(self, buf: RolloutBuffer, mb: _Minibatch) -> tuple[torch.Tensor, torch.Tensor | None]:
+        logp, ent, v_ext, v_int = self.policy.evaluate(mb.obs, mb.actions, mb.starts, mb.state)
+        loss, kl = self._policy_loss(buf, mb, logp, ent)
+        return self._add_value_loss(loss, buf, mb, v_ext, v_int), kl
+
+    def _actor_loss(self, buf: RolloutBuffer, mb: _Minibatch) -> tuple[torch.Tensor, torch.Tensor | None]:
+        logp, ent = self.policy.evaluate_actor(mb.obs, mb.actions, mb.starts, mb.state)
+        return self._policy_loss(buf, mb, logp, ent)
+
+    def _critic_loss(self, buf: RolloutBuffer, mb: _Minibatch) -> tuple[torch.Tensor, torch.Tensor | None]:
+        v_ext, v_int = self.policy.evaluate_values(mb.obs, mb.starts, mb.state)
+        return self._add_value_loss(0.0, buf, mb, v_ext, v_int), None
+
+    def _step(self, loss: torch.Tensor, optimizers: list[torch.optim.Optimizer]) -> None:
+        max_norm = self.section.max_grad_norm
+        for opt in optimizers:
+            opt.zero_grad(set_to_none=True)
+        loss.backward()
+        for opt in optimizers:
+            if max_norm is not None:
+                nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], max_norm)
+            opt.step()
+
+    def _passes(self, buf: RolloutBuffer, state0: State, epochs: int, loss_fn: LossFn,
+                optimizers: list[torch.optim.Optimizer], kl_limit: float | None,
+                stop_before: bool) -> int:
+        """``epochs`` passes of minibatch steps; returns the number of steps taken. Once a
+        minibatch's KL exceeds ``kl_limit`` it stops, before that minibatch's step if
+        ``stop_before``, else after it."""
+        steps = 0
+        for _epoch in range(epochs):
+            for t_idx, e_idx in self._minibatches(buf.num_steps, buf.num_envs):
+                loss, kl = loss_fn(buf, self._slice(buf, state0, t_idx, e_idx))
+                over = kl_limit is not None and kl is not None and float(kl) > kl_limit
+                if over and stop_before:
+                    return steps
+                self._step(loss, optimizers)
+                steps += 1
+                if over:
+                    return steps
+        return steps
+
+    def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
+        cfg = self.section
+        self._stats = {k: [] for k in ("pg", "v_ext", "v_int", "ent", "kl", "clip")}
+        kl_limit = None if cfg.target_kl is None else cfg.kl_stop_factor * cfg.target_kl
+        out: dict[str, float] = {}
+        if cfg.critic_epochs is None:
+            optimizers = [self.optimizer] if self.critic_optimizer is None else [self.optimizer, self.critic_optimizer]
+            actor_iters = self._passes(buf, state0, cfg.epochs, self._joint_loss, optimizers, kl_limit, False)
+        else:
+            actor_iters = self._passes(buf, state0, cfg.epochs, self._actor_loss, [self.optimizer], kl_limit, True)
+            critic_opt = self.optimizer if self.critic_optimizer is None else self.critic_optimizer
+            out["ppo/critic_iters"] = float(
+                self._passes(buf, state0, cfg.critic_epochs, self._critic_loss, [critic_opt], None, False))
+        stats = self._stats
+        out.update({f"loss/{k}": float(torch.stack(v).mean()) for k, v in stats.items() if k in ("pg", "v_ext", "v_int", "ent")})
         out["ppo/approx_kl"] = float(torch.stack(stats["kl"]).mean())
         out["ppo/clip_frac"] = float(torch.stack(stats["clip"]).mean())
+        out["ppo/actor_iters"] = float(actor_iters)
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        return {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "rng": self.rng.bit_generator.state}
+        state = {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
+                 "rng": self.rng.bit_generator.state}
+        if self.critic_optimizer is not None:
+            state["critic_optimizer"] = self.critic_optimizer.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
+        if self.critic_optimizer is not None:
+            self.critic_optimizer.load_state_dict(state["critic_optimizer"])
         self.rng.bit_generator.state = state["rng"]
