@@ -280,3 +280,174 @@ def test_a_budget_between_updates_counts_as_done(tmp_path: Path) -> None:
     log: list[str] = []
     assert sweep(study, 140, only=["short/a2c"], root=tmp_path, log=log.append) == []
     assert log[0].strip().startswith("done")
+
+
+def test_group_budgets_scale_and_first_n_seeds() -> None:
+    import dataclasses
+
+    study = dataclasses.replace(
+        tiny_study(), seeds=(0, 1, 2),
+        groups=(Group("short", "short", "gym:CartPole-v1", budgets={"reduced": 64}),
+                Group("acro", "acrobot", "gym:Acrobot-v1")))
+    short, acro = study.groups
+    assert study.budget("reduced", short) == 64 and study.budget("reduced", acro) == 128
+    assert study.budget("full", short) == 256  # the group's own budgets only where it has one
+    assert study.budget("reduced", acro, scale=0.25) == 32 and study.budget(1000, short) == 1000
+    with pytest.raises(ConfigError, match="--budget-scale must be a positive"):
+        study.budget("reduced", short, scale=0.0)
+    assert study.seed_list(2) == [0, 1] and study.seed_list() == [0, 1, 2]
+    assert study.seed_list(5) == [0, 1, 2, 3, 4]
+    with pytest.raises(ConfigError, match="--seeds must be at least 1"):
+        study.seed_list(0)
+
+
+def test_sweep_says_what_is_done_running_and_left(tmp_path: Path) -> None:
+    study = tiny_study()
+    log: list[str] = []
+    sweep(study, "reduced", only=["short/a2c", "short/rnd"], root=tmp_path, log=log.append,
+          budget_scale=0.5, progress_every=0)
+    lines = [line for line in log if line.startswith("sweep:")]
+    assert lines[0].startswith("sweep: 1 done, 0 running, 1 left of 2 runs")
+    assert lines[-1].startswith("sweep: 2 done, 0 running, 0 left of 2 runs") and "about 0s to go" in lines[-1]
+    for cell in study.cells(only=["short/a2c", "short/rnd"]):
+        assert cell_status(study.run_dir(cell, tmp_path)) == 64  # half the budget
+
+
+def test_cli_sweep_takes_seeds_n_and_budget_scale(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from explab.cli import main
+
+    main(["sweep", "vizdoom", "--seeds", "1", "--budget-scale", "0.1", "--only", "dense/a2c",
+          "--root", str(tmp_path), "--dry-run"])
+    out = capsys.readouterr().out
+    assert "100,000 steps per run" in out and "dense/a2c seed 0" in out and "seed 1" not in out
+    with pytest.raises(SystemExit):
+        main(["sweep", "vizdoom", "--seeds", "1", "--seed", "3", "--root", str(tmp_path), "--dry-run"])
+
+
+def _return_study(tmp_path: Path) -> Study:
+    base = {"algo": "random", "env": {"num_envs": 2}, "minigrid": {"obs": "symbolic"},
+            "eval": {"every_steps": 256, "episodes": 2, "num_envs": 1}, "checkpoint_every_steps": 256,
+            "progress": False, "tensorboard": False}
+    return Study(
+        name="ret", title="Empty rooms", paper="a test", base=base,
+        groups=(Group("empty", "empty 5x5", "minigrid:MiniGrid-Empty-5x5-v0"),),
+        methods=(Method("random", "Random"), Method("random2", "Random again")),
+        budgets={"reduced": 512, "full": 512}, seeds=(0, 1), metric="return",
+        figures=(Figure("curves", "return", ("empty",), ("random", "random2")),),
+        anchors={("empty", "random"): "0.5 in the paper", ("empty", "random2"): 0.25},
+    )
+
+
+def test_return_report_has_the_table_curves_and_averaged_maps(tmp_path: Path) -> None:
+    study = _return_study(tmp_path)
+    sweep(study, "reduced", root=tmp_path / "runs", log=lambda s: None)
+    text = write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md").read_text()
+    assert "| empty 5x5 | Random | " in text and "| 0.5 in the paper |" in text and "| 0.25 |" in text
+    assert "(2) |" in text  # two seeds in each cell
+    assert "![return](img/ret/curves.png)" in text
+    for method in ("random", "random2"):
+        png = tmp_path / "img" / "ret" / f"empty_{method}_first_visits.png"
+        assert png.stat().st_size > 0 and f"img/ret/empty_{method}_first_visits.png" in text
+    assert "## Detachment" not in text  # no spirals in this env
+
+
+def test_averaged_first_visits_count_unreached_cells_as_the_end(tmp_path: Path) -> None:
+    import numpy as np
+
+    from explab.analysis import plots
+    from explab.training.exploration import VisitTracker
+
+    runs = []
+    for i, cells in enumerate(([[0, 0], [1, 0]], [[0, 0]])):
+        run = tmp_path / f"seed_{i}"
+        t = VisitTracker(np.ones((2, 2), bool))
+        t.record(np.array(cells), np.array([10 * (i + 1)] * len(cells)))
+        t.save(run / "exploration" / "visits.npz", {"image": np.zeros((16, 16, 3), np.uint8),
+                                                    "start": np.array([0, 0]), "goals": np.zeros((0, 2))})
+        runs.append(run)
+    seen: dict = {}
+    real = plots._grid_figure
+    plots._grid_figure = lambda v, head, kind: seen.update(v=v) or real(v, head, kind)
+    try:
+        plots.plot_first_visits_averaged(runs, tmp_path / "m.png", end_step=100)
+    finally:
+        plots._grid_figure = real
+    fv = seen["v"]["first_visit"]
+    assert fv[0, 0] == 15.0  # (10 + 20) / 2
+    assert fv[1, 0] == 55.0  # (20 + the end, 100) / 2: one run never got there
+    assert fv[0, 1] == -1 and fv[1, 1] == -1  # no run reached them: blank
+
+
+def test_double_spiral_report_measures_detachment_per_run(tmp_path: Path) -> None:
+    import dataclasses
+
+    study = dataclasses.replace(
+        _return_study(tmp_path), name="spiral",
+        base={**_return_study(tmp_path).base, "eval": {"episodes": 0}},
+        groups=(Group("spiral", "double spiral", "minigrid:MiniGrid-DoubleSpiral-v0"),),
+        methods=(Method("random", "Random"),), figures=(), anchors={}, per_run_maps=("spiral",))
+    sweep(study, "reduced", root=tmp_path / "runs", log=lambda s: None)
+    run = study.run_dir(study.cells()[0], tmp_path / "runs")
+    assert not (run / "eval.csv").exists()  # eval.episodes=0: no evaluation at all
+    text = write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md").read_text()
+    assert "## Evaluation return" not in text
+    assert "## Detachment: each spiral explored, per run" in text
+    rows = [line for line in text.splitlines() if line.startswith("| double spiral | Random |")]
+    assert [r.split("|")[3].strip() for r in rows] == ["0", "1"]
+    # 512 random steps from the start: some of each spiral's entrance, neither centre
+    for r in rows:
+        left, right = (float(c.strip().rstrip("%")) for c in r.split("|")[4:6])
+        assert 0 < left < 100 and 0 < right < 100
+        assert r.split("|")[6].strip() == "no" and r.split("|")[9].strip() == "yes"
+    assert (tmp_path / "img" / "spiral" / "spiral_random_seed_0.png").stat().st_size > 0
+
+
+def _ray_task_pids() -> list[int]:
+    """Ray worker processes running a run (Ray titles them ``ray::_run_cell``)."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmd = (proc / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if cmd.startswith(b"ray::_run_cell"):
+                pids.append(int(proc.name))
+    return pids
+
+
+def test_ray_retries_a_killed_worker_and_the_run_resumes_losing_nothing(tmp_path: Path) -> None:
+    """SIGKILL the Ray worker in the middle of a run: Ray sends the run again, it resumes from
+    its last checkpoint, and its metrics equal those of a run never interrupted."""
+    pytest.importorskip("ray")
+    import os
+    import signal
+    import threading
+    import time
+
+    if not Path("/proc/self/cmdline").exists():
+        pytest.skip("needs /proc to find the Ray worker")
+    study = tiny_study()
+    budget, only = 6_400, ["short/a2c"]
+    sweep(study, budget, only=only, root=tmp_path / "plain", log=lambda s: None,
+          overrides=["env.vectorization=sync", "checkpoint_every_steps=320"])
+    out: dict = {}
+    thread = threading.Thread(target=lambda: out.update(r=sweep(
+        study, budget, only=only, root=tmp_path / "ray", ray_address="local", log=lambda s: None,
+        overrides=["checkpoint_every_steps=320"])))
+    thread.start()
+    run = study.run_dir(study.cells(only=only)[0], tmp_path / "ray")
+    deadline = time.time() + 120
+    while time.time() < deadline and (cell_status(run) or 0) < 640:
+        time.sleep(0.05)
+    killed = _ray_task_pids()
+    assert killed and (cell_status(run) or 0) < budget, "the run ended before it could be killed"
+    for pid in killed:
+        os.kill(pid, signal.SIGKILL)
+    thread.join(timeout=240)
+    assert not thread.is_alive()
+    assert out["r"][0]["step"] == budget and cell_status(run) == budget
+    a = (tmp_path / "plain" / "tiny" / "short" / "a2c" / "seed_0" / "metrics.csv").read_text()
+    b = (run / "metrics.csv").read_text()
+    i = next(csv.reader(a.splitlines())).index("train/steps_per_s")
+    assert _without(a, i) == _without(b, i)

@@ -121,15 +121,20 @@ def _cmd_list(args: argparse.Namespace) -> None:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> None:
+    from explab.errors import ConfigError
     from explab.experiments.study import get_study, sweep
 
     study = get_study(args.study)
-    budget = study.budget(args.budget)
-    seeds = args.seeds if args.seeds else None
-    study.cells(seeds, args.only or ())  # an unknown cell fails before the header
-    print(f"study {study.name}: {study.title}; {budget:,} steps per run, under {args.root}/{study.name}")
-    results = sweep(study, budget, seeds=seeds, only=args.only or (), root=args.root, jobs=args.jobs,
-                    ray_address=args.ray, overrides=args.overrides, dry_run=args.dry_run)
+    if args.seeds is not None and args.seed:
+        raise ConfigError("give --seeds N (the study's first N seeds) or --seed S ..., not both")
+    seeds = args.seed or (study.seed_list(args.seeds) if args.seeds is not None else None)
+    cells = study.cells(seeds, args.only or ())  # an unknown cell fails before the header
+    steps = sorted({study.budget(args.budget, c.group, args.budget_scale) for c in cells})
+    per_run = " or ".join(f"{s:,}" for s in steps)
+    print(f"study {study.name}: {study.title}; {per_run} steps per run, under {args.root}/{study.name}")
+    results = sweep(study, args.budget, seeds=seeds, only=args.only or (), root=args.root, jobs=args.jobs,
+                    ray_address=args.ray, overrides=args.overrides, dry_run=args.dry_run,
+                    budget_scale=args.budget_scale, progress_every=args.progress_every)
     if results:
         print(f"{len(results)} runs trained; `explab report {study.name} --budget {args.budget}` writes the page")
 
@@ -139,8 +144,8 @@ def _cmd_report(args: argparse.Namespace) -> None:
     from explab.experiments.study import get_study
 
     study = get_study(args.study)
-    out = write_report(study, root=args.root, out=args.out, budget=study.budget(args.budget),
-                       window=args.window)
+    out = write_report(study, root=args.root, out=args.out, budget=args.budget,
+                       budget_scale=args.budget_scale, window=args.window)
     print(f"wrote {out}")
 
 
@@ -203,8 +208,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="run a study's grid of runs (resumable; locally or on Ray)")
     p.add_argument("study", help="see `explab list studies`")
     p.add_argument("overrides", nargs="*", help="key=value for every run, e.g. env.num_envs=8")
-    p.add_argument("--budget", default="reduced", help="reduced, full, or a number of steps per run")
-    p.add_argument("--seeds", type=int, nargs="+", help="seeds to run (default: the study's)")
+    p.add_argument("--budget", default="reduced", help="a budget of the study (`explab list studies`) or a number of steps per run")
+    p.add_argument("--budget-scale", type=float, default=1.0, metavar="F",
+                   help="run F times the budget, e.g. 0.1 for a quick version")
+    p.add_argument("--seeds", type=int, metavar="N", help="the study's first N seeds (default: all of them)")
+    p.add_argument("--seed", type=int, nargs="+", metavar="S", help="these seeds")
+    p.add_argument("--progress-every", type=float, default=300.0, metavar="SECONDS",
+                   help="how often a line says what is done and the time left (0: only as runs end)")
     p.add_argument("--only", nargs="+", metavar="GROUP[/METHOD]",
                    help="cells to run, e.g. very_sparse/sgem sparse '*/rnd'")
     p.add_argument("--root", default="runs/studies", help="where the runs go")
@@ -215,7 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="a study's results page (table, speed-ups, figures)")
     p.add_argument("study")
-    p.add_argument("--budget", default="reduced", help="the step to read the table at")
+    p.add_argument("--budget", default="reduced", help="the step to read the table at: a budget's name or a number")
+    p.add_argument("--budget-scale", type=float, default=1.0, metavar="F", help="as the sweep's")
     p.add_argument("--root", default="runs/studies")
     p.add_argument("--out", help="the markdown file (default <root>/<study>/report.md)")
     p.add_argument("--window", type=int, default=100, help="episodes in the success ratio")

@@ -417,11 +417,12 @@ def validate(cfg: Config) -> Config:
         "total_steps": cfg.total_steps,
         "env.num_envs": cfg.env.num_envs,
         "env.num_workers": cfg.env.num_workers,
-        "eval.episodes": cfg.eval.episodes,
         "eval.num_envs": cfg.eval.num_envs,
         "torch_threads": cfg.torch_threads,
         "keep_checkpoints": cfg.keep_checkpoints,
     })
+    if cfg.eval.episodes < 0:
+        raise ConfigError(f"config key 'eval.episodes' must be >= 0 (0: no evaluation), got {cfg.eval.episodes}")
     check_device(cfg.device)
     suite = SUITES.get_or_raise(cfg.suite)
     learner = LEARNERS.get_or_raise(cfg.algo)

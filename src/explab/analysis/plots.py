@@ -439,6 +439,35 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None,
     return out
 
 
+def plot_first_visits_averaged(run_dirs: Iterable[str | Path], out: str | Path, end_step: int,
+                               title: str | None = None) -> Path:
+    """The first-visit map averaged over runs of one layout (seeds of one agent): a cell a
+    run never reached counts as reached at ``end_step``, the end of training, as the thesis
+    averages its maps (§4.1.2); cells no run reached stay blank. Returns ``out``."""
+    loaded = [_load_visits(Path(d)) for d in run_dirs]
+    if not loaded:
+        raise ExplabError("no runs to average a first-visit map over")
+    if "image" not in loaded[0]:
+        raise ExplabError("averaged first-visit maps are drawn over a grid layout (MiniGrid)")
+    shape = np.shape(loaded[0]["first_visit"])
+    for v in loaded[1:]:
+        if np.shape(v["first_visit"]) != shape:
+            raise ExplabError(f"runs of different layouts cannot be averaged: {shape} and "
+                              f"{np.shape(v['first_visit'])}")
+    stack = np.stack([np.asarray(v["first_visit"], dtype=np.float64) for v in loaded])
+    reached = stack >= 0
+    any_run = reached.any(0)
+    mean = np.where(reached, stack, float(end_step)).mean(0)
+    v = dict(loaded[0])
+    v["first_visit"] = np.where(any_run, mean, -1.0)
+    v["reachable"] = np.any([np.asarray(x["reachable"], bool) for x in loaded], axis=0)
+    fig = _grid_figure(v, title or f"mean of {len(loaded)} runs", "first_visit")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI, bbox_inches="tight")
+    return out
+
+
 def plot_visit_counts(run_dir: str | Path, out: str | Path, title: str | None = None) -> Path:
     """``plot_heatmap(..., kind='counts')``: how often each cell or bin was visited."""
     return plot_heatmap(run_dir, out, title=title, kind="counts")

@@ -222,9 +222,14 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
 
 
 def write_report(study: Study, root: str | Path = "runs/studies", out: str | Path | None = None,
-                 budget: int | None = None, window: int = 100) -> Path:
-    """Write ``out`` (markdown) and its figures beside it, in ``img/``."""
-    budget = budget or study.budgets["reduced"]
+                 budget: str | int | None = None, window: int = 100, budget_scale: float = 1.0) -> Path:
+    """Write ``out`` (markdown) and its figures beside it, in ``img/``; the table is read at
+    ``budget`` (a number of steps or a budget's name, times ``budget_scale``)."""
+    if study.metric == "return":
+        from explab.analysis.return_report import write_return_report
+
+        return write_return_report(study, root, out, budget or "reduced", budget_scale)
+    budget = study.budget(budget or "reduced", None, budget_scale)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     results = collect(study, root, window)
     img_dir = out.parent / "img" / study.name

@@ -13,7 +13,10 @@ where it stopped, on this machine or on a Ray cluster.
 from __future__ import annotations
 
 import copy
+import math
 import multiprocessing as mp
+import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +30,9 @@ class Group:
     key: str
     label: str
     env_id: str
+    #: named budgets of this group's runs where they differ from the study's (the thesis runs
+    #: sequential rooms for 400k steps and the others for 800k)
+    budgets: dict[str, int] = field(default_factory=dict, hash=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -34,6 +40,9 @@ class Method:
     key: str
     label: str
     preset: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+    #: ``group/method``: each seed of this method starts from the weights of that cell's run
+    #: of the same seed (pre-training), which the sweep runs first
+    init_from: str | None = None
 
 
 @dataclass(frozen=True)
@@ -71,7 +80,8 @@ class Study:
     extra: tuple[tuple[str, Method], ...] = ()
     figures: tuple[Figure, ...] = ()
     #: the paper's numbers: (group, method) -> success ratio, for the table beside ours
-    anchors: dict[tuple[str, str], float] = field(default_factory=dict)
+    #: (strings: a paper's words where it gives no number)
+    anchors: dict[tuple[str, str], float | str] = field(default_factory=dict)
     #: other published numbers, as lines for the report
     notes: tuple[str, ...] = ()
     #: (method, baseline) pairs whose speed-up to a 100 % success ratio the report gives,
@@ -79,6 +89,11 @@ class Study:
     speedups: dict[tuple[str, str], float] = field(default_factory=dict)
     #: the group whose first-visit maps (the lowest seed of each method) the report shows
     heatmap_group: str | None = None
+    #: what the report reads: "success", the training success ratio (ViZDoom), or "return",
+    #: the evaluation's mean extrinsic return (the thesis)
+    metric: str = "success"
+    #: "return" studies: groups whose first-visit maps are drawn per run rather than averaged
+    per_run_maps: tuple[str, ...] = ()
 
     def group(self, key: str) -> Group:
         for g in self.groups:
@@ -114,16 +129,33 @@ class Study:
         if method and method != "*":
             self.method(method)
 
-    def budget(self, budget: str | int) -> int:
+    def budget(self, budget: str | int, group: Group | None = None, scale: float = 1.0) -> int:
+        """Steps per run: a number, or a budget's name (the group's own where it has one),
+        times ``scale`` (``--budget-scale`` for quick versions)."""
+        if not (math.isfinite(scale) and scale > 0):
+            raise ConfigError(f"--budget-scale must be a positive number, got {scale}")
         if isinstance(budget, int) or str(budget).isdigit():
             steps = int(budget)
             if steps <= 0:
                 raise ConfigError(f"a study's budget must be a positive number of steps, got {steps}")
-            return steps
-        if budget not in self.budgets:
+        elif group is not None and budget in group.budgets:
+            steps = group.budgets[budget]
+        elif budget in self.budgets:
+            steps = self.budgets[budget]
+        else:
             raise ConfigError(_unknown("budget", str(budget), list(self.budgets), self.name,
                                        extra=" or a number of steps"))
-        return self.budgets[budget]
+        return max(1, round(steps * scale))
+
+    def seed_list(self, n: int | None = None) -> list[int]:
+        """The study's first ``n`` seeds (all of them without ``n``), for ``--seeds N``."""
+        if n is None:
+            return list(self.seeds)
+        if n < 1:
+            raise ConfigError(f"--seeds must be at least 1, got {n}")
+        if n <= len(self.seeds):
+            return list(self.seeds[:n])
+        return list(self.seeds) + [max(self.seeds) + 1 + i for i in range(n - len(self.seeds))]
 
     def config_dict(self, cell: Cell, steps: int, root: str | Path) -> dict[str, Any]:
         """The cell's config: the base, the method's fragment, then its env, seed and place."""
@@ -134,6 +166,11 @@ class Study:
         data.update(name=cell.method.key, seed=cell.seed, total_steps=steps,
                     run_root=str(Path(root) / self.name / cell.group.key))
         return data
+
+    def source_cell(self, cell: Cell) -> Cell:
+        """The cell whose run of the same seed ``cell`` warm-starts from."""
+        group, _, method = str(cell.method.init_from).partition("/")
+        return Cell(self.group(group), self.method(method), cell.seed)
 
     def run_dir(self, cell: Cell, root: str | Path) -> Path:
         return Path(root) / self.name / cell.group.key / cell.method.key / f"seed_{cell.seed}"
@@ -227,6 +264,9 @@ def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int) -> dict[st
     return {"run_dir": str(path), "step": trainer.global_step, **result}
 
 
+#: times Ray sends a run again after its worker died
+RAY_RETRIES = 3
+
 #: set in a pool worker: when it is set, runs not yet started return at once
 _STOP: Any = None
 
@@ -235,6 +275,9 @@ def _run_pooled(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     if _STOP is not None and _STOP.is_set():
         return {"run_dir": run_dir, "step": cell_status(Path(run_dir)) or 0, "stopped": True}
     return _run_cell(data, run_dir, 1)
+
+
+Job = tuple[Cell, dict[str, Any], Path]
 
 
 def sweep(
@@ -248,23 +291,41 @@ def sweep(
     overrides: Sequence[str] = (),
     dry_run: bool = False,
     log: Callable[[str], None] = print,
+    budget_scale: float = 1.0,
+    progress_every: float = 300.0,
 ) -> list[dict[str, Any]]:
     """Run every cell to the budget. Cells already there are skipped; the others start or
     resume. ``jobs`` runs go side by side in local processes (one torch thread each, each
     pinned to a core of its own, envs stepped in the run's own process when ``jobs`` > 1);
     ``ray_address`` sends each run to a
     Ray cluster instead (``"auto"``, ``"local"`` for a Ray instance on this machine, or
-    ``ray://host:port``), where ``root`` must be storage that every node sees."""
+    ``ray://host:port``), where ``root`` must be storage that every node sees. Cells that
+    warm-start from another cell (``Method.init_from``) run in a later wave than it. Every
+    ``progress_every`` seconds, and as each run ends, one line says how many runs are done,
+    running and left, and about how long the rest will take."""
     from explab.config import _deep_merge, build_config, parse_overrides
 
-    steps = study.budget(budget)
     if jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
-    todo: list[tuple[Cell, dict[str, Any], Path]] = []
-    for cell in study.cells(seeds, only):
+    cells = study.cells(seeds, only)
+    keys = {(c.key, c.seed) for c in cells}
+    waves: list[list[Job]] = [[], []]
+    targets: dict[Path, int] = {}
+    for cell in cells:
+        steps = study.budget(budget, cell.group, budget_scale)
         data = _deep_merge(study.config_dict(cell, steps, root), parse_overrides(list(overrides)))
         if jobs > 1 or ray_address is not None:
             data.setdefault("env", {})["vectorization"] = "sync"
+        wave = 0
+        if cell.method.init_from is not None:
+            src = study.source_cell(cell)
+            src_dir = study.run_dir(src, root)
+            data["init_from"] = str(src_dir.resolve() if ray_address is not None else src_dir)
+            wave = 1
+            if (src.key, src.seed) not in keys and cell_status(src_dir) is None:
+                raise ConfigError(
+                    f"{cell.key} seed {cell.seed} starts from {src.key} seed {src.seed}, which has "
+                    f"not run under {root}: add it to --only, or run it first")
         build_config(data)  # a bad override fails here, before anything trains
         run_dir = study.run_dir(cell, root)
         done = cell_status(run_dir)
@@ -273,22 +334,42 @@ def sweep(
             continue
         log(f"  {'resume' if done else 'start':8s} {cell.key} seed {cell.seed} "
             f"({done or 0:,} -> {steps:,} steps)  {run_dir}")
-        todo.append((cell, data, run_dir))
+        waves[wave].append((cell, data, run_dir))
+        targets[run_dir] = steps
+    todo = [job for wave in waves for job in wave]
     if dry_run or not todo:
         return []
-    if ray_address is not None:
-        return _sweep_ray(todo, ray_address, log)
-    if jobs == 1:
-        return [_run_cell(data, str(run_dir), 2) for _, data, run_dir in todo]
+    watch = _Progress(targets, log, progress_every)
+    results: list[dict[str, Any]] = []
+    try:
+        for wave in waves:
+            if not wave:
+                continue
+            if ray_address is not None:
+                results += _sweep_ray(wave, ray_address, log, watch)
+            elif jobs == 1:
+                for _, data, run_dir in wave:
+                    results.append(_run_cell(data, str(run_dir), 2))
+                    watch.report()
+            else:
+                results += _sweep_pool(wave, jobs, log, watch)
+    finally:
+        watch.close()
+    return results
+
+
+def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
+                watch: _Progress) -> list[dict[str, Any]]:
     ctx = mp.get_context("spawn")
     slots, stop = ctx.Value("i", 0), ctx.Event()
-    with ctx.Pool(jobs, initializer=_init_worker, initargs=(slots, stop)) as pool:
+    with ctx.Pool(min(jobs, len(todo)), initializer=_init_worker, initargs=(slots, stop)) as pool:
         pending = [pool.apply_async(_run_pooled, (data, str(run_dir))) for _, data, run_dir in todo]
         results = []
         for job in pending:
             while True:
                 try:
                     results.append(job.get())
+                    watch.report()
                     break
                 except KeyboardInterrupt:
                     # Ctrl-C reaches the workers too: each running run finishes its update and
@@ -301,6 +382,81 @@ def sweep(
     if stopped:
         raise KeyboardInterrupt(f"sweep stopped; {len(stopped)} runs to resume")
     return results
+
+
+def run_progress(run_dir: Path) -> int:
+    """The last step a run has logged (its metrics.csv's last row), 0 before any: cheap
+    enough to poll, as only the file's tail is read."""
+    path = run_dir / "metrics.csv"
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - 4096))
+            lines = fh.read().decode("utf-8", "replace").strip().splitlines()
+        if len(lines) < 1 or size == 0:
+            return 0
+        with open(path, encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+        col = header.index("step")
+        return int(float(lines[-1].split(",")[col]))
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+class _Progress:
+    """Done / running / left and the time left, from each run's own log: the steps the sweep
+    has trained so far, over the time it has taken, against the steps still to train."""
+
+    def __init__(self, targets: dict[Path, int], log: Callable[[str], None], every: float) -> None:
+        self.targets, self.log = targets, log
+        self.start = {d: run_progress(d) for d in targets}
+        self.t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        if every > 0:
+            self._thread = threading.Thread(target=self._loop, args=(every,), daemon=True)
+            self._thread.start()
+
+    def _loop(self, every: float) -> None:
+        while not self._stop.wait(every):
+            self.report()
+
+    def line(self) -> str:
+        done = running = left = 0
+        trained = remaining = 0
+        for d, target in self.targets.items():
+            at = min(run_progress(d), target)
+            trained += max(0, at - self.start[d])
+            remaining += target - at
+            step_ok = cell_status(d)
+            if step_ok is not None and step_ok > target - _update_size(d):
+                done += 1
+            elif at > self.start[d]:
+                running += 1
+            else:
+                left += 1
+        elapsed = time.monotonic() - self.t0
+        eta = "unknown yet"
+        if trained > 0 and elapsed > 0:
+            eta = _duration(remaining * elapsed / trained)
+        return (f"sweep: {done} done, {running} running, {left} left of {len(self.targets)} runs; "
+                f"{trained:,} steps in {_duration(elapsed)}, about {eta} to go")
+
+    def report(self) -> None:
+        self.log(self.line())
+
+    def close(self) -> None:
+        self._stop.set()
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(seconds)
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+    if seconds >= 60:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds}s"
 
 
 def _init_worker(slots: Any, stop: Any) -> None:
@@ -319,8 +475,8 @@ def _init_worker(slots: Any, stop: Any) -> None:
         os.sched_setaffinity(0, {cores[slot % len(cores)]})
 
 
-def _sweep_ray(todo: list[tuple[Cell, dict[str, Any], Path]], address: str,
-               log: Callable[[str], None]) -> list[dict[str, Any]]:
+def _sweep_ray(todo: list[Job], address: str, log: Callable[[str], None],
+               watch: _Progress | None = None) -> list[dict[str, Any]]:
     try:
         import ray
     except ImportError:
@@ -333,9 +489,18 @@ def _sweep_ray(todo: list[tuple[Cell, dict[str, Any], Path]], address: str,
                           "(`ray start --head` on the head node), or pass --ray local for a Ray "
                           "instance on this machine") from None
     try:
-        remote = ray.remote(num_cpus=1)(_run_cell)
+        # A worker that dies (a node lost, a process killed) has its run sent again, up to
+        # RAY_RETRIES times; the new attempt resumes from the run's last checkpoint.
+        remote = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(_run_cell)
         refs = [remote.remote(data, str(run_dir.resolve()), 1) for _, data, run_dir in todo]
         log(f"sent {len(refs)} runs to the Ray cluster")
-        return list(ray.get(refs))
+        out: dict[Any, dict[str, Any]] = {}
+        waiting = list(refs)
+        while waiting:
+            ready, waiting = ray.wait(waiting, num_returns=1)
+            out[ready[0]] = ray.get(ready[0])
+            if watch is not None:
+                watch.report()
+        return [out[r] for r in refs]
     finally:
         ray.shutdown()

@@ -96,7 +96,9 @@ class Trainer:
             self.warmup_per_env * N if self.warmup_per_env and self.intrinsic.warmup_counts else 0
         )
         self.num_updates = max(1, (cfg.total_steps - self.warmup_counted) // self.steps_per_update)
-        self.evaluator = Evaluator(cfg, cfg.eval.num_envs, seed=cfg.seed + 100_000)
+        # eval.episodes=0: no evaluation at all (a task without reward has nothing to measure)
+        if cfg.eval.episodes > 0:
+            self.evaluator = Evaluator(cfg, cfg.eval.num_envs, seed=cfg.seed + 100_000)
 
         obs, info = self.envs.reset(seed=cfg.seed)
         self.probe = self.suite.probe(cfg, self.envs)
@@ -330,6 +332,8 @@ class Trainer:
         return every > 0 and before // every != self.global_step // every
 
     def evaluate(self) -> dict[str, float]:
+        if self.evaluator is None:
+            return self.last_eval
         self.last_eval = self.evaluator.run(
             self.learner, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round
         )
@@ -403,7 +407,8 @@ class Trainer:
     def close(self) -> None:
         self.logger.close()
         self.envs.close()
-        self.evaluator.close()
+        if self.evaluator is not None:
+            self.evaluator.close()
 
 
 def resume_config(run_dir: str | Path, overrides: list[str] | None = None) -> Config:

@@ -1,0 +1,301 @@
+"""The results page of a study measured by evaluation return (the RND thesis's protocol):
+every K steps training pauses and the policy plays ``eval.episodes`` episodes on a separate,
+identical environment, and the mean extrinsic return of those is the curve. Beside it, the
+first-visit maps averaged over seeds (a cell a run never reached counts as reached at the end
+of training, as in the thesis's §4.1.2), per-run maps where a study asks for them, and for an
+env that exposes two spirals (the double spiral), how much of each every run explored.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure as MplFigure
+
+from explab.experiments.study import Study
+from explab.training.metrics import read_csv
+
+#: a run solved its task when this share of its last evaluation's episodes reached the goal
+SOLVED = 0.9
+
+
+@dataclass
+class EvalCurve:
+    steps: np.ndarray
+    returns: np.ndarray
+    success: np.ndarray  # nan where the suite defines no success
+
+    def at(self, step: int) -> tuple[float, float]:
+        """Return and success of the last evaluation at or before ``step``."""
+        idx = np.flatnonzero(self.steps <= step)
+        if not len(idx):
+            return math.nan, math.nan
+        return float(self.returns[idx[-1]]), float(self.success[idx[-1]])
+
+
+def eval_curve(run_dir: Path) -> EvalCurve:
+    rows = read_csv(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
+    steps, rets, succ = [], [], []
+    for row in rows:
+        step, ret = row.get("step", math.nan), row.get("eval/return", math.nan)
+        if math.isfinite(step) and math.isfinite(ret):
+            steps.append(step)
+            rets.append(ret)
+            succ.append(row.get("eval/success", math.nan))
+    return EvalCurve(np.asarray(steps), np.asarray(rets), np.asarray(succ, dtype=np.float64))
+
+
+@dataclass
+class Runs:
+    cell_key: str
+    dirs: list[Path]
+    seeds: list[int]
+    curves: list[EvalCurve]
+
+
+def collect_runs(study: Study, root: str | Path) -> dict[str, Runs]:
+    """Every cell with a seed directory that has logged, whatever seeds were run."""
+    out: dict[str, Runs] = {}
+    for key in dict.fromkeys(c.key for c in study.cells()):
+        group, method = key.split("/")
+        for seed_dir in sorted((Path(root) / study.name / group / method).glob("seed_*"),
+                               key=lambda p: (len(p.name), p.name)):
+            tail = seed_dir.name.removeprefix("seed_")
+            if not tail.isdigit() or not (seed_dir / "metrics.csv").is_file():
+                continue
+            runs = out.setdefault(key, Runs(key, [], [], []))
+            runs.dirs.append(seed_dir)
+            runs.seeds.append(int(tail))
+            runs.curves.append(eval_curve(seed_dir))
+    return out
+
+
+def _last_step(run_dir: Path) -> int:
+    from explab.experiments.study import run_progress
+
+    return run_progress(run_dir)
+
+
+def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: dict[str, int],
+                 out: Path) -> Path | None:
+    """One panel per group: each method's mean evaluation return, std shaded."""
+    from explab.analysis.plots import DPI
+
+    spec = next(f for f in study.figures if f.key == fig_key)
+    groups = [g for g in spec.groups
+              if any(len(runs[k].curves[0].steps) for m in spec.methods
+                     if (k := f"{g}/{m}") in runs)]
+    if not groups:
+        return None
+    fig = MplFigure(figsize=(4.8 * len(groups), 3.8))
+    FigureCanvasAgg(fig)
+    for i, gkey in enumerate(groups):
+        ax = fig.add_subplot(1, len(groups), i + 1)
+        budget = steps_of[gkey]
+        for mkey in spec.methods:
+            res = runs.get(f"{gkey}/{mkey}")
+            if res is None:
+                continue
+            curves = [c for c in res.curves if len(c.steps)]
+            if not curves:
+                continue
+            hi = min(min(float(c.steps[-1]) for c in curves), budget)
+            grid = np.linspace(0, hi, 200)
+            arr = np.stack([np.interp(grid, c.steps, c.returns) for c in curves])
+            mean, std = arr.mean(0), arr.std(0)
+            (line,) = ax.plot(grid, mean, label=f"{study.method(mkey).label} ({len(curves)})")
+            if len(curves) > 1:
+                ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2,
+                                linewidth=0)
+        ax.set_title(study.group(gkey).label)
+        ax.set_xlabel("environment steps")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(True, alpha=0.3)
+        if i == 0:
+            ax.set_ylabel("mean extrinsic return (evaluation)")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize="small")
+    fig.suptitle(spec.title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI, bbox_inches="tight")
+    return out
+
+
+def spiral_masks(run_dir: Path) -> tuple[tuple[np.ndarray, np.ndarray], tuple[Any, Any]] | None:
+    """The two spirals' cells and centres of the run's env, if it has them (the double
+    spiral); None for any other env."""
+    from explab.config import load_yaml
+    from explab.envs.minigrid import make_minigrid
+    from explab.envs.suite import split_env_id
+
+    try:
+        saved = load_yaml(run_dir / "config.yaml")
+        suite, env_id = split_env_id(saved["env"]["id"])
+    except Exception:  # noqa: BLE001  (a run without a readable config has no spirals to show)
+        return None
+    if suite != "minigrid":
+        return None
+    env = make_minigrid(env_id)
+    try:
+        base = env.unwrapped
+        cells, centres = getattr(base, "spiral_cells", None), getattr(base, "spiral_centres", None)
+        if cells is None or centres is None:
+            return None
+        return (np.asarray(cells[0], bool), np.asarray(cells[1], bool)), tuple(centres)
+    finally:
+        env.close()
+
+
+def spiral_metrics(run_dir: Path, masks: tuple[np.ndarray, np.ndarray],
+                   centres: tuple[Any, Any]) -> dict[str, float]:
+    """The share of each spiral's cells the run visited and whether it reached each centre:
+    the detachment problem as numbers (a run that explores one spiral to its centre and
+    little of the other is detached)."""
+    with np.load(run_dir / "exploration" / "visits.npz") as data:
+        visited = data["first_visit"] >= 0
+    out: dict[str, float] = {}
+    for side, mask, centre in zip(("left", "right"), masks, centres):
+        out[f"{side}_explored"] = float((visited & mask).sum() / max(1, mask.sum()))
+        out[f"{side}_centre"] = float(visited[tuple(centre)])
+    return out
+
+
+def _num(v: float, digits: int = 2) -> str:
+    return "–" if not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _steps(n: float) -> str:
+    if n >= 1e6:
+        return f"{n / 1e6:g}M"
+    return f"{n / 1e3:g}k" if n >= 1e3 else f"{n:g}"
+
+
+def write_return_report(study: Study, root: str | Path, out: str | Path | None,
+                        budget: str | int, budget_scale: float = 1.0) -> Path:
+    from explab.analysis.plots import plot_first_visits_averaged, plot_heatmap
+    from explab.core.atomic import atomic_write_text
+
+    out = Path(out) if out is not None else Path(root) / study.name / "report.md"
+    img_dir = out.parent / "img" / study.name
+    runs = collect_runs(study, root)
+    steps_of = {g.key: study.budget(budget, g, budget_scale) for g in study.groups}
+    scale = "" if budget_scale == 1.0 else f" --budget-scale {budget_scale:g}"
+    lines = [f"# {study.title}", "",
+             (f"From {study.paper}. Written by `explab report {study.name} --budget {budget}{scale}` "
+              f"on {time.strftime('%Y-%m-%d')} from the runs under `{root}`. Evaluation: the "
+              "policy's mean extrinsic return over the evaluation's episodes on a separate, "
+              "identical env; mean ± std over seeds, the number of seeds in brackets. A run "
+              f"*solved* the task when {SOLVED:.0%} of its last evaluation's episodes reached "
+              "the goal."), ""]
+    cells = list(dict.fromkeys((c.group.key, c.method.key) for c in study.cells()))
+    # ---- the table beside the thesis's
+    table = []
+    for gkey, mkey in cells:
+        res = runs.get(f"{gkey}/{mkey}")
+        anchor = study.anchors.get((gkey, mkey))
+        paper = "–" if anchor is None else (anchor if isinstance(anchor, str) else f"{anchor:.2f}")
+        step = steps_of[gkey]
+        if res is None:
+            if anchor is not None:
+                table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | not run | – | {paper} |")
+            continue
+        vals = [c.at(step) for c in res.curves if len(c.steps)]
+        if not vals:
+            continue  # a group without evaluation (no reward): its own section below
+        rets = np.array([v[0] for v in vals])
+        solved = sum(1 for v in vals if math.isfinite(v[1]) and v[1] >= SOLVED)
+        short = min(_last_step(d) for d in res.dirs) < step - 1
+        ours = f"{_num(float(np.nanmean(rets)))} ± {_num(float(np.nanstd(rets)))} ({len(vals)})"
+        if short:
+            ours += f", some at {_steps(min(_last_step(d) for d in res.dirs))}"
+        table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {ours} | "
+                     f"{solved}/{len(vals)} | {paper} |")
+    if table:
+        lines += ["## Evaluation return at the budget, beside the thesis", "",
+                  "| environment | agent | ours: return at the budget | runs solved | thesis |",
+                  "|---|---|---:|---:|---|", *table, ""]
+    # ---- learning curves
+    figs = [(spec, plot_returns(study, runs, spec.key, steps_of, img_dir / f"{spec.key}.png"))
+            for spec in study.figures]
+    figs = [(s, p) for s, p in figs if p is not None]
+    if figs:
+        lines += ["## Learning curves", ""]
+        lines += [f"![{s.title}]({p.relative_to(out.parent).as_posix()})\n" for s, p in figs]
+    # ---- where the agents went
+    maps: list[str] = []
+    for gkey, mkey in cells:
+        res = runs.get(f"{gkey}/{mkey}")
+        if res is None:
+            continue
+        have = [d for d in res.dirs if (d / "exploration" / "visits.npz").is_file()]
+        if not have:
+            continue
+        label = f"{study.group(gkey).label}: {study.method(mkey).label}"
+        if gkey in study.per_run_maps:
+            for d in have:
+                path = plot_heatmap(d, img_dir / f"{gkey}_{mkey}_{d.name}.png",
+                                    title=f"{label}, {d.name.replace('_', ' ')}")
+                maps.append(f"![]({path.relative_to(out.parent).as_posix()})")
+        else:
+            path = plot_first_visits_averaged(have, img_dir / f"{gkey}_{mkey}_first_visits.png",
+                                              end_step=steps_of[gkey],
+                                              title=f"{label}, mean of {len(have)} runs")
+            maps.append(f"![]({path.relative_to(out.parent).as_posix()})")
+    if maps:
+        lines += ["## First visits", "",
+                  ("The training step at which each cell was first visited. Averaged maps: the "
+                   "mean over runs, a cell a run never reached counting as reached at the end of "
+                   "its budget (the thesis's convention), so a cell coloured late may be one that "
+                   "only some runs reached."), "", *maps, ""]
+    # ---- the double spiral's detachment numbers
+    spiral_rows = []
+    for gkey, mkey in cells:
+        res = runs.get(f"{gkey}/{mkey}")
+        if res is None:
+            continue
+        for d, seed in zip(res.dirs, res.seeds):
+            if not (d / "exploration" / "visits.npz").is_file():
+                continue
+            geo = spiral_masks(d)
+            if geo is None:
+                break
+            m = spiral_metrics(d, *geo)
+            both = m["left_centre"] and m["right_centre"]
+            spiral_rows.append(
+                f"| {study.group(gkey).label} | {study.method(mkey).label} | {seed} | "
+                f"{m['left_explored']:.0%} | {m['right_explored']:.0%} | "
+                f"{'yes' if m['left_centre'] else 'no'} | {'yes' if m['right_centre'] else 'no'} | "
+                f"{abs(m['left_explored'] - m['right_explored']):.0%} | {'no' if both else 'yes'} |")
+    if spiral_rows:
+        lines += ["## Detachment: each spiral explored, per run", "",
+                  ("The share of each spiral's cells a run visited, whether it reached each "
+                   "centre, and the gap between the two shares. *Detached*: it did not reach both "
+                   "centres."), "",
+                  "| environment | agent | seed | left explored | right explored | left centre | "
+                  "right centre | gap | detached |", "|---|---|---:|---:|---:|---|---|---:|---|",
+                  *spiral_rows, ""]
+    # ---- what ran
+    lines += ["## Runs", "", "| cell | seeds | steps (least) | budget |", "|---|---|---:|---:|"]
+    for key, res in runs.items():
+        least = min(_last_step(d) for d in res.dirs)
+        lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {least:,} | "
+                     f"{steps_of[key.split('/')[0]]:,} |")
+    lines.append("")
+    if study.notes:
+        lines += ["## Notes", ""] + [f"- {n}" for n in study.notes] + [""]
+    lines += ["## Commands", "", "```",
+              f"explab sweep {study.name}                    # the full experiment: every agent, all seeds",
+              f"explab sweep {study.name} --seeds 2 --budget-scale 0.25   # a quick version",
+              f"explab report {study.name} --budget {budget}{scale}",
+              "```", ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out, "\n".join(lines))
+    return out
+
