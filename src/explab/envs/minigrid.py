@@ -153,8 +153,20 @@ class MiniGridConfig:
     # renderer once per env and step. full_rgb always uses minigrid's renderer.
     render: Literal["minigrid", "atlas"] = "atlas"
     tile_size: int = 8
+    # "thesis_cnn": the agents see the pixels through seed 001's fixed, untrained CNN
+    # (conv 32x8/4, conv 64x4/2, ReLUs, flatten; explab.envs.features) as flat float32
+    # features. Needs obs rgb or full_rgb.
+    features: Literal["none", "thesis_cnn"] = "none"
+    # The seed of that network's weights; None: the run's seed.
+    features_seed: int | None = None
 
     def check(self, cfg: Any) -> None:
+        if self.features != "none" and self.obs not in ("rgb", "full_rgb"):
+            raise ConfigError(
+                f"config key 'minigrid.features': {self.features} reads pixels, but "
+                f"minigrid.obs={self.obs} gives none. Use minigrid.obs=rgb or "
+                "minigrid.obs=full_rgb, or minigrid.features=none"
+            )
         if self.backend == "envpool" and not (
             self.obs == "symbolic" or (self.obs == "rgb" and self.render == "atlas")
         ):
@@ -206,7 +218,8 @@ class MiniGridSuite(Suite):
         return " on the envpool backend" if cfg.minigrid.backend == "envpool" else ""
 
     def pixels(self, cfg: Any) -> bool:
-        return cfg.minigrid.obs in ("rgb", "full_rgb")
+        # Through the thesis CNN the agents see flat features, not pixels.
+        return cfg.minigrid.obs in ("rgb", "full_rgb") and cfg.minigrid.features == "none"
 
     def snapshot(self, cfg: Any) -> bool:
         return cfg.minigrid.backend == "gymnasium"
@@ -231,10 +244,19 @@ class MiniGridSuite(Suite):
             from explab.envs.atlas import AtlasPixels
 
             venv = AtlasPixels(venv, tile_size=mg.tile_size, view="partial")
+        if mg.features == "thesis_cnn":
+            from explab.envs.features import FrozenFeatures, features_seed
+
+            venv = FrozenFeatures(venv, seed=features_seed(cfg))
         return venv
 
     def make_env(self, cfg: Any, render_mode: str | None = None) -> gym.Env:
-        return env_factory(cfg, render_mode=render_mode)()
+        env = env_factory(cfg, render_mode=render_mode)()
+        if cfg.minigrid.features == "thesis_cnn":
+            from explab.envs.features import FrozenFeaturesObs, features_seed
+
+            env = FrozenFeaturesObs(env, seed=features_seed(cfg))
+        return env
 
     def probe(self, cfg: Any, envs: gym.vector.VectorEnv) -> Probe | None:
         return GridProbe(envs.call("layout")[0])
