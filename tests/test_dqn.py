@@ -264,3 +264,61 @@ def test_broken_dqn_does_not(tmp_path, broken):
     # A sign error (the reward negated: it learns to fall as fast as it can) or no learning.
     returns = _eval_returns(tmp_path, "broken", broken)
     assert max(returns) < 50, returns
+
+
+# ------------------------------------------------------------ seed 001's geometric epsilon
+def test_epsilon_decays_geometrically_per_transition():
+    # eps_fraction is ignored once eps_decay is set: 0.01 of 1000 steps would be done at 10.
+    learner = _learner(_cfg("total_steps=1000", "dqn.eps_fraction=0.01", "dqn.eps_start=1.0",
+                            "dqn.eps_end=0.01", "dqn.eps_decay=0.999"))
+    assert learner.epsilon == 1.0
+    learner.env_steps = 1000
+    assert learner.epsilon == pytest.approx(0.999 ** 1000)  # 0.368
+    # It reaches the floor after ln(0.01) / ln(0.999) = 4603 transitions, then stays.
+    learner.env_steps = 4602
+    assert learner.epsilon > 0.01
+    for k in (4603, 10_000, 10**9):
+        learner.env_steps = k
+        assert learner.epsilon == 0.01
+    # Every env of the vector counts: one act() of the 2 envs is 2 transitions.
+    learner.env_steps = 0
+    learner.act(torch.zeros(2, 4), torch.zeros(2), None)
+    assert learner.env_steps == 2 and learner.epsilon == pytest.approx(0.999 ** 2)
+
+
+@pytest.mark.parametrize("bad", ["0", "1", "1.5", "-0.2"])
+def test_eps_decay_outside_zero_one_is_refused(bad):
+    from explab.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        _cfg(f"dqn.eps_decay={bad}")
+    assert "dqn.eps_decay" in str(info.value) and "(0, 1)" in str(info.value)
+
+
+def test_resume_keeps_the_geometric_schedule(tmp_path):
+    from explab.training.metrics import read_csv
+
+    cfg = _cfg("dqn.eps_decay=0.99", "dqn.eps_end=0.01", "dqn.num_steps=8", "total_steps=128",
+               "eval.every_steps=0", "checkpoint_every_steps=0", f"run_root={tmp_path}")
+    full = Trainer(cfg, run_dir=tmp_path / "full")
+    try:
+        full.train()
+        eps_full = full.learner.epsilon
+    finally:
+        full.close()
+    first = Trainer(cfg, run_dir=tmp_path / "split")
+    try:
+        first.train(stop_at_step=64)
+    finally:
+        first.close()
+    resumed = Trainer(cfg, run_dir=tmp_path / "split", resume=True)
+    try:
+        assert resumed.learner.env_steps == 64
+        assert resumed.learner.epsilon == pytest.approx(0.99 ** 64)
+        resumed.train()
+        assert resumed.learner.epsilon == eps_full == pytest.approx(0.99 ** 128)
+    finally:
+        resumed.close()
+    a = [r["dqn/epsilon"] for r in read_csv(tmp_path / "full" / "metrics.csv")]
+    b = [r["dqn/epsilon"] for r in read_csv(tmp_path / "split" / "metrics.csv")]
+    assert a == b and len(a) == 8

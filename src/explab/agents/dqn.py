@@ -40,6 +40,11 @@ class DQNConfig:
     eps_end: float = 0.05
     # Fraction of total_steps over which epsilon falls linearly from eps_start to eps_end.
     eps_fraction: float = 0.1
+    # Set: epsilon decays geometrically instead, max(eps_end, eps_start * eps_decay**k) after
+    # k environment steps, and eps_fraction is ignored (seed 001's DQN: 1.0, x0.999, down to
+    # 0.01). k counts transitions: every env of the vector counts, so one step of 8 envs
+    # multiplies epsilon by eps_decay**8.
+    eps_decay: float | None = None
     double: bool = True
     max_grad_norm: float = 10.0
 
@@ -56,6 +61,12 @@ class DQNConfig:
             )
         if not (0.0 <= self.eps_end <= 1.0 and 0.0 <= self.eps_start <= 1.0 and 0.0 < self.eps_fraction <= 1.0):
             raise ConfigError("config keys 'dqn.eps_start', 'dqn.eps_end' must lie in [0, 1] and 'dqn.eps_fraction' in (0, 1]")
+        if self.eps_decay is not None and not 0.0 < self.eps_decay < 1.0:
+            raise ConfigError(
+                f"config key 'dqn.eps_decay' must lie in (0, 1) (a factor per env step, e.g. "
+                f"0.999), got {self.eps_decay}. Unset it (dqn.eps_decay=none) for the linear "
+                "schedule of dqn.eps_fraction"
+            )
         if cfg.model.core != "ff":
             raise ConfigError("config key 'model.core': dqn takes a feed-forward network (model.core=ff)")
 
@@ -97,6 +108,8 @@ class DQN(Learner):
     @property
     def epsilon(self) -> float:
         sec = self.section
+        if sec.eps_decay is not None:
+            return max(sec.eps_end, sec.eps_start * sec.eps_decay ** self.env_steps)
         frac = min(1.0, self.env_steps / max(1.0, sec.eps_fraction * self.cfg.total_steps))
         return sec.eps_start + frac * (sec.eps_end - sec.eps_start)
 
