@@ -10,7 +10,7 @@ from torch import nn
 from explab.config import build_config
 from explab.envs import get_suite
 from explab.envs.features import FrozenFeatures, ThesisCNN
-from explab.errors import ConfigError
+from explab.errors import ConfigError, ExplabError
 from explab.nets.encoders import FlatEncoder
 from explab.training import Trainer
 
@@ -122,8 +122,14 @@ def test_agents_see_flat_features(tmp_path, overrides):
         # The evaluator's envs are built from the same config: the same network.
         a, b = tr.envs.net.state_dict(), tr.evaluator.envs.net.state_dict()
         assert all(torch.equal(a[k], b[k]) for k in a)
+        tr.save()
     finally:
         tr.close()
+    # A warm start must see through the same network: another seed draws another one.
+    other = build_config(overrides=overrides(*FEAT, "intrinsic.method=rnd", "seed=1",
+                                             f"init_from={tmp_path / 'a'}"))
+    with pytest.raises(ExplabError, match="minigrid.features_seed"):
+        Trainer(other, run_dir=tmp_path / "b")
 
 
 def test_resume_with_features_is_exact(tmp_path, overrides):

@@ -32,6 +32,10 @@ class Learner(ABC):
     name: ClassVar[str]
     config_class: ClassVar[type | None] = None
     description: ClassVar[str] = ""
+    #: The entries of ``state_dict()`` that are weights, which a warm start (``init_from``)
+    #: copies into a new run; optimisers, RNGs and counters stay fresh. None: undeclared, and
+    #: a warm start refuses this learner rather than guess.
+    warm_keys: ClassVar[tuple[str, ...] | None] = None
 
     def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Config, pixels: bool,
                  use_intrinsic: bool, int_episodic: bool = False) -> None:
@@ -114,6 +118,8 @@ def two_stream_advantages(learner: ActorCriticLearner, buf: RolloutBuffer, last_
 
 class ActorCriticLearner(Learner):
     """The :class:`ActorCritic` policy, its acting, bootstrapping and advantages."""
+
+    warm_keys = ("policy",)
 
     def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Config, pixels: bool,
                  use_intrinsic: bool, int_episodic: bool = False) -> None:

@@ -86,6 +86,7 @@ class DQN(Learner):
     name = "dqn"
     config_class = DQNConfig
     description = "DQN with replay, target network, epsilon-greedy and Huber loss; dqn.double for double DQN"
+    warm_keys = ("q", "target")
 
     def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Any, pixels: bool,
                  use_intrinsic: bool, int_episodic: bool = False) -> None:

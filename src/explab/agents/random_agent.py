@@ -49,6 +49,8 @@ class RandomAgent(Learner):
               state: State, state0: State, progress: float) -> dict[str, float]:
         return {}
 
+    warm_keys = ()  # no weights
+
     def state_dict(self) -> dict[str, Any]:
         return {"rng": self.rng.bit_generator.state}
 

@@ -53,6 +53,10 @@ class IntrinsicReward(ABC):
     warmup_counts: ClassVar[bool] = False
     episodic: ClassVar[bool] = False
     description: ClassVar[str] = ""
+    #: The entries of ``state_dict()`` a warm start (``init_from``) copies into a new run:
+    #: weights and observation normalisers, not optimisers, RNGs or per-episode memory.
+    #: None: undeclared, and a warm start refuses the method rather than guess.
+    warm_keys: ClassVar[tuple[str, ...] | None] = None
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any,

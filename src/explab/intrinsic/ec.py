@@ -340,6 +340,8 @@ class EC(IntrinsicReward):
     config_class = ECConfig
     episodic = True
     description = "Episodic Curiosity (Savinov et al. 2019): reachability to an episodic memory"
+    # the R-network; the episodic memory is per-episode state, and starts empty
+    warm_keys = ("embed", "comparator")
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: ECConfig,

@@ -102,6 +102,7 @@ class ICMNet(nn.Module):
 class ICM(IntrinsicReward):
     name = "icm"
     description = "Intrinsic Curiosity Module (Pathak et al. 2017): forward-model error in a learned feature space"
+    warm_keys = ("net",)
     config_class = ICMConfig
     needs_warmup = False
     episodic = False

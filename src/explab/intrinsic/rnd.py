@@ -100,6 +100,7 @@ class RND(IntrinsicReward):
     config_class = RNDConfig
     needs_warmup = True
     description = "Random Network Distillation (Burda et al. 2018)"
+    warm_keys = ("target", "predictor", "obs_rms")
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: RNDConfig,

@@ -197,6 +197,7 @@ class SGEM(IntrinsicReward):
     needs_warmup = False
     episodic = False
     description = "Sequential Generative Exploration Model: multi-step dual-LSTM VAE prediction error of an RND embedding"
+    warm_keys = ("net", "target")
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: SGEMConfig,

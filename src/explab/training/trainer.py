@@ -120,6 +120,10 @@ class Trainer:
             self._load(load_checkpoint(self.run_dir / CHECKPOINT))
             resume_step = self.global_step
         else:
+            if cfg.init_from is not None:  # a resumed run has its weights already
+                from explab.training.warm_start import warm_start
+
+                self.note(warm_start(cfg, self.run_dir, self.learner, self.intrinsic))
             save_config(cfg, self.run_dir / "config.yaml")
         self.logger = MetricsLogger(self.run_dir, resume_step, tensorboard=cfg.tensorboard)
 
