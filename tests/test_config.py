@@ -143,3 +143,13 @@ def test_string_keys_keep_the_override_text(text):
     # so 'no'/'on' become bools and '2024-05-01' a date (ConfigError), and '0x10' becomes '16'.
     cfg = build_config(overrides=[f"name={text}"])
     assert cfg.name == text
+
+
+def test_every_preset_builds() -> None:
+    """A preset with a misspelt key or a value out of range fails here, not in a user's run."""
+    from explab.experiments.presets import DESCRIPTIONS, PRESETS, get_preset
+
+    for name in PRESETS:
+        cfg = build_config(get_preset(name))
+        assert cfg.name == name
+    assert set(DESCRIPTIONS) == set(PRESETS)

@@ -451,3 +451,31 @@ def test_ray_retries_a_killed_worker_and_the_run_resumes_losing_nothing(tmp_path
     b = (run / "metrics.csv").read_text()
     i = next(csv.reader(a.splitlines())).index("train/steps_per_s")
     assert _without(a, i) == _without(b, i)
+
+
+def test_a_warm_started_cell_runs_after_its_source_and_starts_from_its_weights(tmp_path: Path) -> None:
+    import dataclasses
+
+    study = dataclasses.replace(
+        tiny_study(), methods=(),
+        groups=(Group("pre", "pre-training", "gym:CartPole-v1"), Group("post", "after", "gym:CartPole-v1")),
+        extra=(("post", Method("warm", "from pre", init_from="pre/a2c")),
+               ("pre", Method("a2c", "A2C")), ("post", Method("cold", "from scratch"))),
+        figures=(), anchors={}, speedups={})
+    with pytest.raises(ConfigError, match="post/warm seed 0 starts from pre/a2c seed 0, which has not run"):
+        sweep(study, "reduced", only=["post/warm"], root=tmp_path, log=lambda s: None)
+    log: list[str] = []
+    sweep(study, "reduced", root=tmp_path, log=log.append, progress_every=0)
+    starts = [line.split()[1] for line in log if line.strip().startswith("start")]
+    assert starts == ["post/warm", "pre/a2c", "post/cold"]  # listed in study order ...
+    runs = {c.key: study.run_dir(c, tmp_path) for c in study.cells()}
+    # ... but the source ran first: the warm run's log says where its weights came from
+    assert "pre/a2c/seed_0" in (runs["post/warm"] / "log.txt").read_text()
+    cold_log = runs["post/cold"] / "log.txt"
+    assert not cold_log.exists() or "pre/a2c" not in cold_log.read_text()
+    from explab.config import load_yaml
+
+    assert load_yaml(runs["post/warm"] / "config.yaml")["init_from"].endswith("pre/a2c/seed_0")
+    assert load_yaml(runs["post/cold"] / "config.yaml")["init_from"] is None
+    # (a warm start from a source without a checkpoint fails: the source ran to its end first)
+    assert cell_status(runs["post/warm"]) == 128 and cell_status(runs["pre/a2c"]) == 128

@@ -350,15 +350,20 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {res.reached:,} | "
                      f"{wall / 3600:.2f} h |")
     lines.append("")
-    if study.notes:
-        lines += ["## Published numbers", ""] + [f"- {n}" for n in study.notes] + [""]
-    lines += ["## Commands", "", "```",
-              f"explab sweep {study.name} --budget reduced        # this machine, resumable",
-              f"explab sweep {study.name} --budget full --ray auto # the paper's budget, on a Ray cluster",
-              f"explab report {study.name} --budget {budget}",
-              "```", ""]
-    out.parent.mkdir(parents=True, exist_ok=True)
+    return finish_page(out, lines, study, "Published numbers", [
+        f"explab sweep {study.name} --budget reduced        # this machine, resumable",
+        f"explab sweep {study.name} --budget full --ray auto # the paper's budget, on a Ray cluster",
+        f"explab report {study.name} --budget {budget}"])
+
+
+def finish_page(out: Path, lines: list[str], study: Study, notes_heading: str,
+                commands: list[str]) -> Path:
+    """The study's notes and the commands behind the page, then the page, written atomically."""
     from explab.core.atomic import atomic_write_text
 
+    if study.notes:
+        lines += [f"## {notes_heading}", ""] + [f"- {n}" for n in study.notes] + [""]
+    lines += ["## Commands", "", "```", *commands, "```", ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out, "\n".join(lines))
     return out

@@ -180,7 +180,7 @@ def _steps(n: float) -> str:
 def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                         budget: str | int, budget_scale: float = 1.0) -> Path:
     from explab.analysis.plots import plot_first_visits_averaged, plot_heatmap
-    from explab.core.atomic import atomic_write_text
+    from explab.analysis.report import finish_page, success_curve
 
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     img_dir = out.parent / "img" / study.name
@@ -278,24 +278,22 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                   ("The share of each spiral's cells a run visited, whether it reached each "
                    "centre, and the gap between the two shares. *Detached*: it did not reach both "
                    "centres."), "",
-                  "| environment | agent | seed | left explored | right explored | left centre | "
-                  "right centre | gap | detached |", "|---|---|---:|---:|---:|---|---|---:|---|",
+                  ("| environment | agent | seed | left explored | right explored | left centre | "
+                   "right centre | gap | detached |"), "|---|---|---:|---:|---:|---|---|---:|---|",
                   *spiral_rows, ""]
     # ---- what ran
-    lines += ["## Runs", "", "| cell | seeds | steps (least) | budget |", "|---|---|---:|---:|"]
+    lines += ["## Runs", "", ("Training time per seed: the steps over the logged speed, one run "
+                              "per core of this 2-core machine (evaluation included)."), "",
+              "| cell | seeds | steps (least) | budget | training time per seed |",
+              "|---|---|---:|---:|---:|"]
     for key, res in runs.items():
         least = min(_last_step(d) for d in res.dirs)
+        wall = np.mean([success_curve(d).wall_s for d in res.dirs])
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {least:,} | "
-                     f"{steps_of[key.split('/')[0]]:,} |")
+                     f"{steps_of[key.split('/')[0]]:,} | {wall / 60:.1f} min |")
     lines.append("")
-    if study.notes:
-        lines += ["## Notes", ""] + [f"- {n}" for n in study.notes] + [""]
-    lines += ["## Commands", "", "```",
-              f"explab sweep {study.name}                    # the full experiment: every agent, all seeds",
-              f"explab sweep {study.name} --seeds 2 --budget-scale 0.25   # a quick version",
-              f"explab report {study.name} --budget {budget}{scale}",
-              "```", ""]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out, "\n".join(lines))
-    return out
+    return finish_page(out, lines, study, "Notes", [
+        f"explab sweep {study.name} --jobs 2                    # the full experiment: every agent, all seeds",
+        f"explab sweep {study.name} --seeds 2 --budget-scale 0.25 --jobs 2   # a quick version",
+        f"explab report {study.name} --budget {budget}{scale}"])
 

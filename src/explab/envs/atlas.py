@@ -43,7 +43,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector import VectorEnv, VectorWrapper
+from gymnasium.vector import VectorEnv
+
+from explab.envs.suite import ObsVectorWrapper
 
 N_OBJECTS = 11  # minigrid OBJECT_TO_IDX: unseen..agent
 N_COLORS = 6  # COLOR_TO_IDX
@@ -234,7 +236,7 @@ class TileAtlas:
         return out[0] if single else out
 
 
-class AtlasPixels(VectorWrapper):
+class AtlasPixels(ObsVectorWrapper):
     """A vector env of symbolic MiniGrid views turned into pixels, one atlas gather per step.
 
     Wraps a vector env whose observations are ``ImgObsWrapper`` symbolic views (``view=
@@ -296,12 +298,3 @@ class AtlasPixels(VectorWrapper):
                     new[i] = pixels[k]
             info = {**info, "final_obs": new}
         return self.render_batch(obs), reward, terminated, truncated, info
-
-    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
-        return self.env.call(name, *args, **kwargs)
-
-    def get_attr(self, name: str) -> tuple[Any, ...]:
-        return self.env.get_attr(name)
-
-    def set_attr(self, name: str, values: Any) -> None:
-        return self.env.set_attr(name, values)

@@ -20,8 +20,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium.vector import VectorEnv, VectorWrapper
+from gymnasium.vector import VectorEnv
 from torch import nn
+
+from explab.envs.suite import ObsVectorWrapper
 
 
 class ThesisCNN(nn.Module):
@@ -76,7 +78,7 @@ def _pixel_shape(space: gym.Space) -> tuple[int, int, int]:
     return tuple(space.shape)  # type: ignore[return-value]
 
 
-class FrozenFeatures(VectorWrapper):
+class FrozenFeatures(ObsVectorWrapper):
     """A pixel vector env seen through the frozen :class:`ThesisCNN`: observations and the
     same-step autoreset ``info["final_obs"]`` become ``[F]`` float32 features, in one batched
     forward pass per step. ``call``, ``get_attr`` and ``set_attr`` reach the sub-environments
@@ -111,15 +113,6 @@ class FrozenFeatures(VectorWrapper):
             new[i] = out[n + k]
         info = {**info, "final_obs": new}
         return out[:n], reward, terminated, truncated, info
-
-    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
-        return self.env.call(name, *args, **kwargs)
-
-    def get_attr(self, name: str) -> tuple[Any, ...]:
-        return self.env.get_attr(name)
-
-    def set_attr(self, name: str, values: Any) -> None:
-        return self.env.set_attr(name, values)
 
 
 class FrozenFeaturesObs(gym.ObservationWrapper):

@@ -40,6 +40,20 @@ def split_env_id(env_id: str) -> tuple[str, str]:
     return suite, name
 
 
+class ObsVectorWrapper(gym.vector.VectorWrapper):
+    """A vector wrapper that changes only observations: ``call``, ``get_attr`` and
+    ``set_attr`` reach the envs inside (the probe's ``layout``, the envs' saved ``state``)."""
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        return self.env.call(name, *args, **kwargs)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        return self.env.get_attr(name)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        return self.env.set_attr(name, values)
+
+
 class Suite(ABC):
     """One family of environments. Subclasses register with ``@SUITES.register()``."""
 

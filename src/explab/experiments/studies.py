@@ -120,42 +120,38 @@ def study_rnd_sequential_rooms() -> Study:
     )
 
 
-@register_study
-def study_rnd_multiroom() -> Study:
-    """Thesis §4.1.2, Figures 4.3 and 4.4: MultiRoom-N6 (seed 1), 800k steps, and RND
-    continued to 5M (``--budget continuation --only '*/rnd' '*/rnd-tuned'``)."""
+def _thesis_sparse(name: str, group: Group, what: str, fig: str, anchors: dict) -> Study:
+    """One of the thesis's sparse-reward experiments at 800k steps (and 5M for RND,
+    ``--budget continuation --only '*/rnd' '*/rnd-tuned'``): every agent, 10 seeds."""
     methods = _thesis_methods()
     return Study(
-        name="rnd-multiroom", title="MultiRoom-N6 (seed 1): Random, DQN, PPO and PPO + RND",
-        paper=f"{_THESIS}, §4.1.2, Figures 4.3 and 4.4", base=_thesis_base(every_steps=50_000),
-        groups=(Group("n6", "MultiRoom-N6", "minigrid:MiniGrid-MultiRoom-N6-v0"),),
+        name=name, title=f"{group.label} (seed 1): Random, DQN, PPO and PPO + RND",
+        paper=f"{_THESIS}, {what}", base=_thesis_base(every_steps=50_000), groups=(group,),
         methods=methods, budgets={"reduced": 800_000, "full": 800_000, "continuation": 5_000_000},
         seeds=tuple(range(10)), metric="return",
-        figures=(Figure("fig4_3", "Figure 4.3: extrinsic reward, MultiRoom-N6", ("n6",),
+        figures=(Figure(fig, f"Extrinsic reward, {group.label}", (group.key,),
                         tuple(m.key for m in methods)),),
-        anchors={("n6", "rnd"): "a small reward from 375k; never solved, not by 5M",
-                 ("n6", "ppo"): "0", ("n6", "dqn"): "0", ("n6", "random"): "0",
-                 ("n6", "rnd-tuned"): "goal: solved in ≥ 8 of 10 seeds within 5M"},
-        notes=_THESIS_NOTES,
-    )
+        anchors={(group.key, m): text for m, text in anchors.items()}, notes=_THESIS_NOTES)
+
+
+@register_study
+def study_rnd_multiroom() -> Study:
+    """Thesis §4.1.2, Figures 4.3 and 4.4: MultiRoom-N6 (seed 1)."""
+    return _thesis_sparse(
+        "rnd-multiroom", Group("n6", "MultiRoom-N6", "minigrid:MiniGrid-MultiRoom-N6-v0"),
+        "§4.1.2, Figures 4.3 and 4.4", "fig4_3",
+        {"rnd": "a small reward from 375k; never solved, not by 5M", "ppo": "0", "dqn": "0",
+         "random": "0", "rnd-tuned": "goal: solved in ≥ 8 of 10 seeds within 5M"})
 
 
 @register_study
 def study_rnd_keycorridor() -> Study:
-    """Thesis §4.1.3, Figure 4.5: KeyCorridorS5R3 (seed 1), 800k steps."""
-    methods = _thesis_methods()
-    return Study(
-        name="rnd-keycorridor", title="KeyCorridorS5R3 (seed 1): Random, DQN, PPO and PPO + RND",
-        paper=f"{_THESIS}, §4.1.3, Figure 4.5", base=_thesis_base(every_steps=50_000),
-        groups=(Group("s5r3", "KeyCorridorS5R3", "minigrid:MiniGrid-KeyCorridorS5R3-v0"),),
-        methods=methods, budgets={"reduced": 800_000, "full": 800_000, "continuation": 5_000_000},
-        seeds=tuple(range(10)), metric="return",
-        figures=(Figure("fig4_5r", "Extrinsic reward, KeyCorridorS5R3", ("s5r3",),
-                        tuple(m.key for m in methods)),),
-        anchors={("s5r3", m.key): "0 (no agent reaches the goal)" for m in methods[:4]}
-        | {("s5r3", "rnd-tuned"): "goal: solved"},
-        notes=_THESIS_NOTES,
-    )
+    """Thesis §4.1.3, Figure 4.5: KeyCorridorS5R3 (seed 1)."""
+    never = "0 (no agent reaches the goal)"
+    return _thesis_sparse(
+        "rnd-keycorridor", Group("s5r3", "KeyCorridorS5R3", "minigrid:MiniGrid-KeyCorridorS5R3-v0"),
+        "§4.1.3, Figure 4.5", "fig4_5",
+        {"random": never, "dqn": never, "ppo": never, "rnd": never, "rnd-tuned": "goal: solved"})
 
 
 @register_study
