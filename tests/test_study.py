@@ -479,3 +479,60 @@ def test_a_warm_started_cell_runs_after_its_source_and_starts_from_its_weights(t
     assert load_yaml(runs["post/cold"] / "config.yaml")["init_from"] is None
     # (a warm start from a source without a checkpoint fails: the source ran to its end first)
     assert cell_status(runs["post/warm"]) == 128 and cell_status(runs["pre/a2c"]) == 128
+
+
+def test_an_archived_sweep_survives_the_loss_of_its_runs(tmp_path: Path) -> None:
+    """What a session trained outlives its machine: the archive (small files only) makes the
+    next sweep skip those cells, and the report read from it alone is the same page."""
+    import shutil
+
+    from explab.experiments.archive import archived
+
+    study = tiny_study()
+    only = ["short/a2c", "acro/rnd"]
+    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
+          log=lambda s: None, progress_every=0)
+    for cell in study.cells(only=only):
+        kept = study.run_dir(cell, tmp_path / "kept")
+        assert archived(kept)["step"] == 128 and archived(kept)["training_s"] > 0
+        assert not (kept / "checkpoints").exists()
+        assert sum(f.stat().st_size for f in kept.rglob("*") if f.is_file()) < 200_000
+    page = write_report(study, root=tmp_path / "runs", out=tmp_path / "a" / "r.md", budget=128, window=4)
+    shutil.rmtree(tmp_path / "runs")  # a new machine
+    log: list[str] = []
+    assert sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
+                 log=log.append) == []
+    assert all("archived in" in line for line in log) and len(log) == 2
+    again = write_report(study, root=tmp_path / "runs", out=tmp_path / "b" / "r.md", budget=128,
+                         window=4, archive=tmp_path / "kept")
+
+    def body(p: Path) -> list[str]:
+        return [line for line in p.read_text().splitlines()
+                if line.startswith("|") and "training time" not in line and " h |" not in line]
+    assert body(page) == body(again) and any("A2C" in line for line in body(again))
+
+
+def test_a_return_study_archive_thins_the_training_log(tmp_path: Path) -> None:
+    from explab.experiments.archive import archive_run
+
+    study = _return_study(tmp_path)
+    sweep(study, "reduced", only=["empty/random"], seeds=[0], root=tmp_path / "runs",
+          log=lambda s: None)
+    run = study.run_dir(study.cells(only=["empty/random"], seeds=[0])[0], tmp_path / "runs")
+    kept = archive_run(run, tmp_path / "kept" / "x", 512, max_rows=1)
+    rows = (kept / "metrics.csv").read_text().splitlines()
+    assert rows[0].split(",")[0] == "step" and rows[-1].split(",")[0] == "512" and len(rows) <= 3
+    assert (kept / "eval.csv").read_text() == (run / "eval.csv").read_text()
+    assert (kept / "exploration" / "visits.npz").is_file()
+
+
+def test_sweep_archives_runs_that_finished_before_it_had_an_archive(tmp_path: Path) -> None:
+    from explab.experiments.archive import archived
+
+    study = tiny_study()
+    sweep(study, "reduced", only=["short/a2c"], root=tmp_path / "runs", log=lambda s: None)
+    log: list[str] = []
+    sweep(study, "reduced", only=["short/a2c"], root=tmp_path / "runs", archive=tmp_path / "kept",
+          dry_run=True, log=log.append)
+    assert any(line.strip().startswith("archived short/a2c seed 0") for line in log)
+    assert archived(study.run_dir(study.cells(only=["short/a2c"])[0], tmp_path / "kept"))["step"] == 128

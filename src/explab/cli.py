@@ -134,7 +134,8 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
     print(f"study {study.name}: {study.title}; {per_run} steps per run, under {args.root}/{study.name}")
     results = sweep(study, args.budget, seeds=seeds, only=args.only or (), root=args.root, jobs=args.jobs,
                     ray_address=args.ray, overrides=args.overrides, dry_run=args.dry_run,
-                    budget_scale=args.budget_scale, progress_every=args.progress_every)
+                    budget_scale=args.budget_scale, progress_every=args.progress_every,
+                    archive=args.archive)
     if results:
         print(f"{len(results)} runs trained; `explab report {study.name} --budget {args.budget}` writes the page")
 
@@ -145,7 +146,7 @@ def _cmd_report(args: argparse.Namespace) -> None:
 
     study = get_study(args.study)
     out = write_report(study, root=args.root, out=args.out, budget=args.budget,
-                       budget_scale=args.budget_scale, window=args.window)
+                       budget_scale=args.budget_scale, window=args.window, archive=args.archive)
     print(f"wrote {out}")
 
 
@@ -221,6 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=1, help="runs side by side on this machine")
     p.add_argument("--ray", metavar="ADDRESS", help="send the runs to a Ray cluster (auto, local, ray://...)")
     p.add_argument("--dry-run", action="store_true", help="list what would run")
+    p.add_argument("--archive", metavar="DIR", help="skip the cells DIR holds; archive each finished run there, small enough to commit")
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("report", help="a study's results page (table, speed-ups, figures)")
@@ -230,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--root", default="runs/studies")
     p.add_argument("--out", help="the markdown file (default <root>/<study>/report.md)")
     p.add_argument("--window", type=int, default=100, help="episodes in the success ratio")
+    p.add_argument("--archive", metavar="DIR", help="archived runs (explab sweep --archive) to read beside --root")
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("demo", help="train PPO and PPO + RND on a sparse-reward task and plot them")

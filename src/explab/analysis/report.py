@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -103,6 +103,7 @@ def _value_at(curve: Curve, values: np.ndarray | None, step: int) -> float:
 class CellResult:
     curves: list[Curve]
     seeds: list[int]
+    dirs: list[Path] = field(default_factory=list)
 
     def at(self, step: int) -> tuple[float, float]:
         vals = [v for v in (ratio_at(c, step) for c in self.curves) if math.isfinite(v)]
@@ -132,21 +133,22 @@ class CellResult:
         return min(c.last_step for c in self.curves) if self.curves else 0
 
 
-def collect(study: Study, root: str | Path, window: int = 100) -> dict[str, CellResult]:
+def collect(study: Study, root: str | Path, window: int = 100,
+            archive: str | Path | None = None) -> dict[str, CellResult]:
     """Every cell with at least one seed that has logged, keyed ``group/method``: whatever
-    seeds were run, not only the study's default ones."""
+    seeds were run, under ``root`` or in ``archive``, not only the study's default ones."""
+    from explab.experiments.archive import seed_dirs
+
+    roots = [Path(root)] + ([Path(archive)] if archive is not None else [])
     results: dict[str, CellResult] = {}
     for key in dict.fromkeys(cell.key for cell in study.cells()):
-        group, method = key.split("/")
-        for seed_dir in sorted((Path(root) / study.name / group / method).glob("seed_*")):
-            tail = seed_dir.name.removeprefix("seed_")
-            if not tail.isdigit() or not (seed_dir / "metrics.csv").is_file():
-                continue
+        for seed, seed_dir in seed_dirs(Path(study.name) / key, roots):
             curve = success_curve(seed_dir, window)
             if len(curve.steps):
                 res = results.setdefault(key, CellResult([], []))
                 res.curves.append(curve)
-                res.seeds.append(int(tail))
+                res.seeds.append(seed)
+                res.dirs.append(seed_dir)
     return results
 
 
@@ -222,16 +224,18 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
 
 
 def write_report(study: Study, root: str | Path = "runs/studies", out: str | Path | None = None,
-                 budget: str | int | None = None, window: int = 100, budget_scale: float = 1.0) -> Path:
+                 budget: str | int | None = None, window: int = 100, budget_scale: float = 1.0,
+                 archive: str | Path | None = None) -> Path:
     """Write ``out`` (markdown) and its figures beside it, in ``img/``; the table is read at
-    ``budget`` (a number of steps or a budget's name, times ``budget_scale``)."""
+    ``budget`` (a number of steps or a budget's name, times ``budget_scale``), from the runs
+    under ``root`` and, where it has more of them, ``archive``."""
     if study.metric == "return":
         from explab.analysis.return_report import write_return_report
 
-        return write_return_report(study, root, out, budget or "reduced", budget_scale)
+        return write_return_report(study, root, out, budget or "reduced", budget_scale, archive)
     budget = study.budget(budget or "reduced", None, budget_scale)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
-    results = collect(study, root, window)
+    results = collect(study, root, window, archive)
     img_dir = out.parent / "img" / study.name
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name}` on "
@@ -332,8 +336,7 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             if res is None:
                 continue
             seed = min(res.seeds)
-            cell = next(c for c in study.cells(seeds=[seed]) if c.key == f"{study.heatmap_group}/{mkey}")
-            run = study.run_dir(cell, root)
+            run = res.dirs[res.seeds.index(seed)]
             if (run / "exploration" / "visits.npz").is_file():
                 path = plot_heatmap(run, img_dir / f"{study.heatmap_group}_{mkey}_first_visits.png",
                                     title=f"{study.method(mkey).label}, seed {seed}")

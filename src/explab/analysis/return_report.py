@@ -59,27 +59,35 @@ class Runs:
     curves: list[EvalCurve]
 
 
-def collect_runs(study: Study, root: str | Path) -> dict[str, Runs]:
-    """Every cell with a seed directory that has logged, whatever seeds were run."""
+def collect_runs(study: Study, root: str | Path, archive: str | Path | None = None) -> dict[str, Runs]:
+    """Every cell with a seed directory that has logged, whatever seeds were run, under
+    ``root`` or in ``archive``."""
+    from explab.experiments.archive import seed_dirs
+
+    roots = [Path(root)] + ([Path(archive)] if archive is not None else [])
     out: dict[str, Runs] = {}
     for key in dict.fromkeys(c.key for c in study.cells()):
-        group, method = key.split("/")
-        for seed_dir in sorted((Path(root) / study.name / group / method).glob("seed_*"),
-                               key=lambda p: (len(p.name), p.name)):
-            tail = seed_dir.name.removeprefix("seed_")
-            if not tail.isdigit() or not (seed_dir / "metrics.csv").is_file():
-                continue
+        for seed, seed_dir in seed_dirs(Path(study.name) / key, roots):
             runs = out.setdefault(key, Runs(key, [], [], []))
             runs.dirs.append(seed_dir)
-            runs.seeds.append(int(tail))
+            runs.seeds.append(seed)
             runs.curves.append(eval_curve(seed_dir))
     return out
 
 
 def _last_step(run_dir: Path) -> int:
+    from explab.experiments.archive import archived
     from explab.experiments.study import run_progress
 
-    return run_progress(run_dir)
+    mark = archived(run_dir)
+    return int(mark["step"]) if mark is not None else run_progress(run_dir)
+
+
+def _training_s(run_dir: Path) -> float:
+    from explab.experiments.archive import archived, training_time
+
+    mark = archived(run_dir)
+    return float(mark["training_s"]) if mark is not None else training_time(run_dir)
 
 
 def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: dict[str, int],
@@ -178,13 +186,14 @@ def _steps(n: float) -> str:
 
 
 def write_return_report(study: Study, root: str | Path, out: str | Path | None,
-                        budget: str | int, budget_scale: float = 1.0) -> Path:
+                        budget: str | int, budget_scale: float = 1.0,
+                        archive: str | Path | None = None) -> Path:
     from explab.analysis.plots import plot_first_visits_averaged, plot_heatmap
-    from explab.analysis.report import finish_page, success_curve
+    from explab.analysis.report import finish_page
 
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     img_dir = out.parent / "img" / study.name
-    runs = collect_runs(study, root)
+    runs = collect_runs(study, root, archive)
     steps_of = {g.key: study.budget(budget, g, budget_scale) for g in study.groups}
     scale = "" if budget_scale == 1.0 else f" --budget-scale {budget_scale:g}"
     lines = [f"# {study.title}", "",
@@ -288,7 +297,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
               "|---|---|---:|---:|---:|"]
     for key, res in runs.items():
         least = min(_last_step(d) for d in res.dirs)
-        wall = np.mean([success_curve(d).wall_s for d in res.dirs])
+        wall = np.mean([_training_s(d) for d in res.dirs])
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {least:,} | "
                      f"{steps_of[key.split('/')[0]]:,} | {wall / 60:.1f} min |")
     lines.append("")

@@ -63,8 +63,10 @@ THESIS_AGENTS: dict[str, dict[str, Any]] = {
                     "max_grad_norm": None}},
     # A.1.4, A.2.3: that PPO with RND, intrinsic weight 0.2 against 0.8 extrinsic, predictor
     # and target [64, 64] (64 outputs: the thesis does not say), Adam 1e-4, 80 full-batch
-    # predictor iterations on every sample of the batch.
-    "rnd": {"intrinsic": {"method": "rnd", "ext_coef": 0.8, "int_coef": 0.2,
+    # predictor iterations on every sample of the batch. The observation normaliser starts
+    # from one batch of random steps (500 per env; B.3's M, which the thesis does not give:
+    # Burda et al.'s 50 rollouts would be 200k random steps at this rollout length).
+    "rnd": {"intrinsic": {"method": "rnd", "ext_coef": 0.8, "int_coef": 0.2, "warmup_steps": 500,
                           "rnd": {"lr": 1e-4, "hidden": [64, 64], "embed_dim": 64, "epochs": 80,
                                   "num_minibatches": 1, "update_proportion": 1.0}}},
     # explab's own PPO + RND on the same views and protocol: the spine's PPO (16 envs x 128
@@ -72,7 +74,7 @@ THESIS_AGENTS: dict[str, dict[str, Any]] = {
     "rnd-tuned": {"algo": "ppo", "env": {"num_envs": 16},
                   "ppo": {"num_steps": 128, "lr": 5e-4, "ent_coef": 0.01, "epochs": 4,
                           "num_minibatches": 4},
-                  "intrinsic": {"method": "rnd", "ext_coef": 1.0, "int_coef": 1.0,
+                  "intrinsic": {"method": "rnd", "ext_coef": 1.0, "int_coef": 1.0, "warmup_steps": 128,
                                 "rnd": {"hidden": [64, 64], "embed_dim": 64}}},
 }
 THESIS_AGENTS["rnd"] = {**copy.deepcopy(THESIS_AGENTS["ppo"]), **THESIS_AGENTS["rnd"]}

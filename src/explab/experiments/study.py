@@ -293,6 +293,7 @@ def sweep(
     log: Callable[[str], None] = print,
     budget_scale: float = 1.0,
     progress_every: float = 300.0,
+    archive: str | Path | None = None,
 ) -> list[dict[str, Any]]:
     """Run every cell to the budget. Cells already there are skipped; the others start or
     resume. ``jobs`` runs go side by side in local processes (one torch thread each, each
@@ -302,8 +303,11 @@ def sweep(
     ``ray://host:port``), where ``root`` must be storage that every node sees. Cells that
     warm-start from another cell (``Method.init_from``) run in a later wave than it. Every
     ``progress_every`` seconds, and as each run ends, one line says how many runs are done,
-    running and left, and about how long the rest will take."""
+    running and left, and about how long the rest will take. With ``archive``, cells it holds
+    at the budget are done, and each run that finishes is archived there
+    (:mod:`explab.experiments.archive`)."""
     from explab.config import _deep_merge, build_config, parse_overrides
+    from explab.experiments.archive import archive_run, archived
 
     if jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
@@ -328,9 +332,19 @@ def sweep(
                     f"not run under {root}: add it to --only, or run it first")
         build_config(data)  # a bad override fails here, before anything trains
         run_dir = study.run_dir(cell, root)
+        if archive is not None:
+            kept = study.run_dir(cell, archive)
+            mark = archived(kept)
+            if mark is not None and mark["step"] > steps - _update_size(kept):
+                log(f"  done     {cell.key} seed {cell.seed} ({mark['step']:,} steps, archived in {archive})")
+                continue
         done = cell_status(run_dir)
         if done is not None and done > steps - _update_size(run_dir):
             log(f"  done     {cell.key} seed {cell.seed} ({done:,} steps)")
+            if archive is not None:  # a run finished before it was archived
+                archive_run(run_dir, study.run_dir(cell, archive), done,
+                            max_rows=500 if study.metric == "return" else None)
+                log(f"  archived {cell.key} seed {cell.seed} in {archive}")
             continue
         log(f"  {'resume' if done else 'start':8s} {cell.key} seed {cell.seed} "
             f"({done or 0:,} -> {steps:,} steps)  {run_dir}")
@@ -340,26 +354,38 @@ def sweep(
     if dry_run or not todo:
         return []
     watch = _Progress(targets, log, progress_every)
+    cells_of = {run_dir: cell for cell, _, run_dir in todo}
+
+    def finished(result: dict[str, Any]) -> None:
+        run_dir = Path(result["run_dir"])
+        run_dir = next((d for d in cells_of if d.resolve() == run_dir.resolve()), run_dir)
+        step = cell_status(run_dir)
+        if archive is not None and not result.get("stopped") and step is not None \
+                and step > targets[run_dir] - _update_size(run_dir):
+            archive_run(run_dir, study.run_dir(cells_of[run_dir], archive), step,
+                        max_rows=500 if study.metric == "return" else None)
+        watch.report()
+
     results: list[dict[str, Any]] = []
     try:
         for wave in waves:
             if not wave:
                 continue
             if ray_address is not None:
-                results += _sweep_ray(wave, ray_address, log, watch)
+                results += _sweep_ray(wave, ray_address, log, finished)
             elif jobs == 1:
                 for _, data, run_dir in wave:
                     results.append(_run_cell(data, str(run_dir), 2))
-                    watch.report()
+                    finished(results[-1])
             else:
-                results += _sweep_pool(wave, jobs, log, watch)
+                results += _sweep_pool(wave, jobs, log, finished)
     finally:
         watch.close()
     return results
 
 
 def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
-                watch: _Progress) -> list[dict[str, Any]]:
+                finished: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
     ctx = mp.get_context("spawn")
     slots, stop = ctx.Value("i", 0), ctx.Event()
     with ctx.Pool(min(jobs, len(todo)), initializer=_init_worker, initargs=(slots, stop)) as pool:
@@ -369,7 +395,7 @@ def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
             while True:
                 try:
                     results.append(job.get())
-                    watch.report()
+                    finished(results[-1])
                     break
                 except KeyboardInterrupt:
                     # Ctrl-C reaches the workers too: each running run finishes its update and
@@ -476,7 +502,7 @@ def _init_worker(slots: Any, stop: Any) -> None:
 
 
 def _sweep_ray(todo: list[Job], address: str, log: Callable[[str], None],
-               watch: _Progress | None = None) -> list[dict[str, Any]]:
+               finished: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     try:
         import ray
     except ImportError:
@@ -499,8 +525,8 @@ def _sweep_ray(todo: list[Job], address: str, log: Callable[[str], None],
         while waiting:
             ready, waiting = ray.wait(waiting, num_returns=1)
             out[ready[0]] = ray.get(ready[0])
-            if watch is not None:
-                watch.report()
+            if finished is not None:
+                finished(out[ready[0]])
         return [out[r] for r in refs]
     finally:
         ray.shutdown()

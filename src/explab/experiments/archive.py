@@ -1,0 +1,101 @@
+"""A study's finished runs, kept small enough to commit beside its results page.
+
+A sweep spans sessions on machines that are not kept: what a session trained must outlive it,
+but checkpoints and full logs are too big to commit. An archived run keeps what a report
+reads (the config, the evaluation log, the exploration maps, the few columns of the training
+log that the report uses) and the training time, under the same
+``<study>/<group>/<method>/seed_<k>`` layout as the runs. ``explab sweep --archive DIR``
+skips the cells DIR holds and archives each run it finishes; ``explab report --archive DIR``
+reads DIR wherever the run root has less.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import time
+from pathlib import Path
+
+from explab.core.atomic import atomic_write, atomic_write_text
+
+#: files a report reads, copied as they are
+KEPT = ("config.yaml", "eval.csv", "log.txt", Path("exploration") / "visits.npz")
+#: the training log's columns a report reads
+COLUMNS = ("step", "train/success", "train/episodes", "train/steps_per_s", "explore/coverage")
+MARK = "archive.json"
+
+
+def training_time(run_dir: Path) -> float:
+    """Seconds of training the run's log accounts for: the steps of each update over the
+    speed logged with it."""
+    total, prev = 0.0, 0.0
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            try:
+                step, sps = float(row["step"]), float(row.get("train/steps_per_s") or "nan")
+            except (KeyError, ValueError):
+                continue
+            if math.isfinite(sps) and sps > 0:
+                total += (step - prev) / sps
+            prev = step
+    return total
+
+
+def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = None) -> Path:
+    """Copy what a report reads of ``run_dir`` to ``dest``. ``max_rows`` thins the training
+    log (evenly, the last row kept) where the report reads no per-update episode counts from
+    it; the success ratio needs every row."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in KEPT:
+        src = run_dir / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(dest / name, lambda tmp, src=src: shutil.copyfile(src, tmp))
+    with open(run_dir / "metrics.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    cols = [c for c in COLUMNS if rows and c in rows[0]]
+    if max_rows is not None and len(rows) > max_rows:
+        every = math.ceil(len(rows) / max_rows)
+        rows = rows[::every] + ([rows[-1]] if (len(rows) - 1) % every else [])
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", newline="") as out:
+            w = csv.DictWriter(out, fieldnames=cols, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+
+    atomic_write(dest / "metrics.csv", write)
+    atomic_write_text(dest / MARK, json.dumps({
+        "step": int(step), "training_s": round(training_time(run_dir), 1),
+        "archived": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1) + "\n")
+    return dest
+
+
+def archived(dest: Path) -> dict | None:
+    """The mark of an archived run (its last step and training time), or None."""
+    try:
+        return json.loads((dest / MARK).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def seed_dirs(base: Path, roots: list[Path]) -> list[tuple[int, Path]]:
+    """``(seed, directory)`` for every seed of one cell found under any of ``roots`` (each
+    holding ``<base>/seed_<k>``): per seed, the copy that got furthest, a live run before an
+    archived one of as many steps."""
+    from explab.experiments.study import run_progress
+
+    best: dict[int, tuple[int, int, Path]] = {}
+    for rank, root in enumerate(roots):
+        for d in (root / base).glob("seed_*"):
+            tail = d.name.removeprefix("seed_")
+            if not tail.isdigit() or not (d / "metrics.csv").is_file():
+                continue
+            mark = archived(d)
+            step = mark["step"] if mark is not None else run_progress(d)
+            key = (step, -rank)
+            if int(tail) not in best or key > best[int(tail)][:2]:
+                best[int(tail)] = (step, -rank, d)
+    return [(seed, best[seed][2]) for seed in sorted(best)]
