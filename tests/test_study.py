@@ -536,3 +536,58 @@ def test_sweep_archives_runs_that_finished_before_it_had_an_archive(tmp_path: Pa
           dry_run=True, log=log.append)
     assert any(line.strip().startswith("archived short/a2c seed 0") for line in log)
     assert archived(study.run_dir(study.cells(only=["short/a2c"])[0], tmp_path / "kept"))["step"] == 128
+
+
+def _pool_worker_pids(parent: int) -> list[int]:
+    """The sweep's pool workers: children of ``parent`` started by multiprocessing's spawn."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                stat = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+                cmd = (proc / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if int(stat[1]) == parent and b"spawn_main" in cmd:
+                pids.append(int(proc.name))
+    return pids
+
+
+def test_local_pool_reruns_a_killed_workers_runs_losing_nothing(tmp_path: Path) -> None:
+    """SIGKILL a pool worker mid-run (as the kernel's OOM killer would): the sweep does not
+    hang; the runs go to a new pool, resume from their checkpoints and end as if never
+    interrupted."""
+    import os
+    import signal
+    import threading
+    import time
+
+    if not Path("/proc/self/stat").exists():
+        pytest.skip("needs /proc to find the pool's workers")
+    study = tiny_study()
+    budget, only = 6_400, ["short/a2c", "short/rnd"]
+    over = ["checkpoint_every_steps=320"]
+    sweep(study, budget, only=only, root=tmp_path / "plain", log=lambda s: None,
+          overrides=[*over, "env.vectorization=sync"])
+    out: dict = {}
+    log: list[str] = []
+    thread = threading.Thread(target=lambda: out.update(r=sweep(
+        study, budget, only=only, root=tmp_path / "pool", jobs=2, log=log.append, overrides=over,
+        progress_every=0)))
+    thread.start()
+    runs = [study.run_dir(c, tmp_path / "pool") for c in study.cells(only=only)]
+    deadline = time.time() + 120
+    while time.time() < deadline and (cell_status(runs[0]) or 0) < 640:
+        time.sleep(0.05)
+    workers = _pool_worker_pids(os.getpid())
+    assert workers and (cell_status(runs[0]) or 0) < budget, "the run ended before it could be killed"
+    os.kill(workers[0], signal.SIGKILL)
+    thread.join(timeout=240)
+    assert not thread.is_alive(), "the sweep hung on a dead worker"
+    assert any(line.startswith("a worker died") for line in log), log
+    assert sorted(r["step"] for r in out["r"]) == [budget, budget]
+    for key, run in zip(("a2c", "rnd"), runs):
+        a = (tmp_path / "plain" / "tiny" / "short" / key / "seed_0" / "metrics.csv").read_text()
+        b = (run / "metrics.csv").read_text()
+        i = next(csv.reader(a.splitlines())).index("train/steps_per_s")
+        assert _without(a, i) == _without(b, i), key

@@ -64,13 +64,22 @@ def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = Non
         with open(tmp, "w", newline="") as out:
             w = csv.DictWriter(out, fieldnames=cols, extrasaction="ignore")
             w.writeheader()
-            w.writerows(rows)
+            w.writerows({c: _short(r.get(c, "")) for c in cols} for r in rows)
 
     atomic_write(dest / "metrics.csv", write)
     atomic_write_text(dest / MARK, json.dumps({
         "step": int(step), "training_s": round(training_time(run_dir), 1),
         "archived": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1) + "\n")
     return dest
+
+
+def _short(value: str) -> str:
+    """Six significant digits: what a page shows, in a third of the bytes."""
+    try:
+        number = float(value)
+    except ValueError:
+        return value
+    return value if number.is_integer() and "e" not in value.lower() else f"{number:.6g}"
 
 
 def archived(dest: Path) -> dict | None:

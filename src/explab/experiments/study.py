@@ -269,12 +269,22 @@ RAY_RETRIES = 3
 
 #: set in a pool worker: when it is set, runs not yet started return at once
 _STOP: Any = None
+#: whether this pool worker is in a run (Ctrl-C then interrupts it; between runs it only stops)
+_RUNNING = False
 
 
 def _run_pooled(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
+    global _RUNNING
     if _STOP is not None and _STOP.is_set():
         return {"run_dir": run_dir, "step": cell_status(Path(run_dir)) or 0, "stopped": True}
-    return _run_cell(data, run_dir, 1)
+    _RUNNING = True
+    try:
+        return _run_cell(data, run_dir, 1)
+    except KeyboardInterrupt:  # before its training loop took Ctrl-C over: nothing to save
+        _STOP.set()
+        return {"run_dir": run_dir, "step": cell_status(Path(run_dir)) or 0, "stopped": True}
+    finally:
+        _RUNNING = False
 
 
 Job = tuple[Cell, dict[str, Any], Path]
@@ -384,30 +394,56 @@ def sweep(
     return results
 
 
+#: times the local pool is started again after one of its workers died (killed, out of memory)
+POOL_RETRIES = 3
+
+
 def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
                 finished: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
+    """The runs on a pool of ``jobs`` processes. A worker that dies breaks the pool (the
+    other workers are stopped too): the runs not finished are sent to a new pool and resume
+    from their last checkpoints, so a killed run loses only the steps since its last one."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
     ctx = mp.get_context("spawn")
-    slots, stop = ctx.Value("i", 0), ctx.Event()
-    with ctx.Pool(min(jobs, len(todo)), initializer=_init_worker, initargs=(slots, stop)) as pool:
-        pending = [pool.apply_async(_run_pooled, (data, str(run_dir))) for _, data, run_dir in todo]
-        results = []
-        for job in pending:
-            while True:
+    stop = ctx.Event()
+    results: dict[int, dict[str, Any]] = {}
+    left = list(range(len(todo)))
+    for attempt in range(POOL_RETRIES + 1):
+        slots = ctx.Value("i", 0)
+        with ProcessPoolExecutor(min(jobs, len(left)), mp_context=ctx, initializer=_init_worker,
+                                 initargs=(slots, stop)) as pool:
+            futures = {pool.submit(_run_pooled, todo[i][1], str(todo[i][2])): i for i in left}
+            pending = set(futures)
+            while pending:
                 try:
-                    results.append(job.get())
-                    finished(results[-1])
-                    break
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 except KeyboardInterrupt:
                     # Ctrl-C reaches the workers too: each running run finishes its update and
                     # saves a checkpoint; the ones not started return at once. Wait for them.
                     stop.set()
                     log("stopping: each running run saves a checkpoint; `explab sweep` again resumes them")
-        pool.close()
-        pool.join()
-    stopped = [r for r in results if r.get("stopped")]
+                    continue
+                for future in done:
+                    try:
+                        results[futures[future]] = future.result()
+                    except BrokenProcessPool:
+                        continue
+                    finished(results[futures[future]])
+        left = [i for i in left if i not in results]
+        if not left or stop.is_set():
+            break
+        if attempt < POOL_RETRIES:
+            log(f"a worker died: {len(left)} runs go to a new pool and resume from their checkpoints")
+    if left and not stop.is_set():
+        raise ExplabError(f"sweep: workers kept dying ({POOL_RETRIES + 1} pools); {len(left)} runs "
+                          "did not finish. `explab sweep` again resumes them")
+    ordered = [results[i] for i in sorted(results)]
+    stopped = [r for r in ordered if r.get("stopped")] + [todo[i] for i in left]
     if stopped:
         raise KeyboardInterrupt(f"sweep stopped; {len(stopped)} runs to resume")
-    return results
+    return ordered
 
 
 def run_progress(run_dir: Path) -> int:
@@ -490,9 +526,17 @@ def _init_worker(slots: Any, stop: Any) -> None:
     core of its own, round robin: runs side by side then never share a core, and a process
     never waits for one it woke on the other core (costly on a VM; see vizdoom.pin_cores)."""
     import os
+    import signal
 
     global _STOP
     _STOP = stop
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        stop.set()
+        if _RUNNING:  # a run's training loop installs its own handler; this is before it
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
     with slots.get_lock():
         slot = slots.value
         slots.value += 1
