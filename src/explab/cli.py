@@ -117,7 +117,7 @@ def _cmd_list(args: argparse.Namespace) -> None:
         for name, make in studies().items():
             study = make()
             budgets = ", ".join(f"{k} {v:,}" for k, v in study.budgets.items())
-            print(f"  {name:12s} {study.title} [{study.paper}]; {len(study.cells())} runs; budgets: {budgets} steps")
+            print(f"  {name:26s} {study.title} [{study.paper}]; {len(study.cells())} runs; budgets: {budgets} steps")
 
 
 def _cmd_sweep(args: argparse.Namespace) -> None:

@@ -63,8 +63,9 @@ def study_vizdoom() -> Study:
             ("The paper trains each method for 10M steps (6 runs each) with LSTM-A3C; EC's curves "
             "are shifted by its 0.6M pre-training frames. Its success ratio at 10M steps is "
             "the table's 'paper' column."),
-            ("Here EC pre-trains its R-network on 60k random-policy steps, the paper's 6 % of "
-             "the budget at the reduced one, counted in its steps; the others train from step 0."),
+            ("Here EC pre-trains its R-network on 60k random-policy steps, counted in its steps "
+             "(the paper's 6 % of the budget at the reduced 1M; 30 % of a 200k run); the others "
+             "train from step 0."),
             ("Ours: LSTM-A2C (16 envs × 20-step rollouts, RMSprop 7e-4) in place of LSTM-A3C, "
              "two seeds a cell; see the vizdoom-* presets for every setting."),
         ),
