@@ -211,6 +211,15 @@ def plot_curves(
 
 
 # ---------------------------------------------------------------------------------------------
+def steps_axis(ax: Any) -> None:
+    """Environment steps as 50k, 1.5M: the long numbers overlap on a small panel."""
+    from matplotlib.ticker import FuncFormatter
+
+    ax.xaxis.set_major_formatter(FuncFormatter(
+        lambda x, _: "0" if x == 0 else (f"{x / 1e6:g}M" if abs(x) >= 1e6 else f"{x / 1e3:g}k")))
+    ax.set_xlabel("environment steps")
+
+
 # heatmaps: first-visit steps and visit counts, over a MiniGrid layout or binned axes
 
 HeatmapKind = Literal["first_visit", "counts"]

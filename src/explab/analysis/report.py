@@ -177,7 +177,7 @@ def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:
 
 def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str, out: Path,
                       budget: int, window: int = 100) -> Path | None:
-    from explab.analysis.plots import DPI
+    from explab.analysis.plots import DPI, steps_axis
 
     spec = next(f for f in study.figures if f.key == fig_key)
     groups = [g for g in spec.groups if any(f"{g}/{m}" in results for m in spec.methods)]
@@ -209,7 +209,7 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
             if len(vals) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
         ax.set_title(study.group(gkey).label)
-        ax.set_xlabel("environment steps")
+        steps_axis(ax)
         ax.set_ylim(-0.03, 1.03)
         ax.grid(True, alpha=0.3)
         if i == 0:

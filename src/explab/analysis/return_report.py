@@ -93,7 +93,7 @@ def _training_s(run_dir: Path) -> float:
 def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: dict[str, int],
                  out: Path) -> Path | None:
     """One panel per group: each method's mean evaluation return, std shaded."""
-    from explab.analysis.plots import DPI
+    from explab.analysis.plots import DPI, steps_axis
 
     spec = next(f for f in study.figures if f.key == fig_key)
     groups = [g for g in spec.groups
@@ -122,7 +122,7 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2,
                                 linewidth=0)
         ax.set_title(study.group(gkey).label)
-        ax.set_xlabel("environment steps")
+        steps_axis(ax)
         ax.set_ylim(-0.03, 1.03)
         ax.grid(True, alpha=0.3)
         if i == 0:
