@@ -211,13 +211,30 @@ def plot_curves(
 
 
 # ---------------------------------------------------------------------------------------------
-def steps_axis(ax: Any) -> None:
-    """Environment steps as 50k, 1.5M: the long numbers overlap on a small panel."""
+def ratio_panel(ax: Any, title: str, ylabel: str | None) -> None:
+    """A study figure's panel of curves in [0, 1] against environment steps, the steps as
+    50k, 1.5M (the long numbers overlap on a small panel); ``ylabel`` on the first panel."""
     from matplotlib.ticker import FuncFormatter
 
     ax.xaxis.set_major_formatter(FuncFormatter(
         lambda x, _: "0" if x == 0 else (f"{x / 1e6:g}M" if abs(x) >= 1e6 else f"{x / 1e3:g}k")))
+    ax.set_title(title)
     ax.set_xlabel("environment steps")
+    ax.set_ylim(-0.03, 1.03)
+    ax.grid(True, alpha=0.3)
+    if ylabel:
+        ax.set_ylabel(ylabel)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize="small")
+
+
+def save_figure(fig: Figure, out: Path, title: str | None = None) -> Path:
+    if title is not None:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=DPI, bbox_inches="tight")
+    return out
 
 
 # heatmaps: first-visit steps and visit counts, over a MiniGrid layout or binned axes

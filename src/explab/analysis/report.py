@@ -177,7 +177,7 @@ def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:
 
 def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str, out: Path,
                       budget: int, window: int = 100) -> Path | None:
-    from explab.analysis.plots import DPI, steps_axis
+    from explab.analysis.plots import ratio_panel, save_figure
 
     spec = next(f for f in study.figures if f.key == fig_key)
     groups = [g for g in spec.groups if any(f"{g}/{m}" in results for m in spec.methods)]
@@ -208,19 +208,8 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
             (line,) = ax.plot(grid, mean, label=label)
             if len(vals) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
-        ax.set_title(study.group(gkey).label)
-        steps_axis(ax)
-        ax.set_ylim(-0.03, 1.03)
-        ax.grid(True, alpha=0.3)
-        if i == 0:
-            ax.set_ylabel(f"success ratio (last {window} episodes)")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="best", fontsize="small")
-    fig.suptitle(spec.title)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI, bbox_inches="tight")
-    return out
+        ratio_panel(ax, study.group(gkey).label, f"success ratio (last {window} episodes)" if i == 0 else None)
+    return save_figure(fig, out, spec.title)
 
 
 def write_report(study: Study, root: str | Path = "runs/studies", out: str | Path | None = None,

@@ -93,7 +93,7 @@ def _training_s(run_dir: Path) -> float:
 def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: dict[str, int],
                  out: Path) -> Path | None:
     """One panel per group: each method's mean evaluation return, std shaded."""
-    from explab.analysis.plots import DPI, steps_axis
+    from explab.analysis.plots import ratio_panel, save_figure
 
     spec = next(f for f in study.figures if f.key == fig_key)
     groups = [g for g in spec.groups
@@ -121,19 +121,8 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
             if len(curves) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2,
                                 linewidth=0)
-        ax.set_title(study.group(gkey).label)
-        steps_axis(ax)
-        ax.set_ylim(-0.03, 1.03)
-        ax.grid(True, alpha=0.3)
-        if i == 0:
-            ax.set_ylabel("mean extrinsic return (evaluation)")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="best", fontsize="small")
-    fig.suptitle(spec.title)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI, bbox_inches="tight")
-    return out
+        ratio_panel(ax, study.group(gkey).label, "mean extrinsic return (evaluation)" if i == 0 else None)
+    return save_figure(fig, out, spec.title)
 
 
 def spiral_masks(run_dir: Path) -> tuple[tuple[np.ndarray, np.ndarray], tuple[Any, Any]] | None:
