@@ -187,7 +187,8 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
     scale = "" if budget_scale == 1.0 else f" --budget-scale {budget_scale:g}"
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name} --budget {budget}{scale}` "
-              f"on {time.strftime('%Y-%m-%d')} from the runs under `{root}`. Evaluation: the "
+              f"on {time.strftime('%Y-%m-%d')} from the runs under `{root}`"
+              f"{'' if archive is None else f' and those archived in `{archive}`'}. Evaluation: the "
               "policy's mean extrinsic return over the evaluation's episodes on a separate, "
               "identical env; mean ± std over seeds, the number of seeds in brackets. A run "
               f"*solved* the task when {SOLVED:.0%} of its last evaluation's episodes reached "
@@ -209,7 +210,9 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
             continue  # a group without evaluation (no reward): its own section below
         rets = np.array([v[0] for v in vals])
         solved = sum(1 for v in vals if math.isfinite(v[1]) and v[1] >= SOLVED)
-        short = min(_last_step(d) for d in res.dirs) < step - 1
+        from explab.experiments.study import _update_size
+
+        short = any(_last_step(d) <= step - _update_size(d) for d in res.dirs)
         ours = f"{_num(float(np.nanmean(rets)))} ± {_num(float(np.nanstd(rets)))} ({len(vals)})"
         if short:
             ours += f", some at {_steps(min(_last_step(d) for d in res.dirs))}"

@@ -231,6 +231,13 @@ def _update_size(run_dir: Path) -> int:
         saved = load_yaml(run_dir / "config.yaml")
         return int(saved["env"]["num_envs"]) * int(saved[saved["algo"]]["num_steps"])
     except (OSError, KeyError, TypeError, ValueError, ExplabError):
+        pass
+    try:  # a learner without a section of its own (random): the log's last update
+        from explab.training.metrics import read_csv
+
+        steps = [r["step"] for r in read_csv(run_dir / "metrics.csv")[-2:]]
+        return max(1, int(steps[-1] - steps[-2]))
+    except (OSError, KeyError, IndexError, ValueError, ExplabError):
         return 1
 
 
