@@ -68,7 +68,7 @@ def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = Non
 
     atomic_write(dest / "metrics.csv", write)
     atomic_write_text(dest / MARK, json.dumps({
-        "step": int(step), "training_s": round(training_time(run_dir), 1),
+        "step": int(step), "training_s": training_time(run_dir),
         "archived": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1) + "\n")
     return dest
 
