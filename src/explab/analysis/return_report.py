@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.experiments.study import Study
+from explab.experiments.study import Study, _update_size
 from explab.training.metrics import read_csv
 
 #: a run solved its task when this share of its last evaluation's episodes reached the goal
@@ -210,8 +210,6 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
             continue  # a group without evaluation (no reward): its own section below
         rets = np.array([v[0] for v in vals])
         solved = sum(1 for v in vals if math.isfinite(v[1]) and v[1] >= SOLVED)
-        from explab.experiments.study import _update_size
-
         short = any(_last_step(d) <= step - _update_size(d) for d in res.dirs)
         ours = f"{_num(float(np.nanmean(rets)))} ± {_num(float(np.nanstd(rets)))} ({len(vals)})"
         if short:

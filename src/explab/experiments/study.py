@@ -459,14 +459,13 @@ def run_progress(run_dir: Path) -> int:
     path = run_dir / "metrics.csv"
     try:
         with open(path, "rb") as fh:
+            header = fh.readline().decode("utf-8", "replace").strip().split(",")
             fh.seek(0, 2)
             size = fh.tell()
             fh.seek(max(0, size - 4096))
             lines = fh.read().decode("utf-8", "replace").strip().splitlines()
-        if len(lines) < 1 or size == 0:
+        if not lines:
             return 0
-        with open(path, encoding="utf-8") as fh:
-            header = fh.readline().strip().split(",")
         col = header.index("step")
         return int(float(lines[-1].split(",")[col]))
     except (OSError, ValueError, IndexError):
