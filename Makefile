@@ -8,11 +8,19 @@ STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 # The extras a lock covers: every one, so that any of them installs as tested.
 EXTRAS := dev,bench,vizdoom,mujoco,cluster
+# Debian packages for headless OpenGL (MuJoCo's offscreen rendering of the arm through EGL)
+SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri
 
 .PHONY: demo test bench bench-peers lint clean lock
 
 $(STAMP): pyproject.toml $(LOCK)
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "explab needs Python 3.11 or newer"'
+	@missing=$$(command -v dpkg >/dev/null && for p in $(SYSDEPS); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:" $$missing; \
+	  sudo=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing; \
+	fi
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -c $(LOCK) pip setuptools wheel
 	# torch first and pinned, so that no dependency pulls another (CUDA) build
