@@ -495,3 +495,56 @@ def test_losses_fall_on_a_fixed_pixel_batch_with_the_vizdoom_settings(lr: float)
             assert last[key] < 0.5 * first[key], key
         else:
             assert last[key] == pytest.approx(first[key]), key
+
+
+# -- seed 002's continuous ICM: the state as its own features, beta = 1 ---------------------
+
+
+def _linear_dynamics_batch(seed: int, n: int = 64) -> Transitions:
+    """s' = 0.9 s + 0.1 clip(a) on a 3-D state with 2-D actions: learnable from (s, a)."""
+    g = torch.Generator().manual_seed(seed)
+    s = torch.randn(n, 4, 3, generator=g)
+    a = 1.5 * torch.randn(n, 4, 2, generator=g)
+    nxt = 0.9 * s + 0.1 * torch.cat([a.clamp(-1, 1), a[..., :1].clamp(-1, 1)], -1)
+    zeros = torch.zeros(n, 4)
+    return Transitions.from_next_obs(s, nxt, actions=a, episode_starts=zeros, dones=zeros)
+
+
+@pytest.mark.parametrize("optimizer", ["rmsprop", "adam"])
+def test_identity_features_forward_loss_falls_on_a_fixed_batch(optimizer):
+    space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float32)
+    icm = _icm(space, BOX, lr=3e-3, beta=1.0, eta=2.0, encoder="identity", optimizer=optimizer,
+               num_minibatches=1)
+    assert isinstance(icm.optimizer, torch.optim.RMSprop if optimizer == "rmsprop" else torch.optim.Adam)
+    batch = _linear_dynamics_batch(0)
+    # phi is the state itself: the bonus is eta/2 * ||f(s, a) - s'||^2 on raw states
+    obs, nxt = batch.obs.reshape(-1, 3), batch.next_obs.reshape(-1, 3)
+    torch.testing.assert_close(icm.net.encoder(nxt), nxt)
+    inverse = _params(icm.net.inverse)
+    first = icm.update(batch)["icm/forward_loss"]
+    losses = [icm.update(batch)["icm/forward_loss"] for _ in range(150)]
+    assert losses[-1] < 0.1 * first
+    # beta = 1: no inverse loss trains anything
+    assert _untouched(inverse, icm.net.inverse)
+    bonus = icm.compute(batch)
+    assert bonus.shape == (64, 4) and float(bonus.mean()) < 0.1 * 2.0 * first
+
+
+def test_identity_features_control_without_learning_stays_high():
+    space = gym.spaces.Box(-np.inf, np.inf, (3,), np.float32)
+    icm = _icm(space, BOX, lr=0.0, beta=1.0, encoder="identity", num_minibatches=1)
+    batch = _linear_dynamics_batch(0)
+    first = icm.update(batch)["icm/forward_loss"]
+    last = [icm.update(batch)["icm/forward_loss"] for _ in range(20)][-1]
+    assert last == pytest.approx(first)
+
+
+def test_identity_features_with_beta_zero_is_refused():
+    from explab.config import build_config
+    from explab.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="intrinsic.icm.beta"):
+        build_config(None, None, ["env.id=gym:Pendulum-v1", "intrinsic.method=icm",
+                                  "intrinsic.icm.encoder=identity", "intrinsic.icm.beta=0"])
+    with pytest.raises(ConfigError, match="intrinsic.icm.beta"):
+        build_config(None, None, ["env.id=gym:Pendulum-v1", "intrinsic.method=icm", "intrinsic.icm.beta=1.5"])

@@ -223,3 +223,25 @@ def test_spinup_ppo_learns_cartpole(tmp_path):
         assert tr.train()["eval/return"] > 100
     finally:
         tr.close()
+
+
+def test_ppo_optimizer_rmsprop_for_actor_and_critic(tmp_path):
+    """Seed 002's Table 1 trains pi and V with RMSprop: ppo.optimizer picks it for both."""
+    from explab.config import build_config
+    from explab.training import Trainer
+
+    cfg = build_config(None, None, [
+        "env.id=gym:Pendulum-v1", "env.num_envs=2", "ppo.num_steps=32", "ppo.num_minibatches=2",
+        "ppo.optimizer=rmsprop", "model.separate_critic=true", "ppo.critic_lr=1e-3",
+        "total_steps=128", "eval.episodes=0", "progress=false", "tensorboard=false",
+        f"run_root={tmp_path}"])
+    tr = Trainer(cfg)
+    try:
+        opts = [tr.learner.optimizer, tr.learner.critic_optimizer]
+        assert all(isinstance(o, torch.optim.RMSprop) for o in opts)
+        assert [o.param_groups[0]["lr"] for o in opts] == [cfg.ppo.lr, 1e-3]
+        before = [p.detach().clone() for p in tr.learner.policy.parameters()]
+        tr.train()
+        assert any(not torch.equal(a, b) for a, b in zip(before, tr.learner.policy.parameters()))
+    finally:
+        tr.close()

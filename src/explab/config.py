@@ -153,6 +153,10 @@ class Config(_Sectioned):
     torch_threads: int = 1
     run_root: str = "runs"
     checkpoint_every_steps: int = 50_000
+    # One metrics.csv row per this many steps, summarising the updates since the last row
+    # (0: a row per update). For learners with tiny segments (DDPG: one step per update),
+    # whose row per update would outweigh the run. A row is also written at each checkpoint.
+    log_every_steps: int = 0
     # Checkpoints kept besides latest.pt, so that one damaged file does not end a run.
     keep_checkpoints: int = 3
     tensorboard: bool = True
@@ -427,6 +431,8 @@ def validate(cfg: Config) -> Config:
     })
     if cfg.eval.episodes < 0:
         raise ConfigError(f"config key 'eval.episodes' must be >= 0 (0: no evaluation), got {cfg.eval.episodes}")
+    if cfg.log_every_steps < 0:
+        raise ConfigError(f"config key 'log_every_steps' must be >= 0 (0: a row per update), got {cfg.log_every_steps}")
     check_device(cfg.device)
     suite = SUITES.get_or_raise(cfg.suite)
     learner = LEARNERS.get_or_raise(cfg.algo)
@@ -471,7 +477,7 @@ def check_device(device: str) -> None:
 #: Keys a resume may change: they leave what is computed alone (total_steps extends the run;
 #: every vectorization steps the same envs to the same observations, tests/test_workers.py).
 RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps", "env.vectorization",
-               "env.num_workers")
+               "env.num_workers", "log_every_steps")
 
 
 def resume_overrides(saved: dict[str, Any], overrides: list[str]) -> dict[str, Any]:

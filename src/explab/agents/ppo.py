@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -23,7 +23,7 @@ from torch import nn
 
 from explab.agents.base import ActorCriticLearner
 from explab.agents.policy import State
-from explab.core.optim import adam
+from explab.core.optim import make_optimizer
 from explab.core.rollout import RolloutBuffer
 from explab.errors import ConfigError
 from explab.registry import LEARNERS
@@ -56,6 +56,8 @@ class PPOConfig:
     # Set: the critic's own passes, after the actor's (see the module docstring); needs
     # model.separate_critic. Unset: the value loss trains with the policy loss.
     critic_epochs: int | None = None
+    # Adam (CleanRL's, eps 1e-5) or RMSprop (alpha 0.99, eps 1e-5; seed 002's Table 1).
+    optimizer: Literal["adam", "rmsprop"] = "adam"
 
     def check(self, cfg: Any) -> None:
         from explab.config import check_positive
@@ -118,10 +120,10 @@ class PPO(ActorCriticLearner):
         sec = self.section
         self.critic_optimizer: torch.optim.Optimizer | None = None
         if sec.critic_lr is None:
-            self.optimizer = adam(self.policy.trainable_parameters(), lr=sec.lr, eps=1e-5)
+            self.optimizer = make_optimizer(sec.optimizer, self.policy.trainable_parameters(), sec.lr)
         else:
-            self.optimizer = adam(self.policy.actor_parameters(), lr=sec.lr, eps=1e-5)
-            self.critic_optimizer = adam(self.policy.critic_parameters(), lr=sec.critic_lr, eps=1e-5)
+            self.optimizer = make_optimizer(sec.optimizer, self.policy.actor_parameters(), sec.lr)
+            self.critic_optimizer = make_optimizer(sec.optimizer, self.policy.critic_parameters(), sec.critic_lr)
         self.rng = np.random.default_rng(cfg.seed)
         self._stats: dict[str, list[torch.Tensor]] = {}
 

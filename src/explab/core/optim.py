@@ -1,4 +1,4 @@
-"""The optimiser every learner uses, so that its speed settings live in one place."""
+"""The optimisers every learner uses, so that their speed settings live in one place."""
 
 from __future__ import annotations
 
@@ -14,3 +14,15 @@ FUSED = True
 
 def adam(params: Iterable[torch.nn.Parameter], lr: float, eps: float = 1e-8) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=lr, eps=eps, fused=FUSED or None)
+
+
+def rmsprop(params: Iterable[torch.nn.Parameter], lr: float, eps: float = 1e-5,
+            alpha: float = 0.99) -> torch.optim.RMSprop:
+    """RMSprop with its foreach kernels (seed 002's Table 1 trains every network with it)."""
+    return torch.optim.RMSprop(params, lr=lr, alpha=alpha, eps=eps, foreach=True)
+
+
+def make_optimizer(kind: str, params: Iterable[torch.nn.Parameter], lr: float,
+                   eps: float = 1e-5) -> torch.optim.Optimizer:
+    """``kind`` is a config's ``optimizer`` key: ``adam`` or ``rmsprop``."""
+    return adam(params, lr=lr, eps=eps) if kind == "adam" else rmsprop(params, lr=lr, eps=eps)

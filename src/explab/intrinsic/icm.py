@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -37,8 +37,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from explab.core.optim import adam
+from explab.core.optim import make_optimizer
 from explab.core.rollout import Transitions
+from explab.errors import ConfigError
 from explab.intrinsic.actions import ActionCoding
 from explab.intrinsic.base import Bonus, IntrinsicReward
 from explab.nets import mlp
@@ -66,6 +67,24 @@ class ICMConfig:
     # False: the forward loss does not train the encoder (its features are detached).
     # True: it does, through phi(s) and phi(s'), as in Pathak's reference code.
     forward_trains_encoder: bool = False
+    # learned: phi is the encoder above (the paper's). identity: phi(s) is the observation
+    # itself, flattened, as seed 002 does on the arm's low-dimensional state (its 3.1: with
+    # beta = 1 no inverse model is needed, the state being a sufficient feature space).
+    encoder: Literal["learned", "identity"] = "learned"
+    optimizer: Literal["adam", "rmsprop"] = "adam"
+
+    def check(self, cfg: Any) -> None:
+        from explab.config import check_positive
+
+        check_positive({"intrinsic.icm.lr": self.lr, "intrinsic.icm.epochs": self.epochs,
+                        "intrinsic.icm.num_minibatches": self.num_minibatches,
+                        "intrinsic.icm.feature_dim": self.feature_dim})
+        if not 0.0 <= self.beta <= 1.0:
+            raise ConfigError(f"config key 'intrinsic.icm.beta' must lie in [0, 1] (the forward "
+                              f"loss's weight), got {self.beta}")
+        if self.encoder == "identity" and self.beta == 0.0:
+            raise ConfigError("config key 'intrinsic.icm.beta' is 0 with intrinsic.icm.encoder=identity: "
+                              "fixed features leave only the forward model to train; set beta > 0")
 
 
 #: Pathak's "universe head": four 3x3 stride-2 convs of 32 filters with ELUs, flattened (the
@@ -85,14 +104,27 @@ class VectorEncoder(nn.Module):
         return self.net(obs.flatten(1).float())
 
 
+class IdentityEncoder(nn.Module):
+    """The observation as its own feature vector: no parameters to learn."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        super().__init__()
+        self.out_dim = math.prod(shape)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs.flatten(1).float()
+
+
 class ICMNet(nn.Module):
     def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: ICMConfig, pixels: bool) -> None:
         super().__init__()
-        self.encoder: nn.Module = (
-            PixelEncoder(shape)
-            if pixels
-            else VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim)
-        )
+        self.encoder: nn.Module
+        if cfg.encoder == "identity":
+            self.encoder = IdentityEncoder(shape)
+        elif pixels:
+            self.encoder = PixelEncoder(shape)
+        else:
+            self.encoder = VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim)
         d = self.encoder.out_dim
         self.feature_dim = d
         self.inverse = mlp(2 * d, cfg.hidden, act_dim)
@@ -121,7 +153,7 @@ class ICM(IntrinsicReward):
         self.device = torch.device(device)
         self.actions = ActionCoding(action_space, self.device, "ICM")
         self.net = ICMNet(tuple(obs_space.shape), self.actions.dim, cfg, pixels).to(self.device)
-        self.optimizer = adam(self.net.parameters(), lr=cfg.lr)
+        self.optimizer = make_optimizer(cfg.optimizer, self.net.parameters(), lr=cfg.lr, eps=1e-8)
         self.rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
 
     # -- pieces ---------------------------------------------------------------------------

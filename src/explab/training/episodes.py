@@ -2,14 +2,20 @@
 
 Success is what the suite says it is: ``info["final_info"]["is_success"]`` at an episode's
 end. Where a suite declares none (most ``gym:`` ids), success is not reported rather than
-guessed from the reward.
+guessed from the reward. A suite can report more per episode: every ``ep_<name>`` number in
+the final info (the arm's balls reached, its collisions) is averaged over the finished
+episodes as ``train/<name>`` and ``eval/<name>``, with no code of the suite's in the trainer.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+
+#: final-info keys with this prefix are per-episode numbers of the suite's own
+EXTRA_PREFIX = "ep_"
 
 
 class Episode(NamedTuple):
@@ -17,6 +23,20 @@ class Episode(NamedTuple):
     ret: float
     length: int
     success: float | None
+    extras: dict[str, float]
+
+
+def extras_means(episodes: Sequence[Episode], prefix: str, taken: Sequence[str] = ()) -> dict[str, float]:
+    """``{prefix}/<name>``: the mean of each suite-reported number over the episodes that
+    have it (``ep_`` kept in the name where it would clash with one of ``taken``)."""
+    out: dict[str, float] = {}
+    names = sorted({k for e in episodes for k in e.extras})
+    for name in names:
+        key = f"{prefix}/{name}"
+        if key in taken:
+            key = f"{prefix}/{EXTRA_PREFIX}{name}"
+        out[key] = float(np.mean([e.extras[name] for e in episodes if name in e.extras]))
+    return out
 
 
 class EpisodeStats:
@@ -33,11 +53,14 @@ class EpisodeStats:
             return []
         final = info.get("final_info", {})
         flags, has = final.get("is_success"), final.get("_is_success")
+        extra = [k for k in final if k.startswith(EXTRA_PREFIX)]
         out = []
         for i in np.flatnonzero(done):
             known = flags is not None and (has is None or bool(has[i]))
+            extras = {k[len(EXTRA_PREFIX):]: float(final[k][i]) for k in extra
+                      if final.get(f"_{k}") is None or bool(final[f"_{k}"][i])}
             out.append(Episode(int(i), float(self.ret[i]), int(self.length[i]),
-                               float(flags[i]) if known else None))
+                               float(flags[i]) if known else None, extras))
         self.ret[done] = 0.0
         self.length[done] = 0
         return out

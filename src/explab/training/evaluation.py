@@ -8,13 +8,13 @@ import numpy as np
 import torch
 
 from explab.envs import make_vector_env
-from explab.training.episodes import EpisodeStats
+from explab.training.episodes import EpisodeStats, extras_means
 
 
 class Evaluator:
     """Runs exactly ``episodes`` episodes, a fixed quota per environment so short episodes
     are not over-represented, and reports mean extrinsic return, success rate (where the
-    suite defines success) and length."""
+    suite defines success), length, and the means of the suite's per-episode numbers."""
 
     def __init__(self, cfg: Any, num_envs: int, seed: int) -> None:
         self.envs = make_vector_env(cfg, num_envs=num_envs, mode="sync")
@@ -49,6 +49,7 @@ class Evaluator:
             out["eval/success"] = float(np.mean(known))
         out["eval/length"] = float(np.mean([e.length for e in done_eps]))
         out["eval/episodes"] = float(len(done_eps))
+        out.update(extras_means(done_eps, "eval", taken=list(out)))
         return out
 
     def close(self) -> None:

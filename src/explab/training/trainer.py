@@ -31,7 +31,7 @@ from explab.intrinsic import make_intrinsic
 from explab.nets.heads import action_layout, random_actions
 from explab.registry import LEARNERS, load_components
 from explab.training.checkpoint import load_checkpoint, save_checkpoint
-from explab.training.episodes import EpisodeStats
+from explab.training.episodes import Episode, EpisodeStats, extras_means
 from explab.training.evaluation import Evaluator
 from explab.training.exploration import VisitTracker
 from explab.training.metrics import MetricsLogger
@@ -114,6 +114,9 @@ class Trainer:
         self.update_idx = 0
         self.eval_round = 0
         self.episodes = EpisodeStats(N)
+        # what the next metrics.csv row summarises (several updates with log_every_steps)
+        self.pending_episodes: list[Episode] = []
+        self.pending_metrics: list[dict[str, float]] = []
         self.last_eval: dict[str, float] = {}
         self.warmed_up = False
 
@@ -218,14 +221,8 @@ class Trainer:
         if self.visits is not None:
             self.visits.record(np.concatenate(cells),
                                np.repeat(np.asarray(cell_steps, dtype=np.int64), [len(c) for c in cells]))
-        stats: dict[str, float] = {}
-        if finished:
-            stats["train/episode_return"] = float(np.mean([e.ret for e in finished]))
-            known = [e.success for e in finished if e.success is not None]
-            if known:
-                stats["train/success"] = float(np.mean(known))
-            stats["train/episodes"] = float(len(finished))
-        return stats
+        self.pending_episodes += finished
+        return episode_row(finished)
 
     def learn(self, state0: Any) -> dict[str, float]:
         buf, cfg = self.buffer, self.cfg
@@ -305,17 +302,18 @@ class Trainer:
                 t0 = time.perf_counter()
                 state0 = None if self.state is None else (self.state[0].clone(), self.state[1].clone())
                 before = self.global_step
-                row = self.collect()
-                row.update(self.learn(state0))
+                if not self.pending_metrics:
+                    row_from = (before, t0)
+                self.collect()
+                self.pending_metrics.append(self.learn(state0))
                 self.update_idx += 1
-                row["train/steps_per_s"] = (self.global_step - before) / (time.perf_counter() - t0)
-                if self.visits is not None:
-                    row["explore/coverage"] = self.visits.coverage
-                self.logger.log("train", self.global_step, row)
                 last = self.update_idx == self.num_updates
+                checkpoint = last or self._crossed(before, cfg.checkpoint_every_steps)
+                if cfg.log_every_steps <= 0 or checkpoint or self._crossed(before, cfg.log_every_steps):
+                    row = self._log_row(*row_from)
                 if last or self._crossed(before, cfg.eval.every_steps):
                     self.evaluate()
-                if last or self._crossed(before, cfg.checkpoint_every_steps):
+                if checkpoint:
                     self.save()
                 if bar is not None:
                     bar.update(self.global_step - before)
@@ -331,6 +329,24 @@ class Trainer:
             if bar is not None:
                 bar.close()
         return self.last_eval
+
+    def _log_row(self, from_step: int, from_time: float) -> dict[str, float]:
+        """One metrics.csv row for the updates since the last: the episodes that ended in
+        them, each learner metric averaged over them, the speed over all of them."""
+        row = episode_row(self.pending_episodes)
+        metrics = self.pending_metrics
+        if len(metrics) == 1:
+            row.update(metrics[0])
+        else:
+            for key in dict.fromkeys(k for m in metrics for k in m):
+                values = [m[key] for m in metrics if key in m]
+                row[key] = sum(values) / len(values)
+        row["train/steps_per_s"] = (self.global_step - from_step) / (time.perf_counter() - from_time)
+        if self.visits is not None:
+            row["explore/coverage"] = self.visits.coverage
+        self.logger.log("train", self.global_step, row)
+        self.pending_episodes, self.pending_metrics = [], []
+        return row
 
     def _crossed(self, before: int, every: int) -> bool:
         return every > 0 and before // every != self.global_step // every
@@ -413,6 +429,20 @@ class Trainer:
         self.envs.close()
         if self.evaluator is not None:
             self.evaluator.close()
+
+
+def episode_row(finished: list[Episode]) -> dict[str, float]:
+    """The training row's episode columns: return, success where the suite defines it, how
+    many ended, and the means of the suite's own per-episode numbers."""
+    stats: dict[str, float] = {}
+    if finished:
+        stats["train/episode_return"] = float(np.mean([e.ret for e in finished]))
+        known = [e.success for e in finished if e.success is not None]
+        if known:
+            stats["train/success"] = float(np.mean(known))
+        stats["train/episodes"] = float(len(finished))
+        stats.update(extras_means(finished, "train", taken=list(stats)))
+    return stats
 
 
 def resume_config(run_dir: str | Path, overrides: list[str] | None = None) -> Config:
