@@ -518,7 +518,7 @@ def test_identity_features_forward_loss_falls_on_a_fixed_batch(optimizer):
     assert isinstance(icm.optimizer, torch.optim.RMSprop if optimizer == "rmsprop" else torch.optim.Adam)
     batch = _linear_dynamics_batch(0)
     # phi is the state itself: the bonus is eta/2 * ||f(s, a) - s'||^2 on raw states
-    obs, nxt = batch.obs.reshape(-1, 3), batch.next_obs.reshape(-1, 3)
+    nxt = batch.next_obs.reshape(-1, 3)
     torch.testing.assert_close(icm.net.encoder(nxt), nxt)
     inverse = _params(icm.net.inverse)
     first = icm.update(batch)["icm/forward_loss"]
