@@ -1,5 +1,5 @@
 """Environment suites behind one id scheme, ``suite:EnvId``; importing this registers the
-built-in ones (``minigrid:``, ``gym:``, ``vizdoom:``)."""
+built-in ones (``minigrid:``, ``gym:``, ``vizdoom:``, ``arm:``)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING
 
 import gymnasium as gym
 
-# vizdoom imports the vizdoom package only when a game is made, so explab imports without it
-from explab.envs import gym_suite, minigrid, vizdoom  # noqa: F401  (register the suites)
+# vizdoom and arm import vizdoom and mujoco only when an env is made, so explab imports without them
+from explab.envs import arm, gym_suite, minigrid, vizdoom  # noqa: F401  (register the suites)
 from explab.envs.suite import Suite, get_suite, split_env_id
 from explab.registry import SUITES
 
