@@ -32,6 +32,11 @@ run it on an otherwise idle one for numbers to quote.
 (``--rounds``, medians reported): env-only in one process (``env.vectorization=sync``) and on
 all cores (``split``), then LSTM-A2C alone and with each bonus, trained as the presets train
 (``split``).
+
+``--suite arm`` measures seed 002's 7-DOF arm (``arm:MultiBall``) the same way: env-only in
+one process (one env, random accelerations), then the ``arm-*`` presets' learners: Gaussian
+PPO, ICM-PPO and DDPG (whose warm-up of random steps is cut to one batch, so that its
+gradient steps are timed).
 """
 
 from __future__ import annotations
@@ -54,6 +59,7 @@ import torch
 from explab.agents.ppo import PPOConfig
 from explab.config import build_config
 from explab.envs import make_vector_env, usable_cores
+from explab.nets.heads import random_actions
 from explab.training import Trainer
 
 OBS_MODES = ("symbolic", "rgb")
@@ -102,8 +108,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="extra config overrides for every run, e.g. model.encoder=mlp")
     p.add_argument("--json", type=Path, default=None, help="also write the results here as JSON")
-    p.add_argument("--suite", choices=("minigrid", "vizdoom"), default="minigrid")
-    p.add_argument("--rounds", type=int, default=3, help="alternating rounds (--suite vizdoom)")
+    p.add_argument("--suite", choices=("minigrid", "vizdoom", "arm"), default="minigrid")
+    p.add_argument("--rounds", type=int, default=3, help="alternating rounds (--suite vizdoom, arm)")
     args = p.parse_args(argv)
     if args.pixel_steps is None:
         args.pixel_steps = max(1, args.steps // 2)
@@ -141,10 +147,10 @@ def random_steps(cfg: Any, steps: int, warmup: int) -> dict[str, Any]:
     envs = make_vector_env(cfg)
     try:
         envs.reset(seed=cfg.seed)
-        n_act = int(envs.single_action_space.n)
         rng = np.random.default_rng(cfg.seed)
         vec_steps = math.ceil(steps / cfg.env.num_envs)
-        actions = rng.integers(n_act, size=(vec_steps + warmup, cfg.env.num_envs))
+        actions = [random_actions(envs.single_action_space, rng, cfg.env.num_envs)
+                   for _ in range(vec_steps + warmup)]
         for a in actions[:warmup]:
             envs.step(a)
         t0 = time.perf_counter()
@@ -275,10 +281,62 @@ def main_vizdoom(args: argparse.Namespace) -> int:
     return 0
 
 
+ARM_TRAIN = (("PPO", "arm-ppo"), ("ICM-PPO", "arm-multiball-icm"), ("DDPG", "arm-ddpg"))
+
+
+def bench_arm_env(steps: int, extra: Sequence[str]) -> dict[str, Any]:
+    cfg = build_config(overrides=["env.id=arm:MultiBall", "env.num_envs=1", *extra])
+    return random_steps(cfg, steps, warmup=100)
+
+
+def bench_arm_train(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
+    """Whole updates of the preset's Trainer on MultiBall after one untimed update; DDPG
+    first fills one batch of random steps so that gradient steps are what is timed."""
+    from explab.experiments.presets import get_preset
+
+    cfg = build_config(get_preset(preset), overrides=[
+        "env.id=arm:MultiBall", "progress=false", "tensorboard=false", "eval.every_steps=0",
+        "checkpoint_every_steps=0", "total_steps=1_000_000_000_000", f"torch_threads={threads}",
+        *(["ddpg.learning_starts=64"] if preset == "arm-ddpg" else []), *extra])
+    return timed_updates(cfg, steps)[0]
+
+
+def main_arm(args: argparse.Namespace) -> int:
+    cases: list[tuple[str, Any]] = [("env-only, one process", lambda: bench_arm_env(args.steps, args.set))]
+    cases += [(what, (lambda p=preset: bench_arm_train(p, args.steps, args.threads, args.set)))
+              for what, preset in ARM_TRAIN]
+    samples: dict[str, list[float]] = {what: [] for what, _ in cases}
+    t_start = time.perf_counter()
+    for r in range(args.rounds):
+        for what, fn in cases:
+            res = fn()
+            samples[what].append(res["steps_per_s"])
+            print(f"[{time.perf_counter() - t_start:6.1f}s] round {r + 1} {what:24s} "
+                  f"{res['steps_per_s']:8.0f} steps/s", file=sys.stderr, flush=True)
+    med = {what: float(np.median(v)) for what, v in samples.items()}
+    env = med["env-only, one process"]
+    print()
+    print(f"7-DOF arm, arm:MultiBall (arm-* presets), {args.rounds} alternating rounds of "
+          f"~{args.steps:,} steps each, medians; torch {torch.__version__}, {args.threads} torch "
+          "thread(s)" + (f", overrides {' '.join(args.set)}" if args.set else ""))
+    print()
+    print("| what | steps/s | share of env-only |")
+    print("|---|---:|---:|")
+    for what, v in med.items():
+        print(f"| {what} | {v:,.0f} | {v / env:.3f} |")
+    print()
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"samples": samples, "medians": med}, indent=2) + "\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.suite == "vizdoom":
         return main_vizdoom(args)
+    if args.suite == "arm":
+        return main_arm(args)
     torch.set_num_threads(args.threads)
     cpu_count = os.cpu_count()
     usable = usable_cores()

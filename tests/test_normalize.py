@@ -141,3 +141,71 @@ def test_discounted_return_normalizer_state_roundtrip():
     b.load_state_dict(a.state_dict())
     nxt = torch.from_numpy(rng.random((5, 3))).float()
     assert torch.equal(a(nxt), b(nxt))
+
+
+def test_episodic_returns_restart_after_each_done_and_scaled_rewards_are_clipped():
+    """``dones``: the discounted return of an extrinsic reward restarts after an episode's last
+    step, per env (SB3's VecNormalize); the statistics are those of those returns."""
+    gamma = 0.9
+    rng = np.random.default_rng(0)
+    rewards = rng.normal(size=(40, 3))
+    dones = rng.random((40, 3)) < 0.2
+    expect = np.zeros_like(rewards)
+    running = np.zeros(3)
+    for t in range(40):
+        running = running * gamma + rewards[t]
+        expect[t] = running
+        running = running * (1 - dones[t])
+    norm = DiscountedReturnNormalizer(3, gamma)
+    out = norm(torch.tensor(rewards, dtype=torch.float32), dones=torch.tensor(dones, dtype=torch.float32))
+    ref = RunningMeanStd(())
+    ref.update(torch.tensor(expect.reshape(-1), dtype=torch.float64))
+    torch.testing.assert_close(norm.rms.var, ref.var)
+    torch.testing.assert_close(out, (torch.tensor(rewards) / torch.sqrt(ref.var + 1e-8)).float())
+    # without dones the returns run on through the episode ends: other statistics
+    other = DiscountedReturnNormalizer(3, gamma)
+    other(torch.tensor(rewards, dtype=torch.float32))
+    assert not torch.allclose(other.rms.var, norm.rms.var)
+    # while the statistics have seen little, one large reward is held at the clip
+    for clip, top in ((None, 7.28), (5.0, 5.0)):
+        fresh = DiscountedReturnNormalizer(1, 0.99)
+        small = fresh(torch.zeros(50, 1), clip=clip)
+        big = fresh(torch.tensor([[0.0], [25.0]]), clip=clip)
+        assert float(small.abs().max()) == 0.0 and float(big.max()) == pytest.approx(top, abs=0.01)
+
+
+def test_normalize_reward_trains_on_scaled_rewards_and_resumes_exactly(tmp_path):
+    from explab.config import build_config
+    from explab.errors import ConfigError
+    from explab.training import Trainer
+
+    def cfg(root, *extra):
+        return build_config(None, None, [
+            "env.id=gym:Pendulum-v1", "env.num_envs=2", "ppo.num_steps=32", "ppo.num_minibatches=2",
+            "normalize_reward=true", "total_steps=256", "eval.episodes=0", "progress=false",
+            "tensorboard=false", f"run_root={root}", *extra])
+
+    whole = Trainer(cfg(tmp_path / "a"))
+    try:
+        whole.train()
+        # Pendulum's rewards lie in [-16.3, 0]; scaled by a return std of tens, they shrink
+        assert float(whole.buffer.rewards.abs().max()) < 5.0
+        want = {k: v.clone() for k, v in whole.learner.policy.state_dict().items()}
+        var = whole.ext_norm.rms.var.clone()
+    finally:
+        whole.close()
+    part = Trainer(cfg(tmp_path / "b"))
+    try:
+        part.train(stop_at_step=128)
+    finally:
+        part.close()
+    resumed = Trainer(cfg(tmp_path / "b"), run_dir=part.run_dir, resume=True)
+    try:
+        resumed.train()
+        got = resumed.learner.policy.state_dict()
+        assert all(torch.equal(want[k], got[k]) for k in want)
+        assert torch.equal(var, resumed.ext_norm.rms.var)
+    finally:
+        resumed.close()
+    with pytest.raises(ConfigError, match="normalize_reward"):
+        build_config(None, None, ["env.id=gym:CartPole-v1", "algo=dqn", "normalize_reward=true"])

@@ -157,6 +157,11 @@ class Config(_Sectioned):
     # (0: a row per update). For learners with tiny segments (DDPG: one step per update),
     # whose row per update would outweigh the run. A row is also written at each checkpoint.
     log_every_steps: int = 0
+    # On-policy learners: scale the extrinsic reward by the running std of each env's
+    # discounted episodic return (gamma of the learner) and clip it to +-10 before the
+    # advantages, as SB3's VecNormalize(norm_reward=True) does for MuJoCo. Evaluation and the
+    # logged returns stay in the env's own units.
+    normalize_reward: bool = False
     # Checkpoints kept besides latest.pt, so that one damaged file does not end a run.
     keep_checkpoints: int = 3
     tensorboard: bool = True
@@ -437,6 +442,14 @@ def validate(cfg: Config) -> Config:
     suite = SUITES.get_or_raise(cfg.suite)
     learner = LEARNERS.get_or_raise(cfg.algo)
     method = None if cfg.intrinsic.method == "none" else METHODS.get_or_raise(cfg.intrinsic.method)
+    if cfg.normalize_reward:
+        from explab.agents.base import ActorCriticLearner
+
+        if not issubclass(learner, ActorCriticLearner):
+            raise ConfigError(
+                f"config key 'normalize_reward' is for on-policy learners (ppo, a2c); algo={cfg.algo} "
+                "learns from replayed rewards. Set normalize_reward=false"
+            )
     ic = cfg.intrinsic
     if ic.ext_coef is None:
         ic.ext_coef = 1.0 if method is None else 2.0

@@ -39,6 +39,25 @@ class EvalCurve:
         return float(self.returns[idx[-1]]), float(self.success[idx[-1]])
 
 
+def column_curve(run_dir: Path, column: str) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, values) of one logged column, rows without it left out: ``eval/...`` from
+    eval.csv, anything else from metrics.csv."""
+    rows = read_csv(run_dir / ("eval.csv" if column.startswith("eval/") else "metrics.csv"))
+    pairs = [(r["step"], r[column]) for r in rows
+             if math.isfinite(r.get("step", math.nan)) and math.isfinite(r.get(column, math.nan))]
+    if not pairs:
+        return np.zeros(0), np.zeros(0)
+    steps, values = zip(*pairs)
+    return np.asarray(steps, np.float64), np.asarray(values, np.float64)
+
+
+def first_reached(run_dir: Path, column: str, threshold: float) -> float:
+    """The first logged step at which ``column`` is at least ``threshold`` (nan: never)."""
+    steps, values = column_curve(run_dir, column)
+    hit = np.flatnonzero(values >= threshold - 1e-9)
+    return float(steps[hit[0]]) if len(hit) else math.nan
+
+
 def eval_curve(run_dir: Path) -> EvalCurve:
     rows = read_csv(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
     steps, rets, succ = [], [], []
@@ -92,36 +111,36 @@ def _training_s(run_dir: Path) -> float:
 
 def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: dict[str, int],
                  out: Path) -> Path | None:
-    """One panel per group: each method's mean evaluation return, std shaded."""
+    """One panel per group: each method's mean of the figure's column (the evaluation
+    return unless it names another), std shaded."""
     from explab.analysis.plots import ratio_panel, save_figure
 
     spec = next(f for f in study.figures if f.key == fig_key)
-    groups = [g for g in spec.groups
-              if any(len(runs[k].curves[0].steps) for m in spec.methods
-                     if (k := f"{g}/{m}") in runs)]
+    data = {k: [c for c in (column_curve(d, spec.column) for d in runs[k].dirs) if len(c[0])]
+            for g in spec.groups for m in spec.methods if (k := f"{g}/{m}") in runs}
+    groups = [g for g in spec.groups if any(data.get(f"{g}/{m}") for m in spec.methods)]
     if not groups:
         return None
+    ylabel = spec.ylabel or ("mean extrinsic return (evaluation)" if spec.column == "eval/return"
+                             else spec.column)
     fig = MplFigure(figsize=(4.8 * len(groups), 3.8))
     FigureCanvasAgg(fig)
     for i, gkey in enumerate(groups):
         ax = fig.add_subplot(1, len(groups), i + 1)
         budget = steps_of[gkey]
         for mkey in spec.methods:
-            res = runs.get(f"{gkey}/{mkey}")
-            if res is None:
-                continue
-            curves = [c for c in res.curves if len(c.steps)]
+            curves = data.get(f"{gkey}/{mkey}")
             if not curves:
                 continue
-            hi = min(min(float(c.steps[-1]) for c in curves), budget)
-            grid = np.linspace(0, hi, 200)
-            arr = np.stack([np.interp(grid, c.steps, c.returns) for c in curves])
+            hi = min(min(float(c[0][-1]) for c in curves), budget)
+            grid = np.linspace(min(float(c[0][0]) for c in curves), hi, 200)
+            arr = spec.scale * np.stack([np.interp(grid, *c) for c in curves])
             mean, std = arr.mean(0), arr.std(0)
             (line,) = ax.plot(grid, mean, label=f"{study.method(mkey).label} ({len(curves)})")
             if len(curves) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2,
                                 linewidth=0)
-        ratio_panel(ax, study.group(gkey).label, "mean extrinsic return (evaluation)" if i == 0 else None)
+        ratio_panel(ax, study.group(gkey).label, ylabel if i == 0 else None)
     return save_figure(fig, out, spec.title)
 
 
@@ -217,9 +236,58 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
         table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {ours} | "
                      f"{solved}/{len(vals)} | {paper} |")
     if table:
-        lines += ["## Evaluation return at the budget, beside the thesis", "",
-                  "| environment | agent | ours: return at the budget | runs solved | thesis |",
+        lines += ["## Evaluation return at the budget, beside the paper", "",
+                  "| environment | agent | ours: return at the budget | runs solved | paper |",
                   "|---|---|---:|---:|---|", *table, ""]
+    # ---- when each run first reached what the paper claims
+    for ms in study.milestones:
+        rows = []
+        for gkey, mkey in cells:
+            res = runs.get(f"{gkey}/{mkey}")
+            paper = ms.paper.get((gkey, mkey))
+            if res is None:
+                if paper is not None:
+                    rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | not run | – | {paper} |")
+                continue
+            if not any(len(column_curve(d, ms.column)[0]) for d in res.dirs):
+                continue
+            firsts = [first_reached(d, ms.column, ms.threshold) for d in res.dirs]
+            each = ", ".join("never" if not math.isfinite(f) else _steps(f) for f in firsts)
+            hit = [f for f in firsts if math.isfinite(f)]
+            mid = _steps(float(np.median(hit))) if len(hit) == len(firsts) else "–"
+            rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {each} | "
+                        f"{len(hit)}/{len(firsts)}, median {mid} | {paper or '–'} |")
+        if rows:
+            lines += [f"## {ms.label}", "",
+                      (f"The first logged step at which `{ms.column}` reached {ms.threshold:g}, "
+                       "per seed, within each run's budget."), "",
+                      "| environment | agent | per seed | runs that did | paper |",
+                      "|---|---|---|---|---|", *rows, ""]
+    if study.final_columns:
+        rows = []
+        for gkey, mkey in cells:
+            res = runs.get(f"{gkey}/{mkey}")
+            if res is None:
+                continue
+            step = steps_of[gkey]
+            cells_text = []
+            for col, _ in study.final_columns:
+                vals = []
+                for d in res.dirs:
+                    steps, values = column_curve(d, col)
+                    idx = np.flatnonzero(steps <= step)
+                    if len(idx):
+                        vals.append(values[idx[-1]])
+                cells_text.append("–" if not vals else
+                                  f"{_num(float(np.mean(vals)))} ± {_num(float(np.std(vals)))}")
+            if any(t != "–" for t in cells_text):
+                rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | "
+                            + " | ".join(cells_text) + " |")
+        if rows:
+            lines += ["## The last evaluation, in detail", "",
+                      "Mean ± std over seeds of each run's last evaluation at or before the budget.", "",
+                      "| environment | agent | " + " | ".join(h for _, h in study.final_columns) + " |",
+                      "|---|---|" + "---:|" * len(study.final_columns), *rows, ""]
     # ---- learning curves
     figs = [(spec, plot_returns(study, runs, spec.key, steps_of, img_dir / f"{spec.key}.png"))
             for spec in study.figures]

@@ -59,9 +59,14 @@ class DiscountedReturnNormalizer:
         self.returns = torch.zeros(num_envs, dtype=torch.float64)
         self.rms = RunningMeanStd(())
 
-    def __call__(self, rewards: torch.Tensor, valid: torch.Tensor | None = None) -> torch.Tensor:
+    def __call__(self, rewards: torch.Tensor, valid: torch.Tensor | None = None,
+                 dones: torch.Tensor | None = None, clip: float | None = None) -> torch.Tensor:
         """Update the statistics with ``rewards`` [T, N] and return them normalised. Where
-        ``valid`` is 0 there is no reward: it counts as 0 and stays out of the statistics."""
+        ``valid`` is 0 there is no reward: it counts as 0 and stays out of the statistics.
+        ``dones`` [T, N] makes the return episodic: it restarts after each episode's last
+        step (an extrinsic reward, as Gymnasium's ``NormalizeReward`` and SB3's
+        ``VecNormalize`` do); ``clip`` bounds the scaled rewards (SB3: 10), which matters
+        while the statistics have seen little."""
         if valid is not None:
             rewards = rewards * valid
         discounted = torch.empty(rewards.shape, dtype=torch.float64)
@@ -69,9 +74,12 @@ class DiscountedReturnNormalizer:
         for t in range(rewards.shape[0]):
             running = running * self.gamma + rewards[t].to(torch.float64)
             discounted[t] = running
+            if dones is not None:
+                running = running * (1.0 - dones[t].to(torch.float64))
         self.returns = running
         self.rms.update(discounted.reshape(-1) if valid is None else discounted[valid.bool()])
-        return (rewards / torch.sqrt(self.rms.var + 1e-8)).to(rewards.dtype)
+        out = (rewards / torch.sqrt(self.rms.var + 1e-8)).to(rewards.dtype)
+        return out if clip is None else out.clamp(-clip, clip)
 
     def state_dict(self) -> dict[str, Any]:
         return {"returns": self.returns.clone(), "rms": self.rms.state_dict()}

@@ -43,10 +43,12 @@ def training_time(run_dir: Path) -> float:
     return total
 
 
-def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = None) -> Path:
-    """Copy what a report reads of ``run_dir`` to ``dest``. ``max_rows`` thins the training
-    log (evenly, the last row kept) where the report reads no per-update episode counts from
-    it; the success ratio needs every row."""
+def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = None,
+                columns: tuple[str, ...] = ()) -> Path:
+    """Copy what a report reads of ``run_dir`` to ``dest``: the training log's
+    :data:`COLUMNS` and ``columns`` (a study's figures'). ``max_rows`` thins the training log
+    (evenly, the last row kept) where the report reads no per-update episode counts from it;
+    the success ratio needs every row."""
     dest.mkdir(parents=True, exist_ok=True)
     for name in KEPT:
         src = run_dir / name
@@ -55,7 +57,7 @@ def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = Non
             atomic_write(dest / name, lambda tmp, src=src: shutil.copyfile(src, tmp))
     with open(run_dir / "metrics.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    cols = [c for c in COLUMNS if rows and c in rows[0]]
+    cols = [c for c in dict.fromkeys((*COLUMNS, *columns)) if rows and c in rows[0]]
     if max_rows is not None and len(rows) > max_rows:
         every = math.ceil(len(rows) / max_rows)
         rows = rows[::every] + ([rows[-1]] if (len(rows) - 1) % every else [])

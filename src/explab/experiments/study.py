@@ -64,6 +64,23 @@ class Figure:
     title: str
     groups: tuple[str, ...]
     methods: tuple[str, ...]
+    #: "return" studies: the logged column the curves show; ``eval/...`` from eval.csv, any
+    #: other (``icm/forward_loss``, ``train/collisions``) from metrics.csv; times ``scale``
+    column: str = "eval/return"
+    scale: float = 1.0
+    ylabel: str | None = None
+
+
+@dataclass
+class Milestone:
+    """A "return" study's claim about when something first happens: the first evaluation
+    (or training row) at which ``column`` reaches ``threshold``, per run."""
+
+    label: str
+    column: str
+    threshold: float
+    #: (group, method) -> the paper's words for it
+    paper: dict[tuple[str, str], str] = field(default_factory=dict)
 
 
 @dataclass
@@ -94,6 +111,15 @@ class Study:
     metric: str = "success"
     #: "return" studies: groups whose first-visit maps are drawn per run rather than averaged
     per_run_maps: tuple[str, ...] = ()
+    #: "return" studies: when each run first reached what the paper claims
+    milestones: tuple[Milestone, ...] = ()
+    #: "return" studies: (column, its heading) of the last evaluation shown per cell
+    final_columns: tuple[tuple[str, str], ...] = ()
+
+    def train_columns(self) -> tuple[str, ...]:
+        """metrics.csv columns the report reads beyond the archive's own."""
+        cols = [f.column for f in self.figures] + [m.column for m in self.milestones]
+        return tuple(dict.fromkeys(c for c in cols if not c.startswith("eval/")))
 
     def group(self, key: str) -> Group:
         for g in self.groups:
@@ -360,7 +386,8 @@ def sweep(
             log(f"  done     {cell.key} seed {cell.seed} ({done:,} steps)")
             if archive is not None:  # a run finished before it was archived
                 archive_run(run_dir, study.run_dir(cell, archive), done,
-                            max_rows=500 if study.metric == "return" else None)
+                            max_rows=500 if study.metric == "return" else None,
+                            columns=study.train_columns())
                 log(f"  archived {cell.key} seed {cell.seed} in {archive}")
             continue
         log(f"  {'resume' if done else 'start':8s} {cell.key} seed {cell.seed} "
@@ -380,7 +407,8 @@ def sweep(
         if archive is not None and not result.get("stopped") and step is not None \
                 and step > targets[run_dir] - _update_size(run_dir):
             archive_run(run_dir, study.run_dir(cells_of[run_dir], archive), step,
-                        max_rows=500 if study.metric == "return" else None)
+                        max_rows=500 if study.metric == "return" else None,
+                        columns=study.train_columns())
         watch.report()
 
     results: list[dict[str, Any]] = []

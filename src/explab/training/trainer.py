@@ -83,6 +83,8 @@ class Trainer:
         )
         self.policy = getattr(self.learner, "policy", None)
         self.int_norm = DiscountedReturnNormalizer(N, cfg.intrinsic.gamma)
+        self.ext_norm = (DiscountedReturnNormalizer(N, self.learner.section.gamma)
+                         if cfg.normalize_reward else None)
         act_shape, act_dtype = action_layout(self.action_space)
         self.buffer = RolloutBuffer(
             self.learner.num_steps, N, self.obs_space.shape,
@@ -240,6 +242,8 @@ class Trainer:
             else:
                 buf.int_rewards = raw if valid is None else raw * valid
             metrics["intrinsic/norm_mean"] = float(buf.int_rewards.mean())
+        if self.ext_norm is not None:
+            buf.rewards = self.ext_norm(buf.rewards, dones=buf.dones, clip=10.0)
         metrics.update(self.learner.learn(buf, self.obs, self.starts, self.state, state0,
                                           progress=self.update_idx / self.num_updates))
         for key, value in metrics.items():
@@ -374,6 +378,7 @@ class Trainer:
             "learner": self.learner.state_dict(),
             "intrinsic": self.intrinsic.state_dict() if self.intrinsic is not None else None,
             "int_norm": self.int_norm.state_dict(),
+            "ext_norm": self.ext_norm.state_dict() if self.ext_norm is not None else None,
             "rng": rng_state(),
             "env_states": list(self.envs.get_attr("state")) if snapshot else None,
             "obs": self.obs.clone(),
@@ -403,6 +408,10 @@ class Trainer:
                 raise ExplabError("the checkpoint was trained without an intrinsic method; the config asks for one")
             self.intrinsic.load_state_dict(ck["intrinsic"])
         self.int_norm.load_state_dict(ck["int_norm"])
+        if self.ext_norm is not None:
+            if ck.get("ext_norm") is None:
+                raise ExplabError("the checkpoint was trained without normalize_reward; the config asks for it")
+            self.ext_norm.load_state_dict(ck["ext_norm"])
         set_rng_state(ck["rng"])
         states = ck["env_states"]
         if states is None or all(state is None for state in states):
