@@ -132,10 +132,14 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
     steps = sorted({study.budget(args.budget, c.group, args.budget_scale) for c in cells})
     per_run = " or ".join(f"{s:,}" for s in steps)
     print(f"study {study.name}: {study.title}; {per_run} steps per run, under {args.root}/{study.name}")
-    results = sweep(study, args.budget, seeds=seeds, only=args.only or (), root=args.root, jobs=args.jobs,
-                    ray_address=args.ray, overrides=args.overrides, dry_run=args.dry_run,
-                    budget_scale=args.budget_scale, progress_every=args.progress_every,
-                    archive=args.archive)
+    try:
+        results = sweep(study, args.budget, seeds=seeds, only=args.only or (), root=args.root, jobs=args.jobs,
+                        ray_address=args.ray, overrides=args.overrides, dry_run=args.dry_run,
+                        budget_scale=args.budget_scale, progress_every=args.progress_every,
+                        archive=args.archive)
+    except KeyboardInterrupt as stop:
+        print(f"\n{stop or 'sweep stopped'}: the same command resumes them from their checkpoints")
+        sys.exit(130)
     if results:
         print(f"{len(results)} runs trained; `explab report {study.name} --budget {args.budget}` writes the page")
 

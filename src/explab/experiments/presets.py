@@ -125,6 +125,48 @@ _MOUNTAINCAR: dict[str, Any] = {
     "eval": {"every_steps": 20_000, "episodes": 10, "num_envs": 10, "deterministic": True},
 }
 
+# Seed 002's 7-DOF arm (arm: suite), Table 1: networks [200, 200], RMSprop 3e-4, batch 64,
+# gamma 0.99, clip 0.2, 600k steps; an "iteration" of 5 training episodes (2,500 steps) is
+# followed by 10 evaluation episodes. PPO collects 5 envs x 512 steps (2,560, the nearest
+# batch that 64-sample minibatches divide) and takes 10 epochs (Table 1 is silent; Schulman
+# et al.'s MuJoCo setting); a separate critic (the table's own value network); the rewards
+# scaled by their return's std (normalize_reward: the dense reward's returns are ~ -1,000;
+# without it the value loss stayed in the thousands and no evaluation of seed 0 reached the
+# ball in 220k steps, with it every one did from 72k on). The Gaussian's std starts at 1.
+_ARM_EVAL = {"every_steps": 2_500, "episodes": 10, "num_envs": 10, "deterministic": True}
+_ARM_PPO: dict[str, Any] = {
+    "total_steps": 600_000,
+    "env": {"id": "arm:Reach", "num_envs": 5},
+    "model": {"encoder": "mlp", "hidden": [200, 200], "separate_critic": True},
+    "ppo": {"num_steps": 512, "lr": 3e-4, "optimizer": "rmsprop", "gamma": 0.99, "gae_lambda": 0.95,
+            "epochs": 10, "num_minibatches": 40, "clip_coef": 0.2, "ent_coef": 0.0, "anneal_lr": False},
+    "normalize_reward": True,
+    "eval": _ARM_EVAL,
+    "checkpoint_every_steps": 50_000,
+}
+# DDPG as Table 1 sets it (its section's defaults: RMSprop 3e-4 for both networks, tau 0.001,
+# batch 64, 10k random warm-up steps, OU noise, [200, 200]); one env, 50 steps then 50
+# gradient steps (one per transition, as one per step would be, with less overhead).
+_ARM_DDPG: dict[str, Any] = {
+    "algo": "ddpg", "total_steps": 600_000,
+    "env": {"id": "arm:Reach", "num_envs": 1},
+    "ddpg": {"num_steps": 50},
+    "log_every_steps": 2_500,
+    "eval": _ARM_EVAL,
+    "checkpoint_every_steps": 50_000,
+}
+# ICM-PPO (Table 1 and its 3.1): the state is its own feature space (beta 1, no inverse
+# model), a forward model of [200, 200] trained with RMSprop 3e-4, eta 6 on the multi-ball
+# tasks (2 otherwise). The bonus adds to the reward as the report does: unnormalised
+# (intrinsic.normalize=false), so that eta sets its weight, and mixed 1 : 1.
+ARM_ICM: dict[str, Any] = {
+    "intrinsic": {"method": "icm", "ext_coef": 1.0, "int_coef": 1.0, "normalize": False,
+                  "icm": {"encoder": "identity", "beta": 1.0, "eta": 6.0, "hidden": [200, 200],
+                          "optimizer": "rmsprop", "lr": 3e-4, "epochs": 1, "num_minibatches": 40}},
+}
+# The report's multi-ball runs widen each ball's goal range 6 times (3.3)
+_MULTIBALL = {"env": {"id": "arm:MultiBall", "num_envs": 5}, "arm": {"goal_range_scale": 6.0}}
+
 # ViZDoom MyWayHome (seed 000, after Pathak et al. 2017): LSTM-A2C, the synchronous
 # counterpart of their LSTM-A3C: the "universe" head (4 x 32 3x3 stride-2 convs, ELU, 288
 # features on 42 x 42 frames) into an LSTM of 256, 20-step rollouts, entropy 0.01, gradient
@@ -204,6 +246,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "intrinsic": {"method": "icm", "ext_coef": 1.0, "int_coef": 1.0,
                       "icm": {"hidden": [64, 64], "feature_dim": 32, "encoder_hidden": [64]}},
     },
+    "arm-ppo": {**_ARM_PPO, "name": "arm-ppo"},
+    "arm-ddpg": {**_ARM_DDPG, "name": "arm-ddpg"},
+    "arm-multiball-ppo": {**_ARM_PPO, **_MULTIBALL, "name": "arm-multiball-ppo"},
+    "arm-multiball-icm": {**_ARM_PPO, **_MULTIBALL, **ARM_ICM, "name": "arm-multiball-icm"},
+    "arm-obstacles-icm": {**_ARM_PPO, **_MULTIBALL, **ARM_ICM, "name": "arm-obstacles-icm",
+                          "env": {"id": "arm:MultiBallObstacles", "num_envs": 5}},
     "demo-icm": {},  # filled below: the demo's task and budget with ICM instead of RND
     "minigrid-ppo": {**_FAST, "name": "minigrid-ppo"},
     "minigrid-rnd": {
@@ -254,6 +302,11 @@ DESCRIPTIONS = {**DESCRIPTIONS,
     "cartpole-a2c": "A2C (20-step rollouts, entropy 0.01, clip 40) on gym:CartPole-v1, 500k steps",
     "mountaincar-ppo": "Gaussian PPO on gym:MountainCarContinuous-v0, 300k steps",
     "mountaincar-icm": "Gaussian PPO + ICM on gym:MountainCarContinuous-v0, same budget",
+    "arm-ppo": "seed 002 Fig. 4: Gaussian PPO (Table 1) on arm:Reach, dense reward, 600k steps",
+    "arm-ddpg": "seed 002 Fig. 4: DDPG (Table 1) on arm:Reach, dense reward, 600k steps",
+    "arm-multiball-ppo": "seed 002 Fig. 5: PPO on arm:MultiBall, sparse, goal ranges 6x wider",
+    "arm-multiball-icm": "seed 002 Fig. 5: ICM-PPO (state features, beta 1, eta 6) on arm:MultiBall",
+    "arm-obstacles-icm": "seed 002 Fig. 6: ICM-PPO on arm:MultiBallObstacles (collisions penalised)",
     "demo-icm": "PPO + ICM on the demo's task and budget (MultiRoom-N4-S5, layout seed 1)",
     "minigrid-ppo": "the fast default: PPO on envpool's C++ MiniGrid (DoorKey-6x6), 32 envs, MLP",
     "minigrid-rnd": "the fast default with RND: PPO + RND on envpool's C++ MiniGrid, 32 envs",

@@ -409,7 +409,8 @@ def sweep(
             archive_run(run_dir, study.run_dir(cells_of[run_dir], archive), step,
                         max_rows=500 if study.metric == "return" else None,
                         columns=study.train_columns())
-        watch.report()
+        if not result.get("stopped"):  # a stop returns every queued run at once: no line each
+            watch.report()
 
     results: list[dict[str, Any]] = []
     try:
