@@ -1,5 +1,5 @@
 """The spine's interfaces, each proved by a second implementation: suites (minigrid, gym),
-action spaces (Discrete, Box), learners (ppo, a2c, dqn, random), intrinsic methods (every
+action spaces (Discrete, Box), learners (ppo, a2c, dqn, ddpg, random), intrinsic methods (every
 registered one, through every learner, with an exact resume)."""
 
 from __future__ import annotations
@@ -24,6 +24,10 @@ LEARNER_CASES = {
     "a2c-lstm": ("algo=a2c", "a2c.num_steps=16", "model.core=lstm"),
     "dqn": ("algo=dqn", "dqn.num_steps=8", "dqn.learning_starts=32", "dqn.batch_size=16",
             "dqn.buffer_size=512", "dqn.target_update_every=64"),
+    # Box actions: Pendulum, whose 10-step episodes (env.max_episode_steps) end by truncation.
+    # The warm-up ends inside the first segment, so the stop falls after noise and updates began.
+    "ddpg": ("algo=ddpg", "env.id=gym:Pendulum-v1", "ddpg.num_steps=4", "ddpg.learning_starts=8",
+             "ddpg.batch_size=16", "ddpg.buffer_size=512", "ddpg.hidden=[32]"),
 }
 
 
@@ -215,7 +219,7 @@ def test_device_cuda_is_refused_clearly_without_a_gpu():
 
 
 def test_learners_registered():
-    assert {"ppo", "a2c", "dqn", "random"} <= set(LEARNERS)
+    assert {"ppo", "a2c", "dqn", "ddpg", "random"} <= set(LEARNERS)
 
 
 def test_a_gym_run_resumes_exactly(overrides, tmp_path):

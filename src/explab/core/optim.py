@@ -1,4 +1,4 @@
-"""The optimiser every learner uses, so that its speed settings live in one place."""
+"""The optimisers learners use, so that their speed settings live in one place."""
 
 from __future__ import annotations
 
@@ -14,3 +14,10 @@ FUSED = True
 
 def adam(params: Iterable[torch.nn.Parameter], lr: float, eps: float = 1e-8) -> torch.optim.Adam:
     return torch.optim.Adam(params, lr=lr, eps=eps, fused=FUSED or None)
+
+
+def rmsprop(params: Iterable[torch.nn.Parameter], lr: float, alpha: float = 0.99,
+            eps: float = 1e-8) -> torch.optim.RMSprop:
+    """torch's RMSprop (no momentum, torch's defaults), its foreach kernels asked for
+    explicitly: torch has no fused CPU RMSprop."""
+    return torch.optim.RMSprop(params, lr=lr, alpha=alpha, eps=eps, foreach=True)

@@ -3,6 +3,8 @@
 Each transition keeps its extrinsic and its intrinsic reward apart, so the learner mixes them
 (``ext_coef * r_E + int_coef * r_I``) when it samples, and its true successor observation
 (the final one at an episode end): a truncated episode bootstraps, a terminated one does not.
+Actions are stored as the rollout holds them: ``action_shape=()``, ``torch.long`` indices for
+Discrete (DQN, the default), ``action_shape=(A,)``, ``torch.float32`` vectors for Box (DDPG).
 """
 
 from __future__ import annotations
@@ -45,9 +47,12 @@ class ReplayBuffer:
             "int_rewards": buf.int_rewards.reshape(n),
             "terminated": buf.terminated.reshape(n),
         }
-        idx = (self.pos + torch.arange(n)) % self.capacity
+        if self.pos + n <= self.capacity:  # the usual case: one contiguous copy per field
+            rows: slice | torch.Tensor = slice(self.pos, self.pos + n)
+        else:
+            rows = (self.pos + torch.arange(n)) % self.capacity
         for name, value in items.items():
-            getattr(self, name)[idx] = value
+            getattr(self, name)[rows] = value
         self.pos = int((self.pos + n) % self.capacity)
         self.size = min(self.capacity, self.size + n)
 
