@@ -16,9 +16,11 @@ def adam(params: Iterable[torch.nn.Parameter], lr: float, eps: float = 1e-8) -> 
     return torch.optim.Adam(params, lr=lr, eps=eps, fused=FUSED or None)
 
 
-def rmsprop(params: Iterable[torch.nn.Parameter], lr: float, eps: float = 1e-5,
-            alpha: float = 0.99) -> torch.optim.RMSprop:
-    """RMSprop with its foreach kernels (seed 002's Table 1 trains every network with it)."""
+def rmsprop(params: Iterable[torch.nn.Parameter], lr: float, alpha: float = 0.99,
+            eps: float = 1e-8) -> torch.optim.RMSprop:
+    """torch's RMSprop (no momentum, torch's defaults), its foreach kernels asked for
+    explicitly: torch has no fused CPU RMSprop. Seed 002's Table 1 trains every network
+    with RMSprop."""
     return torch.optim.RMSprop(params, lr=lr, alpha=alpha, eps=eps, foreach=True)
 
 
