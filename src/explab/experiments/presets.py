@@ -133,7 +133,7 @@ _MOUNTAINCAR: dict[str, Any] = {
 # scaled by their return's std (normalize_reward: the dense reward's returns are ~ -1,000;
 # without it the value loss stayed in the thousands and no evaluation of seed 0 reached the
 # ball in 220k steps, with it every one did from 72k on). The Gaussian's std starts at 1.
-_ARM_EVAL = {"every_steps": 2_500, "episodes": 10, "num_envs": 10, "deterministic": True}
+_ARM_EVAL = {"every_steps": 2_500, "episodes": 10, "num_envs": 10, "deterministic": False}
 _ARM_PPO: dict[str, Any] = {
     "total_steps": 600_000,
     "env": {"id": "arm:Reach", "num_envs": 5},

@@ -247,7 +247,7 @@ def _arm_fragment(preset: str) -> dict:
     """A preset's settings beyond the arm study's base (arm-ppo), and what it must undo."""
     cfg = copy.deepcopy(PRESETS[preset])
     cfg.pop("name")
-    cfg.pop("env", None)  # the group's
+    cfg.get("env", {}).pop("id", None)  # the group's
     return cfg
 
 
@@ -258,7 +258,7 @@ def study_arm() -> Study:
     6 times wider), ICM-PPO with obstacles (MultiBallObstacles)."""
     base = _arm_fragment("arm-ppo")
     ddpg = _arm_fragment("arm-ddpg")
-    ddpg.update({"normalize_reward": False, "env": {"num_envs": 1}})
+    ddpg.update({"normalize_reward": False, "model": {"separate_critic": False}})  # PPO's, in the base
     multi = {"arm": {"goal_range_scale": 6.0}}
     icm = {**_arm_fragment("arm-multiball-icm")}
     return Study(
