@@ -21,7 +21,20 @@ Gymnasium's own envs, the same network and settings on both sides.
   chunks, it is keyed to the steps taken of the nominal run instead, as one
   ``learn(100_000)`` call would see it and as explab's is.
 
-Both sides step a vector of Gymnasium envs built by ``explab.envs.gym_suite.make_gym``
+- ``arm:gauss``: Gaussian PPO on seed 002's 7-DOF arm (``arm:Reach``) against SB3 ``PPO``,
+  the ``arm-ppo`` preset's Table 1 settings: 5 envs x 512 steps, 10 epochs x 40 minibatches
+  of 64, RMSprop 3e-4 (alpha 0.99, eps 1e-5), no annealing, a separate critic (SB3:
+  ``share_features_extractor=False``, explab's ``FlatEncoder`` [200, 200] for each), the
+  rewards scaled by their return's std and clipped at 10 (SB3: ``VecNormalize(norm_obs=False,
+  norm_reward=True, clip_reward=10)``).
+- ``arm:ddpg``: DDPG on ``arm:Reach`` against SB3 ``DDPG``, the ``arm-ddpg`` preset's: one
+  env, 50 steps then 50 gradient steps of batch 64, [200, 200] ReLU actor and critic,
+  RMSprop 3e-4 for both, tau 0.001, gamma 0.99, Ornstein-Uhlenbeck noise (sigma 0.2 of the
+  half-range, theta 0.15, dt 0.01) in the [-1, 1] action scale on both sides; learning starts
+  at 1,000 random steps (the preset's 10,000 would only lengthen the untimed warm-up).
+
+Both sides step a vector of the same envs, built by the suite's ``make_env`` (for ``gym:``,
+``explab.envs.gym_suite.make_gym``)
 (explab: Gymnasium's ``SyncVectorEnv``, SB3: its ``DummyVecEnv``). The modes are those of the
 MiniGrid cases: ``same`` puts both on ``--threads`` torch threads, ``fast`` puts explab on
 ``--fast-threads`` and SB3 on torch's default. Classic control has no faster env path in
@@ -66,11 +79,10 @@ def sb3_ppo_settings(ppo: Any, num_envs: int) -> dict[str, Any]:
         "max_grad_norm": ppo.max_grad_norm,
         "target_kl": ppo.target_kl,
     }
-from explab.envs.gym_suite import make_gym
-from explab.envs.suite import split_env_id
+from explab.envs.suite import get_suite
 from explab.training import Trainer
 
-CLASSIC_CASES = ("mountaincar:gauss", "cartpole:dqn")
+CLASSIC_CASES = ("mountaincar:gauss", "cartpole:dqn", "arm:gauss", "arm:ddpg")
 
 
 @dataclass(frozen=True)
@@ -114,6 +126,27 @@ CASES: dict[str, ClassicCase] = {
             "total_steps=100000",
         ),
     ),
+    "arm:gauss": ClassicCase(
+        "arm:gauss", "arm:Reach", "ppo", "Gaussian PPO", "Stable-Baselines3 PPO",
+        (
+            "env.num_envs=5", "model.encoder=mlp", "model.hidden=[200,200]", "model.separate_critic=true",
+            "model.log_std_init=0.0", "ppo.num_steps=512", "ppo.epochs=10", "ppo.num_minibatches=40",
+            "ppo.lr=3e-4", "ppo.optimizer=rmsprop", "ppo.anneal_lr=false", "ppo.gamma=0.99",
+            "ppo.gae_lambda=0.95", "ppo.clip_coef=0.2", "ppo.clip_vloss=true", "ppo.ent_coef=0.0",
+            "ppo.vf_coef=0.5", "ppo.max_grad_norm=0.5", "ppo.norm_adv=true", "normalize_reward=true",
+            "total_steps=1e12",
+        ),
+    ),
+    "arm:ddpg": ClassicCase(
+        "arm:ddpg", "arm:Reach", "ddpg", "DDPG", "Stable-Baselines3 DDPG",
+        (
+            "env.num_envs=1", "ddpg.num_steps=50", "ddpg.hidden=[200,200]", "ddpg.actor_lr=3e-4",
+            "ddpg.critic_lr=3e-4", "ddpg.optimizer=rmsprop", "ddpg.tau=0.001", "ddpg.gamma=0.99",
+            "ddpg.batch_size=64", "ddpg.buffer_size=200000", "ddpg.learning_starts=1000",
+            "ddpg.noise=ou", "ddpg.noise_sigma=0.2", "ddpg.noise_theta=0.15", "ddpg.noise_dt=0.01",
+            "total_steps=1e12",
+        ),
+    ),
 }
 
 
@@ -146,10 +179,11 @@ def settings(cfg: Config) -> dict[str, Any]:
 def warmup_updates(cfg: Config) -> int:
     """Untimed updates before the timed ones: one, or for DQN enough to pass learning_starts
     (before it SB3 acts at random without a forward pass and neither side trains), plus one."""
-    if cfg.algo != "dqn":
+    if cfg.algo not in ("dqn", "ddpg"):
         return 1
-    seg = cfg.env.num_envs * cfg.dqn.num_steps
-    return -(-cfg.dqn.learning_starts // seg) + 1
+    sec = getattr(cfg, cfg.algo)
+    seg = cfg.env.num_envs * sec.num_steps
+    return -(-sec.learning_starts // seg) + 1
 
 
 # ------------------------------------------------------------------------------ profiling
@@ -195,7 +229,8 @@ class ClassicExplabContender:
         self._tmp = tempfile.TemporaryDirectory(prefix="explab-peers-")
         self.trainer = Trainer(cfg, run_dir=Path(self._tmp.name) / "run")
         self.steps_per_update = self.trainer.steps_per_update
-        self.encoder = type(self.trainer.policy.encoder).__name__
+        policy = self.trainer.policy
+        self.encoder = type(getattr(policy, "encoder", policy)).__name__
         self.threads = cfg.torch_threads
         self.env_desc = "Gymnasium"
         self.phases = Phases()
@@ -255,8 +290,12 @@ class _SB3Base:
         self.label = label
         self.threads = threads
         self.env_desc = "Gymnasium"
-        _, name = split_env_id(cfg.env.id)
-        self.venv = DummyVecEnv([partial(make_gym, name, cfg.env.max_episode_steps)] * cfg.env.num_envs)
+        self.venv = DummyVecEnv([partial(get_suite(cfg).make_env, cfg)] * cfg.env.num_envs)
+        if getattr(cfg, "normalize_reward", False):
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            self.venv = VecNormalize(self.venv, norm_obs=False, norm_reward=True, clip_reward=10.0,
+                                     gamma=getattr(cfg, cfg.algo).gamma)
         self.phases = Phases()
 
     def _instrument(self, actor: Any, act: str) -> None:
@@ -298,6 +337,11 @@ class SB3GaussianPPOContender(_SB3Base):
         super().__init__(cfg, "Stable-Baselines3 PPO", threads)
         ppo, N = cfg.ppo, cfg.env.num_envs
         obs_shape = tuple(self.venv.observation_space.shape)
+        optim: dict[str, Any] = {}
+        if ppo.optimizer == "rmsprop":  # explab's rmsprop(): alpha 0.99, eps 1e-5 for PPO
+            import torch
+
+            optim = {"optimizer_class": torch.optim.RMSprop, "optimizer_kwargs": {"alpha": 0.99, "eps": 1e-5}}
         self.model = PPO(
             "MlpPolicy",
             self.venv,
@@ -307,8 +351,9 @@ class SB3GaussianPPOContender(_SB3Base):
                 "features_extractor_class": extractor_class,
                 "features_extractor_kwargs": {"hwc_shape": obs_shape, "hidden": list(cfg.model.hidden),
                                               "pixels": False, "name": cfg.model.encoder},
-                "share_features_extractor": True,
+                "share_features_extractor": not cfg.model.separate_critic,
                 "net_arch": [],
+                **optim,
                 "ortho_init": True,
                 "log_std_init": cfg.model.log_std_init,
                 "normalize_images": False,
@@ -358,4 +403,42 @@ class SB3DQNContender(_SB3Base):
         self.steps_per_update = N * dqn.num_steps
         self.encoder = type(self.model.q_net).__name__
         # Acting: _sample_action, epsilon-greedy (one coin for all envs) through predict.
+        self._instrument(self.model, "_sample_action")
+
+
+class SB3DDPGContender(_SB3Base):
+    def __init__(self, cfg: Config, threads: int) -> None:
+        import numpy as np
+        import torch
+        from stable_baselines3 import DDPG
+        from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+
+        super().__init__(cfg, "Stable-Baselines3 DDPG", threads)
+        ddpg, N = cfg.ddpg, cfg.env.num_envs
+        dim = int(np.prod(self.venv.action_space.shape))
+        # SB3 adds its noise to the action scaled to [-1, 1], where explab's sigma is measured
+        noise = OrnsteinUhlenbeckActionNoise(np.zeros(dim), ddpg.noise_sigma * np.ones(dim),
+                                             theta=ddpg.noise_theta, dt=ddpg.noise_dt)
+        optim: dict[str, Any] = {"optimizer_class": torch.optim.Adam}
+        if ddpg.optimizer == "rmsprop":  # explab's rmsprop(): alpha 0.99, eps 1e-8
+            optim = {"optimizer_class": torch.optim.RMSprop, "optimizer_kwargs": {"alpha": 0.99, "eps": 1e-8}}
+        self.model = DDPG(
+            "MlpPolicy",
+            self.venv,
+            learning_rate=ddpg.actor_lr,  # one rate for both networks in SB3; equal in the case
+            buffer_size=ddpg.buffer_size,
+            learning_starts=ddpg.learning_starts,
+            batch_size=ddpg.batch_size,
+            tau=ddpg.tau,
+            gamma=ddpg.gamma,
+            train_freq=(ddpg.num_steps, "step"),
+            gradient_steps=ddpg.gradient_steps or N * ddpg.num_steps,
+            action_noise=noise,
+            policy_kwargs={"net_arch": list(ddpg.hidden), **optim},
+            device="cpu",
+            seed=cfg.seed,
+            verbose=0,
+        )
+        self.steps_per_update = N * ddpg.num_steps
+        self.encoder = "mlp " + "x".join(map(str, ddpg.hidden))
         self._instrument(self.model, "_sample_action")

@@ -218,6 +218,7 @@ from classic_peers import CASES as CLASSIC
 from classic_peers import (
     CLASSIC_CASES,
     ClassicExplabContender,
+    SB3DDPGContender,
     SB3DQNContender,
     SB3GaussianPPOContender,
     classic_overrides,
@@ -910,6 +911,8 @@ def run_classic_case(
             log(f"{what}: stable-baselines3 is not installed (run with --install); explab alone")
         elif case.algo == "dqn":
             peer = SB3DQNContender(cfg, peer_threads)
+        elif case.algo == "ddpg":
+            peer = SB3DDPGContender(cfg, peer_threads)
         else:
             peer = SB3GaussianPPOContender(cfg, peer_threads, _sb3_extractor_class())
         log(f"{what}: warm-up ...")
@@ -931,7 +934,8 @@ def run_classic_case(
         r_peer["profile"] = peer.phases.result()
     ratio = r_mine["steps_per_s"] / r_peer["steps_per_s"] if r_peer else None
     ratio_median = r_mine["median_steps_per_s"] / r_peer["median_steps_per_s"] if r_peer else None
-    net = "mlp " + "x".join(map(str, cfg.model.hidden))
+    hidden = cfg.ddpg.hidden if cfg.algo == "ddpg" else cfg.model.hidden
+    net = "mlp " + "x".join(map(str, hidden))
     pairs.append({"mode": mode, "obs": case.env_name, "encoder": "mlp", "case": f"{case.env_name}, {net}",
                   "classic": key, "what": case.what, "explab": r_mine, "peer_name": case.peer, "peer": r_peer,
                   "ratio": ratio, "ratio_median": ratio_median, "settings": settings(cfg)})

@@ -10,7 +10,16 @@ import pytest
 
 from explab.analysis.report import steps_to_full_success, success_curve, write_report
 from explab.errors import ConfigError
-from explab.experiments.study import Figure, Group, Method, Study, cell_status, get_study, sweep
+from explab.experiments.study import (
+    Figure,
+    Group,
+    Method,
+    Milestone,
+    Study,
+    cell_status,
+    get_study,
+    sweep,
+)
 
 # CartPole with a 16-step limit: an episode that balances to the limit is a success, so the
 # success ratio moves within a few hundred steps.
@@ -591,3 +600,53 @@ def test_local_pool_reruns_a_killed_workers_runs_losing_nothing(tmp_path: Path) 
         b = (run / "metrics.csv").read_text()
         i = next(csv.reader(a.splitlines())).index("train/steps_per_s")
         assert _without(a, i) == _without(b, i), key
+
+
+def test_every_cell_of_the_arm_study_is_a_valid_run():
+    from explab.config import Config, validate
+
+    study = get_study("arm")
+    seen = {}
+    for cell in study.cells([0]):
+        cfg = validate(Config.from_dict(study.config_dict(cell, 600_000, "/tmp/unused")))
+        seen[cell.key] = (cfg.algo, cfg.env.id, cfg.intrinsic.method, cfg.arm.goal_range_scale)
+    assert seen == {"reach/ppo": ("ppo", "arm:Reach", "none", 1.0),
+                    "reach/ddpg": ("ddpg", "arm:Reach", "none", 1.0),
+                    "multiball/ppo": ("ppo", "arm:MultiBall", "none", 6.0),
+                    "multiball/icm": ("ppo", "arm:MultiBall", "icm", 6.0),
+                    "obstacles/icm": ("ppo", "arm:MultiBallObstacles", "icm", 6.0)}
+
+
+def test_report_draws_any_column_gives_milestones_and_last_evaluation_from_the_archive(tmp_path: Path) -> None:
+    """A figure of a training column (kept by the archive), a figure of a scaled evaluation
+    column, when each run first reached a threshold, and the last evaluation's columns."""
+    base = {"algo": "random", "env": {"num_envs": 2, "max_episode_steps": 40},
+            "arm": {"goal_range_scale": 8.0},  # wide enough for random motion to touch a ball
+            "eval": {"every_steps": 160, "episodes": 4, "num_envs": 2}, "checkpoint_every_steps": 160,
+            "progress": False, "tensorboard": False}
+    study = Study(
+        name="armish", title="Random arm", paper="a test", base=base,
+        groups=(Group("multi", "three balls", "arm:MultiBall"),),
+        methods=(Method("random", "Random"),), budgets={"reduced": 480, "full": 480}, seeds=(0, 1),
+        metric="return",
+        figures=(Figure("reached", "reached", ("multi",), ("random",), column="eval/reached", scale=10.0,
+                        ylabel="episodes of 10"),
+                 Figure("train", "training", ("multi",), ("random",), column="train/reached")),
+        milestones=(Milestone("Touching any ball", "eval/reached", 0.0, {("multi", "random"): "at once"}),
+                    Milestone("Never", "eval/reached", 2.0)),
+        final_columns=(("eval/reached", "reached"), ("eval/collisions", "collisions")),
+    )
+    assert study.train_columns() == ("train/reached",)
+    archive = tmp_path / "archive"
+    sweep(study, "reduced", root=tmp_path / "runs", log=lambda s: None, archive=archive)
+    kept = (archive / "armish" / "multi" / "random" / "seed_0" / "metrics.csv").read_text().splitlines()[0]
+    assert "train/reached" in kept.split(",")
+    text = write_report(study, root=tmp_path / "empty", archive=archive, out=tmp_path / "r.md").read_text()
+    assert "## Touching any ball" in text
+    assert "| three balls | Random | 160, 160 | 2/2, median 160 | at once |" in text
+    assert "## Never" in text and "| never, never | 0/2, median – |" in text
+    assert "## The last evaluation, in detail" in text and "| reached | collisions |" in text
+    assert "0.00 ± 0.00 |" in text  # MultiBall has no obstacles: no collision steps
+    for key in ("reached", "train"):
+        assert f"![{'reached' if key == 'reached' else 'training'}](img/armish/{key}.png)" in text
+        assert (tmp_path / "img" / "armish" / f"{key}.png").stat().st_size > 0

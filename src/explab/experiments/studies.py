@@ -308,8 +308,8 @@ def study_arm() -> Study:
         final_columns=(("eval/return", "return"), ("eval/success", "success"),
                        ("eval/ball_0", "best ball"), ("eval/ball_1", "second ball"),
                        ("eval/ball_2", "third ball"), ("eval/collisions", "collision steps")),
-        notes=("The report ran each experiment once or twice on the SL simulator's Barrett WAM; "
-               "this is explab's own MuJoCo arm with WAM-like links and limits, kinematic "
-               "joint-acceleration control at 100 Hz, and balls and obstacles of its own "
-               "placing (`src/explab/envs/arm.py`), so its numbers compare in shape, not value.",),
+        notes=(("The report ran each experiment once or twice on the SL simulator's Barrett WAM; "
+                "this is explab's own MuJoCo arm with WAM-like links and limits, kinematic "
+                "joint-acceleration control at 100 Hz, and balls and obstacles of its own "
+                "placing (`src/explab/envs/arm.py`), so its numbers compare in shape, not value."),),
     )
