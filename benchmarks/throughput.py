@@ -215,6 +215,20 @@ def timed_updates(cfg: Any, steps: int) -> tuple[dict[str, Any], Trainer]:
             "median_update_s": float(np.median(times))}, trainer
 
 
+def alternating_rounds(cases: list[tuple[str, Any]], rounds: int) -> tuple[dict[str, list[float]], dict[str, float]]:
+    """Each case's steps/s in every round, the cases taking turns (so a drift of the VM's
+    speed spreads over all of them), and each case's median."""
+    samples: dict[str, list[float]] = {what: [] for what, _ in cases}
+    t_start = time.perf_counter()
+    for r in range(rounds):
+        for what, fn in cases:
+            res = fn()
+            samples[what].append(res["steps_per_s"])
+            print(f"[{time.perf_counter() - t_start:6.1f}s] round {r + 1} {what:30s} "
+                  f"{res['steps_per_s']:8.0f} steps/s", file=sys.stderr, flush=True)
+    return samples, {what: float(np.median(v)) for what, v in samples.items()}
+
+
 DOOM_TRAIN = (("LSTM-A2C", "vizdoom-a2c"), ("+ ICM", "vizdoom-icm"), ("+ RND", "vizdoom-rnd"),
               ("+ SGEM", "vizdoom-sgem"), ("+ EC", "vizdoom-ec"))
 
@@ -246,16 +260,8 @@ def main_vizdoom(args: argparse.Namespace) -> int:
         ("env-only, all cores (split)", lambda: bench_doom_env(args.steps, "split", args.set)),
     ] + [(what, (lambda p=preset: bench_doom_train(p, args.steps, args.threads, args.set)))
          for what, preset in train]
-    samples: dict[str, list[float]] = {what: [] for what, _ in cases}
     cores = usable_cores()  # before the pinned envs pin this process to one of them
-    t_start = time.perf_counter()
-    for r in range(args.rounds):
-        for what, fn in cases:
-            res = fn()
-            samples[what].append(res["steps_per_s"])
-            print(f"[{time.perf_counter() - t_start:6.1f}s] round {r + 1} {what:30s} "
-                  f"{res['steps_per_s']:8.0f} steps/s", file=sys.stderr, flush=True)
-    med = {what: float(np.median(v)) for what, v in samples.items()}
+    samples, med = alternating_rounds(cases, args.rounds)
     one = med["env-only, one process (sync)"]
     icm = med.get("+ ICM")
     print()
@@ -305,15 +311,7 @@ def main_arm(args: argparse.Namespace) -> int:
     cases: list[tuple[str, Any]] = [("env-only, one process", lambda: bench_arm_env(args.steps, args.set))]
     cases += [(what, (lambda p=preset: bench_arm_train(p, args.steps, args.threads, args.set)))
               for what, preset in ARM_TRAIN]
-    samples: dict[str, list[float]] = {what: [] for what, _ in cases}
-    t_start = time.perf_counter()
-    for r in range(args.rounds):
-        for what, fn in cases:
-            res = fn()
-            samples[what].append(res["steps_per_s"])
-            print(f"[{time.perf_counter() - t_start:6.1f}s] round {r + 1} {what:24s} "
-                  f"{res['steps_per_s']:8.0f} steps/s", file=sys.stderr, flush=True)
-    med = {what: float(np.median(v)) for what, v in samples.items()}
+    samples, med = alternating_rounds(cases, args.rounds)
     env = med["env-only, one process"]
     print()
     print(f"7-DOF arm, arm:MultiBall (arm-* presets), {args.rounds} alternating rounds of "

@@ -8,6 +8,24 @@ import torch
 torch.set_num_threads(1)
 
 
+def eval_returns(base: list[str], root, name: str, *extra: str) -> list[float]:
+    """Train a run of ``base`` plus ``extra`` under ``root``; its evaluation returns in order
+    (the learning tests' measure)."""
+    import csv
+
+    from explab.config import build_config
+    from explab.training import Trainer
+
+    cfg = build_config(overrides=[*base, f"run_root={root}", f"name={name}", *extra])
+    trainer = Trainer(cfg)
+    try:
+        trainer.train()
+    finally:
+        trainer.close()
+    with open(trainer.run_dir / "eval.csv") as fh:
+        return [float(row["eval/return"]) for row in csv.DictReader(fh)]
+
+
 def tiny_overrides(root, *extra: str) -> list[str]:
     """A run small enough for a unit test: small nets, few envs, no progress bar or TensorBoard."""
     return [

@@ -3,12 +3,11 @@ replay of Box actions, an exact resume, and that it learns Pendulum."""
 
 from __future__ import annotations
 
-import csv
-
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from conftest import eval_returns
 
 from explab.agents.ddpg import DDPG
 from explab.config import build_config
@@ -477,14 +476,7 @@ LEARN = [
 
 
 def _eval_returns(tmp_path, name: str, *extra: str) -> list[float]:
-    cfg = build_config(overrides=[*LEARN, f"run_root={tmp_path}", f"name={name}", *extra])
-    trainer = Trainer(cfg)
-    try:
-        trainer.train()
-    finally:
-        trainer.close()
-    with open(trainer.run_dir / "eval.csv") as fh:
-        return [float(row["eval/return"]) for row in csv.DictReader(fh)]
+    return eval_returns(LEARN, tmp_path, name, *extra)
 
 
 @pytest.mark.slow
