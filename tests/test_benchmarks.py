@@ -118,6 +118,8 @@ def test_peers_classic_cases_are_selectable_and_in_the_defaults(peers, capsys):
 def test_peers_classic_sb3_gets_the_same_network_and_settings(peers):
     pytest.importorskip("stable_baselines3")
     import classic_peers as cp
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
 
     from explab.config import build_config
 
@@ -132,12 +134,29 @@ def test_peers_classic_sb3_gets_the_same_network_and_settings(peers):
                 # The same shared trunk and heads; explab's idle V_int head aside.
                 shapes = sorted(tuple(p.shape) for n, p in ours.named_parameters() if not n.startswith("critic_int"))
                 assert sorted(tuple(p.shape) for p in sb3.parameters()) == shapes
-                assert sb3.share_features_extractor and type(sb3.features_extractor.encoder).__name__ == "FlatEncoder"
+                assert sb3.share_features_extractor == (not cfg.model.separate_critic)
+                assert type(sb3.features_extractor.encoder).__name__ == "FlatEncoder"
                 assert float(sb3.log_std.detach()[0]) == cfg.model.log_std_init
-                m, ppo = peer.model, cfg.ppo
-                assert (m.n_steps, m.n_epochs, m.batch_size) == (ppo.num_steps, ppo.epochs, 8 * ppo.num_steps // ppo.num_minibatches)
+                m, ppo, n = peer.model, cfg.ppo, cfg.env.num_envs
+                assert (m.n_steps, m.n_epochs, m.batch_size) == (ppo.num_steps, ppo.epochs, n * ppo.num_steps // ppo.num_minibatches)
                 assert (m.gamma, m.gae_lambda, m.ent_coef, m.vf_coef, m.max_grad_norm) == (
                     ppo.gamma, ppo.gae_lambda, ppo.ent_coef, ppo.vf_coef, ppo.max_grad_norm)
+                want = torch.optim.RMSprop if ppo.optimizer == "rmsprop" else torch.optim.Adam
+                assert type(sb3.optimizer) is want
+                # normalize_reward: SB3 scales its rewards the same way, clipped at 10
+                assert isinstance(m.get_env(), VecNormalize) == cfg.normalize_reward
+            elif case.algo == "ddpg":
+                peer = cp.SB3DDPGContender(cfg, 1)
+                m, ddpg, learner = peer.model, cfg.ddpg, mine.trainer.learner
+                for sb3_net, ours in ((m.actor, learner.actor), (m.critic, learner.critic)):
+                    assert sorted(tuple(p.shape) for p in sb3_net.parameters()) == sorted(
+                        tuple(p.shape) for p in ours.parameters())
+                assert (m.train_freq.frequency, m.gradient_steps, m.batch_size, m.tau, m.gamma) == (
+                    ddpg.num_steps, cfg.env.num_envs * ddpg.num_steps, ddpg.batch_size, ddpg.tau, ddpg.gamma)
+                assert (m.buffer_size, m.learning_starts) == (ddpg.buffer_size, ddpg.learning_starts)
+                assert type(m.actor.optimizer) is torch.optim.RMSprop
+                noise = m.action_noise
+                assert float(noise._sigma[0]) == ddpg.noise_sigma and noise._theta == ddpg.noise_theta
             else:
                 peer = cp.SB3DQNContender(cfg, 1)
                 q = peer.model.q_net
