@@ -209,3 +209,33 @@ def test_normalize_reward_trains_on_scaled_rewards_and_resumes_exactly(tmp_path)
         resumed.close()
     with pytest.raises(ConfigError, match="normalize_reward"):
         build_config(None, None, ["env.id=gym:CartPole-v1", "algo=dqn", "normalize_reward=true"])
+
+
+def test_an_unnormalised_bonus_is_scaled_like_the_normalised_reward(tmp_path):
+    """normalize_reward with intrinsic.normalize=false: the bonus adds to the reward as if the
+    env paid it, divided by the same return std, so eta keeps its weight against the reward."""
+    from explab.config import build_config
+    from explab.training import Trainer
+
+    cfg = build_config(None, None, [
+        "env.id=gym:Pendulum-v1", "env.num_envs=2", "ppo.num_steps=32", "ppo.num_minibatches=2",
+        "normalize_reward=true", "intrinsic.method=icm", "intrinsic.normalize=false",
+        "intrinsic.icm.encoder=identity", "intrinsic.icm.beta=1", "intrinsic.icm.eta=6",
+        "total_steps=64", "eval.episodes=0", "progress=false", "tensorboard=false", f"run_root={tmp_path}"])
+    tr = Trainer(cfg)
+    try:
+        seen = {}
+        real = tr.intrinsic.score
+
+        def score(batch):
+            bonus, m = real(batch)
+            seen["raw"] = bonus.values.clone()
+            return bonus, m
+
+        tr.intrinsic.score = score
+        tr.train()
+        scale = torch.sqrt(tr.ext_norm.rms.var + 1e-8)
+        torch.testing.assert_close(tr.buffer.int_rewards, (seen["raw"] / scale).float())
+        assert float(scale) > 2.0  # Pendulum's returns: the bonus really is scaled down
+    finally:
+        tr.close()

@@ -160,7 +160,8 @@ class Config(_Sectioned):
     # On-policy learners: scale the extrinsic reward by the running std of each env's
     # discounted episodic return (gamma of the learner) and clip it to +-10 before the
     # advantages, as SB3's VecNormalize(norm_reward=True) does for MuJoCo. Evaluation and the
-    # logged returns stay in the env's own units.
+    # logged returns stay in the env's own units. A bonus left unnormalised
+    # (intrinsic.normalize=false) is divided by the same std, as if the env paid it.
     normalize_reward: bool = False
     # Checkpoints kept besides latest.pt, so that one damaged file does not end a run.
     keep_checkpoints: int = 3

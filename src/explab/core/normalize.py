@@ -78,8 +78,13 @@ class DiscountedReturnNormalizer:
                 running = running * (1.0 - dones[t].to(torch.float64))
         self.returns = running
         self.rms.update(discounted.reshape(-1) if valid is None else discounted[valid.bool()])
-        out = (rewards / torch.sqrt(self.rms.var + 1e-8)).to(rewards.dtype)
+        out = (rewards / self.scale).to(rewards.dtype)
         return out if clip is None else out.clamp(-clip, clip)
+
+    @property
+    def scale(self) -> torch.Tensor:
+        """What the rewards are divided by: the return's running std (float64)."""
+        return torch.sqrt(self.rms.var + 1e-8)
 
     def state_dict(self) -> dict[str, Any]:
         return {"returns": self.returns.clone(), "rms": self.rms.state_dict()}

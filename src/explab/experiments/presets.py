@@ -158,7 +158,10 @@ _ARM_DDPG: dict[str, Any] = {
 # ICM-PPO (Table 1 and its 3.1): the state is its own feature space (beta 1, no inverse
 # model), a forward model of [200, 200] trained with RMSprop 3e-4, eta 6 on the multi-ball
 # tasks (2 otherwise). The bonus adds to the reward as the report does: unnormalised
-# (intrinsic.normalize=false), so that eta sets its weight, and mixed 1 : 1.
+# (intrinsic.normalize=false), so divided by the same return std as the reward
+# (normalize_reward) and eta sets its weight against it, and mixed 1 : 1. (With the reward
+# scaled and the bonus not, the bonus outweighed the balls: seed 0 went from the third ball
+# to none by 110k steps while its coverage rose.)
 ARM_ICM: dict[str, Any] = {
     "intrinsic": {"method": "icm", "ext_coef": 1.0, "int_coef": 1.0, "normalize": False,
                   "icm": {"encoder": "identity", "beta": 1.0, "eta": 6.0, "hidden": [200, 200],

@@ -229,6 +229,8 @@ class Trainer:
     def learn(self, state0: Any) -> dict[str, float]:
         buf, cfg = self.buffer, self.cfg
         metrics: dict[str, float] = {}
+        if self.ext_norm is not None:
+            buf.rewards = self.ext_norm(buf.rewards, dones=buf.dones, clip=10.0)
         if self.intrinsic is not None:
             bonus, m = self.intrinsic.score(buf.transitions())
             metrics.update(m)
@@ -241,9 +243,11 @@ class Trainer:
                 buf.int_rewards = self.int_norm(raw, valid)
             else:
                 buf.int_rewards = raw if valid is None else raw * valid
+                if self.ext_norm is not None:
+                    # An unnormalised bonus adds to the reward as if the env paid it: it is
+                    # scaled by the reward's own std, so eta keeps its weight against it.
+                    buf.int_rewards = (buf.int_rewards / self.ext_norm.scale).to(raw.dtype)
             metrics["intrinsic/norm_mean"] = float(buf.int_rewards.mean())
-        if self.ext_norm is not None:
-            buf.rewards = self.ext_norm(buf.rewards, dones=buf.dones, clip=10.0)
         metrics.update(self.learner.learn(buf, self.obs, self.starts, self.state, state0,
                                           progress=self.update_idx / self.num_updates))
         for key, value in metrics.items():
