@@ -622,12 +622,12 @@ def test_report_draws_any_column_gives_milestones_and_last_evaluation_from_the_a
     column, when each run first reached a threshold, and the last evaluation's columns."""
     base = {"algo": "random", "env": {"num_envs": 2, "max_episode_steps": 40},
             "arm": {"goal_range_scale": 8.0},  # wide enough for random motion to touch a ball
-            "eval": {"every_steps": 160, "episodes": 4, "num_envs": 2}, "checkpoint_every_steps": 160,
-            "progress": False, "tensorboard": False}
+            "eval": {"every_steps": 256, "episodes": 4, "num_envs": 2}, "checkpoint_every_steps": 256,
+            "progress": False, "tensorboard": False}  # the random learner: 2 x 128 steps an update
     study = Study(
         name="armish", title="Random arm", paper="a test", base=base,
         groups=(Group("multi", "three balls", "arm:MultiBall"),),
-        methods=(Method("random", "Random"),), budgets={"reduced": 480, "full": 480}, seeds=(0, 1),
+        methods=(Method("random", "Random"),), budgets={"reduced": 512, "full": 512}, seeds=(0, 1),
         metric="return",
         figures=(Figure("reached", "reached", ("multi",), ("random",), column="eval/reached", scale=10.0,
                         ylabel="episodes of 10"),
@@ -643,10 +643,23 @@ def test_report_draws_any_column_gives_milestones_and_last_evaluation_from_the_a
     assert "train/reached" in kept.split(",")
     text = write_report(study, root=tmp_path / "empty", archive=archive, out=tmp_path / "r.md").read_text()
     assert "## Touching any ball" in text
-    assert "| three balls | Random | 160, 160 | 2/2, median 160 | at once |" in text
+    assert "| three balls | Random | 256, 256 | 2/2, median 256 | at once |" in text
     assert "## Never" in text and "| never, never | 0/2, median – |" in text
     assert "## The last evaluation, in detail" in text and "| reached | collisions |" in text
     assert "0.00 ± 0.00 |" in text  # MultiBall has no obstacles: no collision steps
+    assert (tmp_path / "img" / "armish" / "multi_random_first_visits.png").stat().st_size > 0  # binned, averaged
     for key in ("reached", "train"):
         assert f"![{'reached' if key == 'reached' else 'training'}](img/armish/{key}.png)" in text
         assert (tmp_path / "img" / "armish" / f"{key}.png").stat().st_size > 0
+
+
+def test_a_run_of_one_update_without_a_section_counts_its_update_from_zero(tmp_path: Path) -> None:
+    """The random learner has no section to read its update size from; with a single logged
+    update that size is the update's own step, so a one-update run counts as finished."""
+    from explab.experiments.study import _update_size
+
+    (tmp_path / "config.yaml").write_text("algo: random\nenv:\n  num_envs: 2\n")
+    (tmp_path / "metrics.csv").write_text("step,train/episodes\n256,3\n")
+    assert _update_size(tmp_path) == 256
+    (tmp_path / "metrics.csv").write_text("step,train/episodes\n256,3\n512,3\n")
+    assert _update_size(tmp_path) == 256

@@ -467,14 +467,13 @@ def plot_heatmap(run_dir: str | Path, out: str | Path, title: str | None = None,
 
 def plot_first_visits_averaged(run_dirs: Iterable[str | Path], out: str | Path, end_step: int,
                                title: str | None = None) -> Path:
-    """The first-visit map averaged over runs of one layout (seeds of one agent): a cell a
-    run never reached counts as reached at ``end_step``, the end of training, as the thesis
-    averages its maps (§4.1.2); cells no run reached stay blank. Returns ``out``."""
+    """The first-visit map averaged over runs of one layout (seeds of one agent), a grid's
+    cells or a probe's bins: a cell a run never reached counts as reached at ``end_step``,
+    the end of training, as the thesis averages its maps (§4.1.2); cells no run reached stay
+    blank. Returns ``out``."""
     loaded = [_load_visits(Path(d)) for d in run_dirs]
     if not loaded:
         raise ExplabError("no runs to average a first-visit map over")
-    if "image" not in loaded[0]:
-        raise ExplabError("averaged first-visit maps are drawn over a grid layout (MiniGrid)")
     shape = np.shape(loaded[0]["first_visit"])
     for v in loaded[1:]:
         if np.shape(v["first_visit"]) != shape:
@@ -487,7 +486,8 @@ def plot_first_visits_averaged(run_dirs: Iterable[str | Path], out: str | Path, 
     v = dict(loaded[0])
     v["first_visit"] = np.where(any_run, mean, -1.0)
     v["reachable"] = np.any([np.asarray(x["reachable"], bool) for x in loaded], axis=0)
-    fig = _grid_figure(v, title or f"mean of {len(loaded)} runs", "first_visit")
+    draw = _grid_figure if "image" in v else _binned_figure  # a layout, or a probe's bins
+    fig = draw(v, title or f"mean of {len(loaded)} runs", "first_visit")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=DPI, bbox_inches="tight")

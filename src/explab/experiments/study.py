@@ -261,7 +261,7 @@ def _update_size(run_dir: Path) -> int:
     try:  # a learner without a section of its own (random): the log's last update
         from explab.training.metrics import read_csv
 
-        steps = [r["step"] for r in read_csv(run_dir / "metrics.csv")[-2:]]
+        steps = [0.0] + [r["step"] for r in read_csv(run_dir / "metrics.csv")[-2:]]  # one row: from 0
         return max(1, int(steps[-1] - steps[-2]))
     except (OSError, KeyError, IndexError, ValueError, ExplabError):
         return 1
