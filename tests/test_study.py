@@ -633,7 +633,8 @@ def test_report_draws_any_column_gives_milestones_and_last_evaluation_from_the_a
                         ylabel="episodes of 10"),
                  Figure("train", "training", ("multi",), ("random",), column="train/reached")),
         milestones=(Milestone("Touching any ball", "eval/reached", 0.0, {("multi", "random"): "at once"}),
-                    Milestone("Never", "eval/reached", 2.0)),
+                    Milestone("Never", "eval/reached", 2.0),
+                    Milestone("Elsewhere", "eval/reached", 0.0, groups=("other",))),
         final_columns=(("eval/reached", "reached"), ("eval/collisions", "collisions")),
     )
     assert study.train_columns() == ("train/reached",)
@@ -645,6 +646,7 @@ def test_report_draws_any_column_gives_milestones_and_last_evaluation_from_the_a
     assert "## Touching any ball" in text
     assert "| three balls | Random | 256, 256 | 2/2, median 256 | at once |" in text
     assert "## Never" in text and "| never, never | 0/2, median – |" in text
+    assert "## Elsewhere" not in text  # about another group only
     assert "## The last evaluation, in detail" in text and "| reached | collisions |" in text
     assert "0.00 ± 0.00 |" in text  # MultiBall has no obstacles: no collision steps
     assert (tmp_path / "img" / "armish" / "multi_random_first_visits.png").stat().st_size > 0  # binned, averaged

@@ -243,6 +243,8 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
     for ms in study.milestones:
         rows = []
         for gkey, mkey in cells:
+            if ms.groups and gkey not in ms.groups:
+                continue
             res = runs.get(f"{gkey}/{mkey}")
             paper = ms.paper.get((gkey, mkey))
             if res is None:

@@ -81,6 +81,8 @@ class Milestone:
     threshold: float
     #: (group, method) -> the paper's words for it
     paper: dict[tuple[str, str], str] = field(default_factory=dict)
+    #: the groups it is about (empty: every group with the column)
+    groups: tuple[str, ...] = ()
 
 
 @dataclass
