@@ -352,7 +352,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                   *spiral_rows, ""]
     # ---- what ran
     lines += ["## Runs", "", ("Training time per seed: the steps over the logged speed, one run "
-                              "per core of this 2-core machine (evaluation included)."), "",
+                              "per core of this 2-core machine (evaluations not included: they run between updates)."), "",
               "| cell | seeds | steps (least) | budget | training time per seed |",
               "|---|---|---:|---:|---:|"]
     for key, res in runs.items():
