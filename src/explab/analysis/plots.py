@@ -211,16 +211,18 @@ def plot_curves(
 
 
 # ---------------------------------------------------------------------------------------------
-def ratio_panel(ax: Any, title: str, ylabel: str | None) -> None:
-    """A study figure's panel of curves in [0, 1] against environment steps, the steps as
-    50k, 1.5M (the long numbers overlap on a small panel); ``ylabel`` on the first panel."""
+def ratio_panel(ax: Any, title: str, ylabel: str | None, ratio: bool = True) -> None:
+    """A study figure's panel of curves against environment steps, the steps as 50k, 1.5M
+    (the long numbers overlap on a small panel); ``ylabel`` on the first panel. ``ratio``:
+    the curves are in [0, 1], and the axis shows all of it."""
     from matplotlib.ticker import FuncFormatter
 
     ax.xaxis.set_major_formatter(FuncFormatter(
         lambda x, _: "0" if x == 0 else (f"{x / 1e6:g}M" if abs(x) >= 1e6 else f"{x / 1e3:g}k")))
     ax.set_title(title)
     ax.set_xlabel("environment steps")
-    ax.set_ylim(-0.03, 1.03)
+    if ratio:
+        ax.set_ylim(-0.03, 1.03)
     ax.grid(True, alpha=0.3)
     if ylabel:
         ax.set_ylabel(ylabel)

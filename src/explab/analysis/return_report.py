@@ -123,6 +123,8 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
         return None
     ylabel = spec.ylabel or ("mean extrinsic return (evaluation)" if spec.column == "eval/return"
                              else spec.column)
+    values = [v for curves in data.values() for c in curves for v in spec.scale * c[1]]
+    in_unit = bool(values) and min(values) >= 0.0 and max(values) <= 1.0  # a ratio or the thesis's return
     fig = MplFigure(figsize=(4.8 * len(groups), 3.8))
     FigureCanvasAgg(fig)
     for i, gkey in enumerate(groups):
@@ -140,7 +142,7 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
             if len(curves) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2,
                                 linewidth=0)
-        ratio_panel(ax, study.group(gkey).label, ylabel if i == 0 else None)
+        ratio_panel(ax, study.group(gkey).label, ylabel if i == 0 else None, ratio=in_unit)
     return save_figure(fig, out, spec.title)
 
 
