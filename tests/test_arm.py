@@ -480,3 +480,35 @@ def test_unknown_id_suggests_the_close_one():
     with pytest.raises(ConfigError, match="env.id") as err:
         build_config(overrides=["env.id=arm:Reech"])
     assert "arm:Reach" in str(err.value)
+
+
+# A short learning check. The arm-ppo preset (Table 1) on Reach, 24 updates of 2,560 steps
+# (~40 s): the mean return of the first 4 updates' training episodes against the last 4's was
+# -3,912 -> -3,332 (seed 1) and -5,185 -> -3,644 (seed 2); with the reward's sign flipped (it
+# learns to stay away) seeds 0 and 1 went from about -4,900 to -8,700 in 48,640 steps.
+def _training_returns(tmp_path, name: str, *extra: str) -> list[float]:
+    import csv
+
+    from explab.config import build_config
+    from explab.experiments.presets import get_preset
+    from explab.training import Trainer
+
+    cfg = build_config(get_preset("arm-ppo"), overrides=[
+        "total_steps=61440", "eval.episodes=0", "checkpoint_every_steps=0", "progress=false",
+        "tensorboard=false", f"run_root={tmp_path}", f"name={name}", *extra])
+    trainer = Trainer(cfg)
+    try:
+        trainer.train()
+    finally:
+        trainer.close()
+    with open(trainer.run_dir / "metrics.csv") as fh:
+        return [float(r["train/episode_return"]) for r in csv.DictReader(fh) if r.get("train/episode_return")]
+
+
+@pytest.mark.slow
+def test_ppo_improves_on_reach_within_a_small_budget(tmp_path):
+    learned = _training_returns(tmp_path, "ok")
+    first, last = np.mean(learned[:4]), np.mean(learned[-4:])
+    assert last > first + 300, (first, last)
+    flipped = _training_returns(tmp_path, "flipped", "intrinsic.ext_coef=-1")
+    assert np.mean(flipped[-4:]) < min(np.mean(flipped[:4]), last - 2000), (flipped[:4], flipped[-4:])
