@@ -8,22 +8,29 @@ import torch
 torch.set_num_threads(1)
 
 
-def eval_returns(base: list[str], root, name: str, *extra: str) -> list[float]:
-    """Train a run of ``base`` plus ``extra`` under ``root``; its evaluation returns in order
-    (the learning tests' measure)."""
+def logged_column(base: list[str], root, name: str, *extra: str, preset: str | None = None,
+                  log: str = "eval.csv", column: str = "eval/return") -> list[float]:
+    """Train a run (a preset, then ``base`` and ``extra``) under ``root``; one column of one of
+    its logs, in order, rows without it left out (the learning tests' measure)."""
     import csv
 
     from explab.config import build_config
+    from explab.experiments.presets import get_preset
     from explab.training import Trainer
 
-    cfg = build_config(overrides=[*base, f"run_root={root}", f"name={name}", *extra])
+    cfg = build_config(get_preset(preset) if preset else None,
+                       overrides=[*base, f"run_root={root}", f"name={name}", *extra])
     trainer = Trainer(cfg)
     try:
         trainer.train()
     finally:
         trainer.close()
-    with open(trainer.run_dir / "eval.csv") as fh:
-        return [float(row["eval/return"]) for row in csv.DictReader(fh)]
+    with open(trainer.run_dir / log) as fh:
+        return [float(row[column]) for row in csv.DictReader(fh) if row.get(column)]
+
+
+def eval_returns(base: list[str], root, name: str, *extra: str) -> list[float]:
+    return logged_column(base, root, name, *extra)
 
 
 def tiny_overrides(root, *extra: str) -> list[str]:

@@ -487,22 +487,11 @@ def test_unknown_id_suggests_the_close_one():
 # -3,912 -> -3,332 (seed 1) and -5,185 -> -3,644 (seed 2); with the reward's sign flipped (it
 # learns to stay away) seeds 0 and 1 went from about -4,900 to -8,700 in 48,640 steps.
 def _training_returns(tmp_path, name: str, *extra: str) -> list[float]:
-    import csv
+    from conftest import logged_column
 
-    from explab.config import build_config
-    from explab.experiments.presets import get_preset
-    from explab.training import Trainer
-
-    cfg = build_config(get_preset("arm-ppo"), overrides=[
-        "total_steps=61440", "eval.episodes=0", "checkpoint_every_steps=0", "progress=false",
-        "tensorboard=false", f"run_root={tmp_path}", f"name={name}", *extra])
-    trainer = Trainer(cfg)
-    try:
-        trainer.train()
-    finally:
-        trainer.close()
-    with open(trainer.run_dir / "metrics.csv") as fh:
-        return [float(r["train/episode_return"]) for r in csv.DictReader(fh) if r.get("train/episode_return")]
+    return logged_column(["total_steps=61440", "eval.episodes=0", "checkpoint_every_steps=0",
+                          "progress=false", "tensorboard=false"], tmp_path, name, *extra,
+                         preset="arm-ppo", log="metrics.csv", column="train/episode_return")
 
 
 @pytest.mark.slow
