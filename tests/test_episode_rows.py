@@ -95,6 +95,16 @@ def test_log_every_steps_summarises_updates_without_losing_episodes(tmp_path):
     assert math.isclose(float(grouped[0]["loss/v_ext"]), float(np.mean(loss[:3])), rel_tol=1e-9)
 
 
+def test_log_every_steps_with_the_progress_bar(tmp_path):
+    """Updates that write no row still move the bar (its speed is the last row's)."""
+    tr = Trainer(_cfg(tmp_path, "log_every_steps=60", "progress=true"))
+    try:
+        tr.train()
+        assert [int(r["step"]) for r in _rows(tr.run_dir / "metrics.csv")] == [60, 120, 180, 200]
+    finally:
+        tr.close()
+
+
 def test_log_every_steps_must_not_be_negative(tmp_path):
     with pytest.raises(ConfigError, match="log_every_steps"):
         _cfg(tmp_path, "log_every_steps=-5")

@@ -290,6 +290,7 @@ class Trainer:
                        unit="step", unit_scale=True, desc=cfg.name, dynamic_ncols=True,
                        position=bar_position)
         interrupted = False
+        sps = math.nan  # steps/s of the last logged row, for the progress bar
 
         def on_sigint(signum: int, frame: Any) -> None:
             nonlocal interrupted
@@ -318,14 +319,14 @@ class Trainer:
                 last = self.update_idx == self.num_updates
                 checkpoint = last or self._crossed(before, cfg.checkpoint_every_steps)
                 if cfg.log_every_steps <= 0 or checkpoint or self._crossed(before, cfg.log_every_steps):
-                    row = self._log_row(*row_from)
+                    sps = self._log_row(*row_from)["train/steps_per_s"]
                 if last or self._crossed(before, cfg.eval.every_steps):
                     self.evaluate()
                 if checkpoint:
                     self.save()
                 if bar is not None:
                     bar.update(self.global_step - before)
-                    post = {"sps": f"{row['train/steps_per_s']:.0f}"}
+                    post = {"sps": f"{sps:.0f}"}
                     if self.last_eval:
                         post["eval_return"] = f"{self.last_eval['eval/return']:.3f}"
                         if "eval/success" in self.last_eval:
