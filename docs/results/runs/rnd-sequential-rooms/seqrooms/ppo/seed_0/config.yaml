@@ -1,10 +1,10 @@
 name: ppo
 seed: 0
-total_steps: 40000
+total_steps: 400000
 algo: ppo
 device: cpu
 torch_threads: 1
-run_root: /root/explab-runs/rnd-sequential-rooms/seqrooms
+run_root: /root/explab-runs/full/rnd-sequential-rooms/seqrooms
 checkpoint_every_steps: 100000
 keep_checkpoints: 3
 tensorboard: true
