@@ -242,13 +242,25 @@ def bench_doom_env(steps: int, vectorization: str, extra: Sequence[str]) -> dict
 
 def bench_doom_train(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
     """Whole updates of the preset's Trainer after its warm-up and one untimed update."""
+    return timed_preset(preset, steps, threads, ["intrinsic.warmup_steps=20", "intrinsic.ec.pretrain_steps=320",
+                                                 *extra])
+
+
+def timed_preset(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
+    """``timed_updates`` of a preset, with nothing but training in the loop (no evaluation,
+    checkpoints, logging) and a budget it never reaches, so its schedules stay at the start."""
     from explab.experiments.presets import get_preset
 
     cfg = build_config(get_preset(preset), overrides=[
         "progress=false", "tensorboard=false", "eval.every_steps=0", "checkpoint_every_steps=0",
-        "total_steps=1_000_000_000_000", f"torch_threads={threads}",
-        "intrinsic.warmup_steps=20", "intrinsic.ec.pretrain_steps=320", *extra])
+        "total_steps=1_000_000_000_000", f"torch_threads={threads}", *extra])
     return timed_updates(cfg, steps)[0]
+
+
+def write_json(path: Path | None, samples: dict[str, list[float]], med: dict[str, float]) -> None:
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"samples": samples, "medians": med}, indent=2) + "\n")
 
 
 def main_vizdoom(args: argparse.Namespace) -> int:
@@ -281,9 +293,7 @@ def main_vizdoom(args: argparse.Namespace) -> int:
             ratio = f"{icm / v:.2f}x ICM's cost per step" if what != "+ ICM" else "1.00x ICM's cost"
         print(f"| {what} | {v:,.0f} | {4 * v:,.0f} | {ratio} |")
     print()
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"samples": samples, "medians": med}, indent=2) + "\n")
+    write_json(args.json, samples, med)
     return 0
 
 
@@ -298,13 +308,9 @@ def bench_arm_env(steps: int, extra: Sequence[str]) -> dict[str, Any]:
 def bench_arm_train(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
     """Whole updates of the preset's Trainer on MultiBall after one untimed update; DDPG
     first fills one batch of random steps so that gradient steps are what is timed."""
-    from explab.experiments.presets import get_preset
-
-    cfg = build_config(get_preset(preset), overrides=[
-        "env.id=arm:MultiBall", "progress=false", "tensorboard=false", "eval.every_steps=0",
-        "checkpoint_every_steps=0", "total_steps=1_000_000_000_000", f"torch_threads={threads}",
-        *(["ddpg.learning_starts=64"] if preset == "arm-ddpg" else []), *extra])
-    return timed_updates(cfg, steps)[0]
+    return timed_preset(preset, steps, threads, ["env.id=arm:MultiBall",
+                                                 *(["ddpg.learning_starts=64"] if preset == "arm-ddpg" else []),
+                                                 *extra])
 
 
 def main_arm(args: argparse.Namespace) -> int:
@@ -323,9 +329,7 @@ def main_arm(args: argparse.Namespace) -> int:
     for what, v in med.items():
         print(f"| {what} | {v:,.0f} | {v / env:.3f} |")
     print()
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"samples": samples, "medians": med}, indent=2) + "\n")
+    write_json(args.json, samples, med)
     return 0
 
 
