@@ -56,6 +56,7 @@ class RNDConfig:
             raise ConfigError(f"config key 'intrinsic.rnd.lr' must be >= 0, got {self.lr}")
 
 CHUNK = 1024  # samples per forward pass when scoring a whole rollout
+NORMED_BYTES = 256 * 2**20  # the most a whole normalised batch may take, kept across epochs
 
 
 def _body(shape: tuple[int, ...], hidden: list[int], pixels: bool) -> tuple[nn.Module, int]:
@@ -139,6 +140,13 @@ class RND(IntrinsicReward):
         """Flat index ranges small enough that normalised float copies stay small."""
         return list(torch.arange(len(batch)).split(CHUNK))
 
+    def _normed(self, batch: Transitions) -> torch.Tensor | None:
+        """The whole batch's normalised successors, or None where that copy would be big."""
+        per_sample = int(np.prod(batch.obs.shape[2:])) * 4
+        if len(batch) * per_sample > NORMED_BYTES:
+            return None
+        return torch.cat([self._norm(batch.gather_next(idx)) for idx in self._chunks(batch)])
+
     def compute(self, batch: Transitions) -> torch.Tensor:
         bonus = torch.cat([self.bonus(batch.gather_next(idx)).cpu() for idx in self._chunks(batch)])
         return bonus.view(batch.num_steps, batch.num_envs)
@@ -148,6 +156,10 @@ class RND(IntrinsicReward):
         for idx in self._chunks(batch):  # Chan's merge makes chunked updates exact
             self.obs_rms.update(batch.gather_next(idx))
         B = len(batch)
+        # The statistics stay fixed while the predictor trains, so the batch is normalised
+        # once, not once per epoch (the thesis's 80 epochs spent a fifth of their time
+        # here). Normalising is elementwise: the inputs are the same bits either way.
+        normed = self._normed(batch) if cfg.epochs > 1 else None
         losses = []
         for _ in range(cfg.epochs):
             order = torch.from_numpy(self.rng.permutation(B))
@@ -158,7 +170,11 @@ class RND(IntrinsicReward):
                 keep = torch.from_numpy(self.rng.random(len(idx)) < cfg.update_proportion)
                 if not bool(keep.any()):
                     continue
-                loss = self._error(batch.gather_next(idx[keep])).mean()
+                if normed is None:
+                    loss = self._error(batch.gather_next(idx[keep])).mean()
+                else:
+                    x = normed[idx[keep]].to(self.device)
+                    loss = (self.predictor(x) - self.target(x)).pow(2).mean(-1).mean()
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()
