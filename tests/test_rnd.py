@@ -162,3 +162,33 @@ def test_rnd_update_keeping_no_sample_trains_nothing_and_does_not_crash():
     metrics = rnd.update(_batch(_varied_obs(1, seed=1)[0], T=2, N=2))
     assert "rnd/loss" not in metrics
     assert all(torch.equal(before[k], v) for k, v in rnd.predictor.state_dict().items())
+
+
+def test_rnd_update_normalising_once_matches_normalising_every_minibatch(monkeypatch):
+    """The batch is normalised once per update when it fits (a speed-up); a batch too big
+    for that copy goes minibatch by minibatch. Both must train the predictor to the same
+    bits, with several epochs, minibatches and a kept fraction below one."""
+    import explab.intrinsic.rnd as rnd_mod
+
+    obs = _varied_obs(48, seed=3)
+    trained = []
+    for limit in (rnd_mod.NORMED_BYTES, 0):
+        monkeypatch.setattr(rnd_mod, "NORMED_BYTES", limit)
+        torch.manual_seed(0)
+        cfg = RNDConfig(lr=1e-3, hidden=[64, 64], embed_dim=32, update_proportion=0.75,
+                        epochs=3, num_minibatches=2)
+        rnd = RND(gym.spaces.Box(0, 255, SHAPE, np.uint8), gym.spaces.Discrete(7), 4, cfg)
+        batch = Transitions.from_next_obs(
+            obs=obs.view(12, 4, *SHAPE), actions=torch.zeros(12, 4, dtype=torch.long),
+            next_obs=obs.view(12, 4, *SHAPE), episode_starts=torch.zeros(12, 4),
+            dones=torch.zeros(12, 4),
+        )
+        out = rnd.update(batch)
+        trained.append((out["rnd/loss"], [p.detach().clone() for p in rnd.predictor.parameters()]))
+    (loss_a, params_a), (loss_b, params_b) = trained
+    assert loss_a == loss_b
+    assert all(torch.equal(a, b) for a, b in zip(params_a, params_b))
+    # the update did train: the predictor moved from its initialisation
+    torch.manual_seed(0)
+    fresh = RND(gym.spaces.Box(0, 255, SHAPE, np.uint8), gym.spaces.Discrete(7), 4, cfg)
+    assert not all(torch.equal(a, b) for a, b in zip(params_a, fresh.predictor.parameters()))
