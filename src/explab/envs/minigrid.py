@@ -70,11 +70,13 @@ class MiniGridAdapter(gym.Wrapper):
         # A checkpoint may come from anywhere: unpickle with an allowlist, so a crafted blob
         # is refused (CheckpointError naming the global) instead of running its code.
         from explab.core.safe_pickle import MINIGRID_MODULES, safe_loads
+        from explab.envs.fast_obs import install_fast_obs
         from explab.errors import CheckpointError
 
         env = safe_loads(blob, MINIGRID_MODULES)
         if not isinstance(env, gym.Env):
             raise CheckpointError(f"a saved env state holds a {type(env).__name__}, not a Gymnasium env")
+        install_fast_obs(env)  # a state saved before explab had it
         self.env = env
 
     def layout(self, tile_size: int = 16) -> dict[str, Any]:
@@ -130,10 +132,13 @@ def make_minigrid(
         RGBImgPartialObsWrapper,
     )
 
+    from explab.envs.fast_obs import install_fast_obs
+
     kwargs: dict[str, Any] = {} if max_episode_steps is None else {"max_steps": max_episode_steps}
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
     env = gym.make(env_id, **kwargs)
+    install_fast_obs(env)  # the same symbolic view as minigrid's gen_obs, faster (tested)
     if obs == "rgb":
         env = RGBImgPartialObsWrapper(env, tile_size=tile_size)
     elif obs == "full":
