@@ -71,3 +71,48 @@ def test_a2c_learns_cartpole_and_a_frozen_one_does_not(tmp_path):
     # rollouts, RMSprop 7e-4, entropy 0.01, clip 40) pass 200 by 40k steps (docs/results.md).
     assert _a2c_cartpole(tmp_path, "ok", 40_000) > 120
     assert _a2c_cartpole(tmp_path, "frozen", 8_000, "a2c.lr=0") < 60
+
+
+SMALL_ROOMS = "MiniGrid-SequentialRooms-S3-test-v0"
+
+
+def _thesis_rnd_small_rooms(tmp_path, name: str):
+    """The thesis's PPO + RND (Appendix A: 8 envs x 500 steps, 80 actor, critic and predictor
+    iterations, intrinsic weight 0.2) on sequential rooms with 3 x 3 rooms and the full
+    symbolic grid. The default 4 x 4 rooms take longer than a test may: there the thesis
+    agent on its pixel view first stepped on the goal after 328k steps (seed 0 of the full
+    sweep, docs/results/sequential-rooms.md)."""
+    import gymnasium as gym
+
+    from explab.experiments.presets import get_preset
+
+    if SMALL_ROOMS not in gym.registry:
+        gym.register(id=SMALL_ROOMS, entry_point="explab.envs.thesis_grids:SequentialRoomsEnv",
+                     kwargs={"room_size": 3})
+    cfg = build_config(get_preset("thesis-seqrooms-rnd"), overrides=[
+        f"env.id=minigrid:{SMALL_ROOMS}", "minigrid.obs=full", "minigrid.features=none",
+        "total_steps=100000", "eval.every_steps=0", "progress=false", "tensorboard=false",
+        "checkpoint_every_steps=0", f"run_root={tmp_path}", f"name={name}"])
+    return Trainer(cfg)
+
+
+@pytest.mark.slow
+def test_thesis_ppo_rnd_reaches_the_goal_of_sequential_rooms(tmp_path):
+    # Two doors to open and 16 actions at best (return 1 - 0.9 * 16 / 260 = 0.94). The
+    # untrained policy reaches the goal in few of its 50 evaluation episodes; after 100k
+    # steps most of them must. Seeds 0 and 1 of this config (evaluated every 25k on the
+    # way): 96 % and 98 % of the episodes at the goal, returns 0.62 and 0.59, 2.6-2.8 min
+    # each with four processes on this VM's two cores.
+    untrained = _thesis_rnd_small_rooms(tmp_path, "untrained")
+    try:
+        before = untrained.evaluate()["eval/success"]
+    finally:
+        untrained.close()
+    trainer = _thesis_rnd_small_rooms(tmp_path, "trained")
+    try:
+        after = trainer.train()
+    finally:
+        trainer.close()
+    assert before <= 0.2
+    assert after["eval/success"] >= 0.6
+    assert after["eval/return"] >= 0.3
