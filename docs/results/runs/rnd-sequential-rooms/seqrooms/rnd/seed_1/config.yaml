@@ -1,11 +1,13 @@
 name: rnd
 seed: 1
-total_steps: 40000
+total_steps: 400000
 algo: ppo
 device: cpu
 torch_threads: 1
-run_root: /root/explab-runs/rnd-sequential-rooms/seqrooms
+run_root: /root/explab-runs/full/rnd-sequential-rooms/seqrooms
 checkpoint_every_steps: 100000
+log_every_steps: 0
+normalize_reward: false
 keep_checkpoints: 3
 tensorboard: true
 progress: false
@@ -57,6 +59,8 @@ intrinsic:
     epochs: 1
     num_minibatches: 4
     forward_trains_encoder: false
+    encoder: learned
+    optimizer: adam
   sgem:
     delta: 6
     eta: 1.0
@@ -115,6 +119,25 @@ a2c:
   vf_coef: 0.5
   max_grad_norm: 40.0
   norm_adv: false
+ddpg:
+  num_steps: 1
+  gradient_steps: null
+  actor_lr: 0.0003
+  critic_lr: 0.0003
+  optimizer: rmsprop
+  gamma: 0.99
+  tau: 0.001
+  buffer_size: 200000
+  batch_size: 64
+  learning_starts: 10000
+  hidden:
+  - 200
+  - 200
+  noise: ou
+  noise_sigma: 0.2
+  noise_theta: 0.15
+  noise_dt: 0.01
+  max_grad_norm: null
 dqn:
   num_steps: 4
   gradient_steps: 1
@@ -148,6 +171,19 @@ ppo:
   kl_stop_factor: 1.5
   critic_lr: 0.001
   critic_epochs: 80
+  optimizer: adam
+arm:
+  goal_range: 0.05
+  goal_range_scale: 1.0
+  velocity_limit: 3.0
+  collision_penalty: -10.0
+  ball_rewards:
+  - 25.0
+  - 10.0
+  - 5.0
+  probe_bins: 40
+  render_width: 480
+  render_height: 360
 gym:
   probe_bins: 40
   scale_obs: false
