@@ -128,7 +128,10 @@ class RND(IntrinsicReward):
         self.obs_rms.update(obs)
 
     def _error(self, obs: torch.Tensor) -> torch.Tensor:
-        x = self._norm(obs).to(self.device)
+        return self._distance(self._norm(obs).to(self.device))
+
+    def _distance(self, x: torch.Tensor) -> torch.Tensor:
+        """Squared prediction error per sample of normalised observations ``x``."""
         return (self.predictor(x) - self.target(x)).pow(2).mean(-1)
 
     @torch.no_grad()
@@ -157,8 +160,8 @@ class RND(IntrinsicReward):
             self.obs_rms.update(batch.gather_next(idx))
         B = len(batch)
         # The statistics stay fixed while the predictor trains, so the batch is normalised
-        # once, not once per epoch (the thesis's 80 epochs spent a fifth of their time
-        # here). Normalising is elementwise: the inputs are the same bits either way.
+        # once, not once per epoch (with the thesis's 80 epochs that was 9 s of a
+        # 98 s profile). Normalising is elementwise: the inputs are the same bits either way.
         normed = self._normed(batch) if cfg.epochs > 1 else None
         losses = []
         for _ in range(cfg.epochs):
@@ -173,8 +176,7 @@ class RND(IntrinsicReward):
                 if normed is None:
                     loss = self._error(batch.gather_next(idx[keep])).mean()
                 else:
-                    x = normed[idx[keep]].to(self.device)
-                    loss = (self.predictor(x) - self.target(x)).pow(2).mean(-1).mean()
+                    loss = self._distance(normed[idx[keep]].to(self.device)).mean()
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()
