@@ -80,8 +80,8 @@ def _thesis_rnd_small_rooms(tmp_path, name: str):
     """The thesis's PPO + RND (Appendix A: 8 envs x 500 steps, 80 actor, critic and predictor
     iterations, intrinsic weight 0.2) on sequential rooms with 3 x 3 rooms and the full
     symbolic grid. The default 4 x 4 rooms take longer than a test may: there the thesis
-    agent on its pixel view first stepped on the goal after 328k steps (seed 0 of the full
-    sweep, docs/results/sequential-rooms.md)."""
+    agent on its pixel view first stepped on the goal after 240k-332k steps (seeds 0-2 of
+    the full sweep, docs/results.md)."""
     import gymnasium as gym
 
     from explab.experiments.presets import get_preset
@@ -98,7 +98,7 @@ def _thesis_rnd_small_rooms(tmp_path, name: str):
 
 @pytest.mark.slow
 def test_thesis_ppo_rnd_reaches_the_goal_of_sequential_rooms(tmp_path):
-    # Two doors to open and 16 actions at best (return 1 - 0.9 * 16 / 260 = 0.94). The
+    # Two doors to open and 23 actions at best (return 1 - 0.9 * 23 / 260 = 0.92). The
     # untrained policy reaches the goal in few of its 50 evaluation episodes; after 100k
     # steps most of them must. Seeds 0 and 1 of this config (evaluated every 25k on the
     # way): 96 % and 98 % of the episodes at the goal, returns 0.62 and 0.59, 2.6-2.8 min
