@@ -87,6 +87,26 @@ def test_sweep_runs_skips_and_extends(tmp_path: Path) -> None:
     assert steps == list(range(16, 257, 16))
 
 
+def test_a_serial_sweep_keeps_the_torch_threads_it_is_given(tmp_path: Path) -> None:
+    """One run at a time takes every core unless told otherwise: beside another busy process,
+    oversubscribed OpenMP threads slowed the thesis CNN 50x, so ``torch_threads=N`` must hold,
+    on a fresh run and on a resumed one (``--jobs 1`` trains in this process)."""
+    import torch
+
+    study = tiny_study()
+    before = torch.get_num_threads()
+    try:
+        sweep(study, "reduced", only=["short/a2c"], root=tmp_path, overrides=["torch_threads=1"],
+              log=lambda s: None)
+        assert torch.get_num_threads() == 1
+        sweep(study, "full", only=["short/a2c"], root=tmp_path, overrides=["torch_threads=3"],
+              log=lambda s: None)
+        assert torch.get_num_threads() == 3
+        assert cell_status(study.run_dir(study.cells(only=["short/a2c"])[0], tmp_path)) == 256
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_sweep_restarts_a_run_killed_before_its_first_checkpoint(tmp_path: Path) -> None:
     study = tiny_study()
     cell = study.cells(only=["short/a2c"])[0]

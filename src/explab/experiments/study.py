@@ -325,6 +325,16 @@ def _run_pooled(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
 Job = tuple[Cell, dict[str, Any], Path]
 
 
+def _sequential_threads(data: dict[str, Any]) -> int:
+    """Torch threads for a run of ``--jobs 1``: every core, or the ``torch_threads=N`` the user
+    gave. The override matters when something else shares the machine: with more OpenMP
+    threads than free cores, the thesis CNN's convolutions ran 50x slower (5,000 -> 100
+    steps/s) beside one other busy process on this 2-core machine."""
+    from explab.envs import usable_cores
+
+    return int(data.get("torch_threads", usable_cores()))
+
+
 def sweep(
     study: Study,
     budget: str | int = "reduced",
@@ -423,7 +433,7 @@ def sweep(
                 results += _sweep_ray(wave, ray_address, log, finished)
             elif jobs == 1:
                 for _, data, run_dir in wave:
-                    results.append(_run_cell(data, str(run_dir), 2))
+                    results.append(_run_cell(data, str(run_dir), _sequential_threads(data)))
                     finished(results[-1])
             else:
                 results += _sweep_pool(wave, jobs, log, finished)
