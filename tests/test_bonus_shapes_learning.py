@@ -135,6 +135,38 @@ def test_int_coef_changes_advantages_on_the_same_buffer(overrides):
         tr.close()
 
 
+def test_intrinsic_episodic_cuts_the_intrinsic_return_at_episode_ends(overrides):
+    """``intrinsic.episodic=true`` overrides RND's non-episodic stream: the intrinsic GAE then
+    restarts at every done, as Episodic Curiosity's does."""
+    tr = _trainer(overrides, "intrinsic.method=rnd", "intrinsic.episodic=true")
+    try:
+        assert tr.learner.int_episodic and not type(tr.intrinsic).episodic
+        tr.warmup()
+        tr.collect()
+        buf = tr.buffer
+        buf.int_rewards = tr.int_norm(tr.intrinsic.compute(buf.transitions()))
+        with torch.no_grad():
+            last_ext, last_int = tr.policy.values(tr.obs, tr.starts, tr.state)
+        two_stream_advantages(tr.learner, buf, last_ext, last_int, tr.learner.gae_lambda)
+        assert buf.dones.sum() > 0
+        gi, lam = tr.cfg.intrinsic.gamma, tr.cfg.ppo.gae_lambda
+        returns = buf.returns_int
+        nxt_adv = torch.zeros(buf.num_envs)
+        for t in reversed(range(buf.num_steps)):
+            next_v = last_int if t == buf.num_steps - 1 else buf.values_int[t + 1]
+            live = 1.0 - buf.dones[t].float()
+            delta = buf.int_rewards[t] + gi * next_v * live - buf.values_int[t]
+            nxt_adv = delta + gi * lam * live * nxt_adv
+            torch.testing.assert_close(returns[t] - buf.values_int[t], nxt_adv, rtol=1e-4, atol=1e-5)
+    finally:
+        tr.close()
+    tr = _trainer(overrides, "intrinsic.method=rnd")
+    try:
+        assert not tr.learner.int_episodic  # RND's own choice when the key is unset
+    finally:
+        tr.close()
+
+
 def test_learn_with_int_coef_changes_the_update(tmp_path, overrides):
     trainers = {}
     try:

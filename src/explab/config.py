@@ -125,6 +125,11 @@ class IntrinsicConfig(_Sectioned):
     ext_coef: float | None = None
     int_coef: float | None = None
     gamma: float = 0.99
+    # Whether the intrinsic return stops at episode ends. Unset: the method's own choice
+    # (RND, ICM, SGEM: no, as Burda et al.; Episodic Curiosity: yes). A non-episodic bonus
+    # counts a reset as a move back to the familiar start, so an agent may learn to avoid a
+    # goal that ends its episode; Burda et al. 2018 compare both.
+    episodic: bool | None = None
     # Random-action steps per environment that initialise the bonus model's normalisers,
     # for methods that want them. Unset: 50 rollouts' worth (Burda et al.'s 50 x 128).
     warmup_steps: int | None = None

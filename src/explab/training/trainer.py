@@ -79,7 +79,8 @@ class Trainer:
         )
         self.learner = LEARNERS.get_or_raise(cfg.algo)(
             self.obs_space, self.action_space, cfg, pixels, use_intrinsic=self.intrinsic is not None,
-            int_episodic=bool(self.intrinsic is not None and self.intrinsic.episodic),
+            int_episodic=bool(self.intrinsic is not None and (
+                self.intrinsic.episodic if cfg.intrinsic.episodic is None else cfg.intrinsic.episodic)),
         )
         self.policy = getattr(self.learner, "policy", None)
         self.int_norm = DiscountedReturnNormalizer(N, cfg.intrinsic.gamma)
