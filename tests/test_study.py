@@ -373,6 +373,7 @@ def test_return_report_has_the_table_curves_and_averaged_maps(tmp_path: Path) ->
     text = write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md").read_text()
     assert "| empty 5x5 | Random | " in text and "| 0.5 in the paper |" in text and "| 0.25 |" in text
     assert "(2) |" in text  # two seeds in each cell
+    assert f"from the runs under `{tmp_path / 'runs'}` (4)." in text  # 2 methods x 2 seeds, live
     assert "![return](img/ret/curves.png)" in text
     for method in ("random", "random2"):
         png = tmp_path / "img" / "ret" / f"empty_{method}_first_visits.png"
@@ -663,6 +664,8 @@ def test_report_draws_any_column_gives_milestones_and_last_evaluation_from_the_a
     kept = (archive / "armish" / "multi" / "random" / "seed_0" / "metrics.csv").read_text().splitlines()[0]
     assert "train/reached" in kept.split(",")
     text = write_report(study, root=tmp_path / "empty", archive=archive, out=tmp_path / "r.md").read_text()
+    assert f"from the runs archived in `{archive}` (2)." in text  # the empty root unnamed
+    assert "under `" not in text.split("\n")[2]
     assert "## Touching any ball" in text
     assert "| three balls | Random | 256, 256 | 2/2, median 256 | at once |" in text
     assert "## Never" in text and "| never, never | 0/2, median – |" in text
