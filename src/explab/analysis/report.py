@@ -152,6 +152,20 @@ def collect(study: Study, root: str | Path, window: int = 100,
     return results
 
 
+def run_sources(dirs: list[Path], root: str | Path, archive: str | Path | None) -> str:
+    """Where a page's runs came from (live under the root, archived, how many), so that a
+    page built from the archive alone does not name an empty run root."""
+    from explab.experiments.archive import archived
+
+    kept = sum(archived(d) is not None for d in dirs)
+    parts = []
+    if len(dirs) > kept or archive is None:
+        parts.append(f"the runs under `{root}` ({len(dirs) - kept})")
+    if archive is not None and (kept or not parts):
+        parts.append(f"the runs archived in `{archive}` ({kept})")
+    return " and ".join(parts)
+
+
 def _pct(mean: float, std: float | None = None) -> str:
     if not math.isfinite(mean):
         return "–"
@@ -228,7 +242,8 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
     img_dir = out.parent / "img" / study.name
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name}` on "
-             f"{time.strftime('%Y-%m-%d')} from the runs under `{root}`, "
+             f"{time.strftime('%Y-%m-%d')} from "
+             f"{run_sources([d for r in results.values() for d in r.dirs], root, archive)}, "
              f"read at {_steps(budget)} steps (`--budget`). The success ratio is that of the "
              f"last {window} training episodes (sampled actions, as the papers measure it "
              "during training); mean ± std over seeds, the number of seeds in brackets."), ""]

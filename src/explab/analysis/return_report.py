@@ -195,26 +195,11 @@ def _steps(n: float) -> str:
     return f"{n / 1e3:g}k" if n >= 1e3 else f"{n:g}"
 
 
-def _sources(runs: dict[str, Runs], root: str | Path, archive: str | Path | None) -> str:
-    """Where the page's runs came from, so that a page built from the archive alone does
-    not name an empty run root."""
-    from explab.experiments.archive import archived
-
-    dirs = [d for r in runs.values() for d in r.dirs]
-    kept = sum(archived(d) is not None for d in dirs)
-    parts = []
-    if len(dirs) > kept or archive is None:
-        parts.append(f"the runs under `{root}` ({len(dirs) - kept})")
-    if archive is not None and (kept or not parts):
-        parts.append(f"the runs archived in `{archive}` ({kept})")
-    return " and ".join(parts)
-
-
 def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                         budget: str | int, budget_scale: float = 1.0,
                         archive: str | Path | None = None) -> Path:
     from explab.analysis.plots import plot_first_visits_averaged, plot_heatmap
-    from explab.analysis.report import finish_page
+    from explab.analysis.report import finish_page, run_sources
 
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     img_dir = out.parent / "img" / study.name
@@ -223,7 +208,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
     scale = "" if budget_scale == 1.0 else f" --budget-scale {budget_scale:g}"
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name} --budget {budget}{scale}` "
-              f"on {time.strftime('%Y-%m-%d')} from {_sources(runs, root, archive)}. Evaluation: the "
+              f"on {time.strftime('%Y-%m-%d')} from {run_sources([d for r in runs.values() for d in r.dirs], root, archive)}. Evaluation: the "
               "policy's mean extrinsic return over the evaluation's episodes on a separate, "
               "identical env; mean ± std over seeds, the number of seeds in brackets. A run "
               f"*solved* the task when {SOLVED:.0%} of its last evaluation's episodes reached "
