@@ -153,3 +153,21 @@ def test_every_preset_builds() -> None:
         cfg = build_config(get_preset(name))
         assert cfg.name == name
     assert set(DESCRIPTIONS) == set(PRESETS)
+
+
+def test_the_tuned_thesis_agent_is_the_thesis_one_with_an_entropy_bonus() -> None:
+    """explab's PPO + RND on the thesis's tasks must differ from the thesis's in one setting,
+    so that its numbers measure that setting (docs/results.md)."""
+    from explab.experiments.presets import get_preset
+
+    def flat(node: dict, prefix: str = "") -> dict:
+        out: dict = {}
+        for k, v in node.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    for task in ("seqrooms", "multiroom-n6", "keycorridor-s5r3"):
+        thesis = flat(build_config(get_preset(f"thesis-{task}-rnd")).to_dict())
+        tuned = flat(build_config(get_preset(f"thesis-{task}-rnd-tuned")).to_dict())
+        assert {k for k in thesis if thesis[k] != tuned[k]} == {"name", "ppo.ent_coef"}
+        assert (thesis["ppo.ent_coef"], tuned["ppo.ent_coef"]) == (0.0, 0.01)

@@ -124,6 +124,32 @@ def test_sweep_refuses_a_bad_override_before_training(tmp_path: Path) -> None:
     assert not (tmp_path / "tiny").exists()
 
 
+def test_sweep_refuses_runs_made_with_other_settings_than_the_studys(tmp_path: Path) -> None:
+    """A study whose method changed must not skip its old runs (archived or live) as done, nor
+    resume them: their numbers would be reported as the new method's."""
+    import dataclasses
+
+    study = tiny_study()
+    only = ["short/a2c"]
+    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept", log=lambda s: None)
+    sweep(study, "reduced", only=["short/rnd"], root=tmp_path / "runs", log=lambda s: None)
+    changed = dataclasses.replace(study, methods=(
+        Method("a2c", "A2C", {"a2c": {"lr": 1e-2}}),
+        Method("rnd", "RND", {"intrinsic": {"method": "rnd", "warmup_steps": 4, "int_coef": 0.5,
+                                            "rnd": {"hidden": [16], "embed_dim": 4}}})))
+    with pytest.raises(ConfigError, match=r"kept/tiny/short/a2c/seed_0 was made with other settings.*\(a2c.lr\)"):
+        sweep(changed, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept", log=lambda s: None)
+    # a live run, checkpointed, and a larger budget that would resume it
+    with pytest.raises(ConfigError, match=r"(?s)runs/tiny/short/rnd/seed_0 .*\(intrinsic.int_coef\).*Delete them"):
+        sweep(changed, "full", only=["short/rnd"], root=tmp_path / "runs", log=lambda s: None)
+    assert cell_status(study.run_dir(study.cells(only=["short/rnd"])[0], tmp_path / "runs")) == 128
+    # what a resume may change is no change: more steps, other threads
+    log: list[str] = []
+    sweep(study, "full", only=["short/rnd"], root=tmp_path / "runs", overrides=["torch_threads=1"],
+          log=log.append)
+    assert log[0].strip().startswith("resume")
+
+
 def test_parallel_sweep_matches_a_serial_one(tmp_path: Path) -> None:
     study = tiny_study()
     only = ["short/a2c", "short/rnd"]

@@ -69,15 +69,23 @@ THESIS_AGENTS: dict[str, dict[str, Any]] = {
     "rnd": {"intrinsic": {"method": "rnd", "ext_coef": 0.8, "int_coef": 0.2, "warmup_steps": 500,
                           "rnd": {"lr": 1e-4, "hidden": [64, 64], "embed_dim": 64, "epochs": 80,
                                   "num_minibatches": 1, "update_proportion": 1.0}}},
-    # explab's own PPO + RND on the same views and protocol: the spine's PPO (16 envs x 128
-    # steps, 4 epochs of 4 minibatches, lr 5e-4, entropy 0.01) and Burda et al.'s mixing.
-    "rnd-tuned": {"algo": "ppo", "env": {"num_envs": 16},
+    # The spine's PPO + RND on the same views and protocol (16 envs x 128 steps, 4 epochs of 4
+    # minibatches, lr 5e-4, entropy 0.01, RND mixed 1 : 1): the first candidate for explab's
+    # tuned agent, kept so the tuning runs in docs/results.md can be rerun. In no study.
+    "rnd-spine": {"algo": "ppo", "env": {"num_envs": 16},
                   "ppo": {"num_steps": 128, "lr": 5e-4, "ent_coef": 0.01, "epochs": 4,
                           "num_minibatches": 4},
                   "intrinsic": {"method": "rnd", "ext_coef": 1.0, "int_coef": 1.0, "warmup_steps": 128,
                                 "rnd": {"hidden": [64, 64], "embed_dim": 64}}},
 }
 THESIS_AGENTS["rnd"] = {**copy.deepcopy(THESIS_AGENTS["ppo"]), **THESIS_AGENTS["rnd"]}
+# explab's own PPO + RND: the thesis's, with an entropy bonus of 0.01. Without it the policy
+# can settle before the bonus has drawn it through the second door of sequential rooms (the
+# thesis's settings gave 0.89 and 0.17 in seeds 0 and 1, this 0.91 and 0.93). The spine's
+# PPO (16 envs x 128 steps, 4 epochs) with RND mixed 1 : 1 was tried first and never solved
+# that task on these views in 12 runs ("rnd-spine"; docs/results.md, "The RND thesis").
+THESIS_AGENTS["rnd-tuned"] = copy.deepcopy(THESIS_AGENTS["rnd"])
+THESIS_AGENTS["rnd-tuned"]["ppo"]["ent_coef"] = 0.01
 
 
 def thesis_preset(env_id: str, agent: str, steps: int) -> dict[str, Any]:
@@ -284,7 +292,8 @@ THESIS_ENVS: dict[str, tuple[str, int, str]] = {
     "double-spiral": ("minigrid:MiniGrid-DoubleSpiral-v0", 800_000, "4.2.1: double spiral, no reward"),
 }
 _THESIS_LABELS = {"random": "Random", "dqn": "DQN", "ppo": "PPO (Spinning Up)",
-                  "rnd": "PPO + RND", "rnd-tuned": "explab's PPO + RND"}
+                  "rnd": "PPO + RND", "rnd-tuned": "PPO + RND, entropy 0.01 (explab)",
+                  "rnd-spine": "PPO + RND, the spine's PPO"}
 DESCRIPTIONS: dict[str, str] = {}
 for _env, (_id, _steps, _what) in THESIS_ENVS.items():
     for _agent in THESIS_AGENTS:

@@ -269,6 +269,38 @@ def _update_size(run_dir: Path) -> int:
         return 1
 
 
+def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
+    """The keys whose value in the run's saved config differs from ``data``'s, leaving out the
+    ones a resume may change and where the run lives. A sweep that skipped or resumed such a
+    run would report numbers from settings the study no longer has."""
+    from explab.config import RESUME_KEYS, Config, build_config, load_yaml
+
+    def flat(node: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in node.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    try:
+        saved = flat(Config.from_dict(load_yaml(run_dir / "config.yaml")).to_dict())
+    except (OSError, ExplabError) as err:
+        raise ConfigError(f"{run_dir}: its config.yaml cannot be read ({err}). Delete the run "
+                          "directory to run it again") from None
+    wanted = flat(build_config(data).to_dict())
+    ignored = {*RESUME_KEYS, "run_root", "init_from"}
+    return sorted(k for k in saved.keys() | wanted.keys()
+                  if k not in ignored and saved.get(k) != wanted.get(k))
+
+
+def _changed(run_dir: Path, data: dict[str, Any]) -> str | None:
+    """One line for a run made with other settings than the study's, else None."""
+    changes = config_changes(run_dir, data)
+    if not changes:
+        return None
+    shown = ", ".join(changes[:6]) + (f" and {len(changes) - 6} more" if len(changes) > 6 else "")
+    return f"{run_dir} was made with other settings than the study now has ({shown})"
+
+
 def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int) -> dict[str, Any]:
     """Train one cell to ``data['total_steps']``: start it, or resume and extend it."""
     from explab.config import build_config
@@ -370,6 +402,7 @@ def sweep(
     keys = {(c.key, c.seed) for c in cells}
     waves: list[list[Job]] = [[], []]
     targets: dict[Path, int] = {}
+    stale: list[str] = []
     for cell in cells:
         steps = study.budget(budget, cell.group, budget_scale)
         data = _deep_merge(study.config_dict(cell, steps, root), parse_overrides(list(overrides)))
@@ -390,10 +423,16 @@ def sweep(
         if archive is not None:
             kept = study.run_dir(cell, archive)
             mark = archived(kept)
+            if mark is not None and (line := _changed(kept, data)) is not None:
+                stale.append(line)
+                continue
             if mark is not None and mark["step"] > steps - _update_size(kept):
                 log(f"  done     {cell.key} seed {cell.seed} ({mark['step']:,} steps, archived in {archive})")
                 continue
         done = cell_status(run_dir)
+        if done and (line := _changed(run_dir, data)) is not None:
+            stale.append(line)
+            continue
         if done is not None and done > steps - _update_size(run_dir):
             log(f"  done     {cell.key} seed {cell.seed} ({done:,} steps)")
             if archive is not None:  # a run finished before it was archived
@@ -406,6 +445,10 @@ def sweep(
             f"({done or 0:,} -> {steps:,} steps)  {run_dir}")
         waves[wave].append((cell, data, run_dir))
         targets[run_dir] = steps
+    if stale:
+        raise ConfigError(
+            "\n".join(stale) + "\nA sweep would skip or resume these runs and report their numbers "
+            "as the study's. Delete them (or pass another --root / --archive) to run them again")
     todo = [job for wave in waves for job in wave]
     if dry_run or not todo:
         return []
