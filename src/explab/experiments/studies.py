@@ -91,22 +91,27 @@ def _thesis_base(**eval_keys: object) -> dict:
     return base
 
 
-_THESIS_NOTES = (
-    ("Every agent sees the RGB partial view through the thesis's fixed, untrained CNN "
-     "(minigrid.features=thesis_cnn) and trains an MLP on its flattened features; evaluation "
-     "every 25k steps over 50 episodes on a separate, identical env; 10 seeds. See the thesis-* "
-     "presets and explab.experiments.presets.THESIS_AGENTS for every setting and what was chosen "
-     "where Appendix A is silent."),
-)
+def _thesis_notes(base: dict) -> tuple[str, ...]:
+    """The notes every thesis page carries, with the evaluation its study runs."""
+    ev = base["eval"]
+    evaluation = (f"evaluation every {ev['every_steps'] // 1000}k steps over {ev['episodes']} "
+                  "episodes on a separate, identical env" if ev["episodes"] else
+                  "no evaluation (there is no reward)")
+    return (f"Every agent sees the RGB partial view through the thesis's fixed, untrained CNN "
+            f"(minigrid.features=thesis_cnn) and trains an MLP on its flattened features; "
+            f"{evaluation}. See the thesis-* presets and "
+            "explab.experiments.presets.THESIS_AGENTS for every setting and what was chosen "
+            "where Appendix A is silent.",)
 
 
 @register_study
 def study_rnd_sequential_rooms() -> Study:
     """Thesis §4.1.1, Figures 4.1 and 4.2: sequential rooms, four agents, 400k steps."""
     methods = _thesis_methods()
+    base = _thesis_base()
     return Study(
         name="rnd-sequential-rooms", title="Sequential rooms: Random, DQN, PPO and PPO + RND",
-        paper=f"{_THESIS}, §4.1.1, Figures 4.1 and 4.2", base=_thesis_base(),
+        paper=f"{_THESIS}, §4.1.1, Figures 4.1 and 4.2", base=base,
         groups=(Group("seqrooms", "sequential rooms", "minigrid:MiniGrid-SequentialRooms-v0"),),
         methods=methods, budgets={"reduced": 400_000, "full": 400_000}, seeds=tuple(range(10)),
         metric="return",
@@ -117,7 +122,7 @@ def study_rnd_sequential_rooms() -> Study:
                  ("seqrooms", "dqn"): "0 (never in evaluation)",
                  ("seqrooms", "random"): "0 (never in evaluation)",
                  ("seqrooms", "rnd-tuned"): "goal: ≥ 0.9 in all 10 seeds"},
-        notes=_THESIS_NOTES,
+        notes=_thesis_notes(base),
     )
 
 
@@ -125,14 +130,15 @@ def _thesis_sparse(name: str, group: Group, what: str, fig: str, anchors: dict) 
     """One of the thesis's sparse-reward experiments at 800k steps (and 5M for RND,
     ``--budget continuation --only '*/rnd' '*/rnd-tuned'``): every agent, 10 seeds."""
     methods = _thesis_methods()
+    base = _thesis_base(every_steps=50_000)
     return Study(
         name=name, title=f"{group.label} (seed 1): Random, DQN, PPO and PPO + RND",
-        paper=f"{_THESIS}, {what}", base=_thesis_base(every_steps=50_000), groups=(group,),
+        paper=f"{_THESIS}, {what}", base=base, groups=(group,),
         methods=methods, budgets={"reduced": 800_000, "full": 800_000, "continuation": 5_000_000},
         seeds=tuple(range(10)), metric="return",
         figures=(Figure(fig, f"Extrinsic reward, {group.label}", (group.key,),
                         tuple(m.key for m in methods)),),
-        anchors={(group.key, m): text for m, text in anchors.items()}, notes=_THESIS_NOTES)
+        anchors={(group.key, m): text for m, text in anchors.items()}, notes=_thesis_notes(base))
 
 
 @register_study
@@ -159,17 +165,18 @@ def study_rnd_keycorridor() -> Study:
 def study_rnd_double_spiral() -> Study:
     """Thesis §4.2.1, Figures 4.6 and 4.7: the double spiral without reward, maps per run,
     and the detachment problem as numbers (each spiral's share explored, centres reached)."""
+    base = _thesis_base(episodes=0)
     return Study(
         name="rnd-double-spiral", title="Double spiral, no reward: the detachment problem",
-        paper=f"{_THESIS}, §4.2.1, Figures 4.6 and 4.7", base=_thesis_base(episodes=0),
+        paper=f"{_THESIS}, §4.2.1, Figures 4.6 and 4.7", base=base,
         groups=(Group("spiral", "double spiral", "minigrid:MiniGrid-DoubleSpiral-v0"),),
         methods=_thesis_methods(("random", "dqn", "ppo", "rnd")),
         budgets={"reduced": 800_000, "full": 800_000}, seeds=tuple(range(6)), metric="return",
         per_run_maps=("spiral",),
         notes=(("The thesis: Random, DQN and PPO explore both spirals about evenly (3 runs "
                 "each); RND reaches one spiral's centre in 300k–400k steps and only partly "
-                "explores the other, in each of 6 runs. No evaluation: there is no reward."),
-               *_THESIS_NOTES),
+                "explores the other, in each of 6 runs."),
+               *_thesis_notes(base)),
     )
 
 
@@ -192,9 +199,10 @@ def study_rnd_pretrain_multiroom() -> Study:
     pre = _generalisation([128, 128, 128], 0, 1e-4)
     cont = _generalisation([128, 128, 128], 1, 1e-4)
     n4, n6 = "n4", "n6"
+    base = _thesis_base(every_steps=50_000)
     return Study(
         name="rnd-pretrain-multiroom", title="Generalisation: MultiRoom N4 pre-training, then N6",
-        paper=f"{_THESIS}, §4.3.1, Figures 4.8–4.10", base=_thesis_base(every_steps=50_000),
+        paper=f"{_THESIS}, §4.3.1, Figures 4.8–4.10", base=base,
         groups=(Group(n4, "MultiRoom-N4 (pre-training)", "minigrid:MiniGrid-MultiRoom-N4-Pretrain-v0",
                       budgets={"reduced": 300_000, "full": 300_000}),
                 Group(n6, "MultiRoom-N6", "minigrid:MiniGrid-MultiRoom-N6-v0")),
@@ -209,7 +217,7 @@ def study_rnd_pretrain_multiroom() -> Study:
         anchors={(n4, "pretrain"): "solved within 250k",
                  (n6, "pretrained"): "finds the reward more reliably from 700k; not solved",
                  (n6, "scratch"): "reaches room 6 by 400k; not solved"},
-        notes=_THESIS_NOTES,
+        notes=_thesis_notes(base),
     )
 
 
@@ -219,9 +227,10 @@ def study_rnd_pretrain_keycorridor() -> Study:
     continued on S4R3 and S5R3, against from scratch; predictor lr 5e-5, intrinsic weight
     0.02, two [64, 64] layers (the thesis's results are with those)."""
     cfg = _generalisation([64, 64], 0, 5e-5)
+    base = _thesis_base(every_steps=50_000)
     return Study(
         name="rnd-pretrain-keycorridor", title="Generalisation: KeyCorridor S3R3 pre-training, then S4R3 and S5R3",
-        paper=f"{_THESIS}, §4.3.2, Figures 4.11–4.13", base=_thesis_base(every_steps=50_000),
+        paper=f"{_THESIS}, §4.3.2, Figures 4.11–4.13", base=base,
         groups=(Group("s3r3", "KeyCorridorS3R3 (pre-training)", "minigrid:MiniGrid-KeyCorridorS3R3-v0",
                       budgets={"reduced": 400_000, "full": 400_000}),
                 Group("s4r3", "KeyCorridorS4R3", "minigrid:MiniGrid-KeyCorridorS4R3-v0"),
@@ -239,7 +248,7 @@ def study_rnd_pretrain_keycorridor() -> Study:
                  ("s4r3", "scratch"): "0: opens the door, never picks up the ball",
                  ("s5r3", "pretrained"): "0: never opens the locked door",
                  ("s5r3", "scratch"): "0: never opens the locked door"},
-        notes=_THESIS_NOTES,
+        notes=_thesis_notes(base),
     )
 
 
