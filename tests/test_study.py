@@ -714,3 +714,14 @@ def test_a_run_of_one_update_without_a_section_counts_its_update_from_zero(tmp_p
     assert _update_size(tmp_path) == 256
     (tmp_path / "metrics.csv").write_text("step,train/episodes\n256,3\n512,3\n")
     assert _update_size(tmp_path) == 256
+
+
+def test_each_thesis_page_states_the_evaluation_its_study_runs() -> None:
+    for name in ("rnd-sequential-rooms", "rnd-multiroom", "rnd-double-spiral", "rnd-pretrain-keycorridor"):
+        study = get_study(name)
+        ev = study.base["eval"]
+        said = " ".join(study.notes)
+        if ev["episodes"]:
+            assert f"evaluation every {ev['every_steps'] // 1000}k steps over {ev['episodes']} episodes" in said
+        else:
+            assert "no evaluation" in said and "evaluation every" not in said
