@@ -143,10 +143,10 @@ def test_sweep_refuses_runs_made_with_other_settings_than_the_studys(tmp_path: P
     with pytest.raises(ConfigError, match=r"(?s)runs/tiny/short/rnd/seed_0 .*\(intrinsic.int_coef\).*Delete them"):
         sweep(changed, "full", only=["short/rnd"], root=tmp_path / "runs", log=lambda s: None)
     assert cell_status(study.run_dir(study.cells(only=["short/rnd"])[0], tmp_path / "runs")) == 128
-    # what a resume may change is no change: more steps, other threads
+    # what a resume may change is no change: more steps, other threads, other checkpoints
     log: list[str] = []
-    sweep(study, "full", only=["short/rnd"], root=tmp_path / "runs", overrides=["torch_threads=1"],
-          log=log.append)
+    sweep(study, "full", only=["short/rnd"], root=tmp_path / "runs",
+          overrides=["torch_threads=1", "checkpoint_every_steps=32"], log=log.append)
     assert log[0].strip().startswith("resume")
 
 

@@ -271,7 +271,7 @@ def _update_size(run_dir: Path) -> int:
 
 def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
     """The keys whose value in the run's saved config differs from ``data``'s, leaving out the
-    ones a resume may change and where the run lives. A sweep that skipped or resumed such a
+    ones a resume may change, when checkpoints are written and where the run lives. A sweep that skipped or resumed such a
     run would report numbers from settings the study no longer has."""
     from explab.config import RESUME_KEYS, Config, build_config, load_yaml
 
@@ -287,7 +287,8 @@ def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
         raise ConfigError(f"{run_dir}: its config.yaml cannot be read ({err}). Delete the run "
                           "directory to run it again") from None
     wanted = flat(build_config(data).to_dict())
-    ignored = {*RESUME_KEYS, "run_root", "init_from"}
+    # when checkpoints are kept changes nothing a run computes, and a resume keeps its own
+    ignored = {*RESUME_KEYS, "run_root", "init_from", "checkpoint_every_steps", "keep_checkpoints"}
     return sorted(k for k in saved.keys() | wanted.keys()
                   if k not in ignored and saved.get(k) != wanted.get(k))
 
