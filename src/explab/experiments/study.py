@@ -271,8 +271,9 @@ def _update_size(run_dir: Path) -> int:
 
 def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
     """The keys whose value in the run's saved config differs from ``data``'s, leaving out the
-    ones a resume may change, when checkpoints are written and where the run lives. A sweep that skipped or resumed such a
-    run would report numbers from settings the study no longer has."""
+    ones a resume may change, when checkpoints are written and where the run lives. A sweep
+    that skipped or resumed such a run would report numbers from settings the study no
+    longer has."""
     from explab.config import RESUME_KEYS, Config, build_config, load_yaml
 
     def flat(node: dict[str, Any], prefix: str = "") -> dict[str, Any]:
