@@ -97,11 +97,12 @@ def _thesis_notes(base: dict) -> tuple[str, ...]:
     evaluation = (f"evaluation every {ev['every_steps'] // 1000}k steps over {ev['episodes']} "
                   "episodes on a separate, identical env" if ev["episodes"] else
                   "no evaluation (there is no reward)")
-    return (f"Every agent sees the RGB partial view through the thesis's fixed, untrained CNN "
+    note = (f"Every agent sees the RGB partial view through the thesis's fixed, untrained CNN "
             f"(minigrid.features=thesis_cnn) and trains an MLP on its flattened features; "
             f"{evaluation}. See the thesis-* presets and "
             "explab.experiments.presets.THESIS_AGENTS for every setting and what was chosen "
-            "where Appendix A is silent.",)
+            "where Appendix A is silent.")
+    return (note,)
 
 
 @register_study
