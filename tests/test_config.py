@@ -158,13 +158,8 @@ def test_every_preset_builds() -> None:
 def test_the_tuned_thesis_agent_is_the_thesis_one_with_an_entropy_bonus() -> None:
     """explab's PPO + RND on the thesis's tasks must differ from the thesis's in one setting,
     so that its numbers measure that setting (docs/results.md)."""
+    from explab.config import flatten as flat
     from explab.experiments.presets import get_preset
-
-    def flat(node: dict, prefix: str = "") -> dict:
-        out: dict = {}
-        for k, v in node.items():
-            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-        return out
 
     for task in ("seqrooms", "multiroom-n6", "keycorridor-s5r3"):
         thesis = flat(build_config(get_preset(f"thesis-{task}-rnd")).to_dict())

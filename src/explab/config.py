@@ -499,15 +499,18 @@ RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps", "env.v
                "env.num_workers", "log_every_steps")
 
 
+def flatten(node: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config as dotted keys (``ppo.lr``), the way overrides name them."""
+    out: dict[str, Any] = {}
+    for k, v in node.items():
+        out.update(flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
+
+
 def resume_overrides(saved: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
     """A saved config with the overrides a resume accepts; one line naming any other."""
     given = parse_overrides(overrides)
-
-    def keys(node: dict[str, Any], prefix: str = "") -> list[str]:
-        return [k2 for k, v in node.items()
-                for k2 in (keys(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"])]
-
-    refused = [k for k in keys(given) if k not in RESUME_KEYS]
+    refused = [k for k in flatten(given) if k not in RESUME_KEYS]
     if refused:
         raise ConfigError(
             f"--resume cannot change {', '.join(repr(k) for k in refused)}: it would change what the "

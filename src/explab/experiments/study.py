@@ -274,20 +274,14 @@ def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
     ones a resume may change, when checkpoints are written and where the run lives. A sweep
     that skipped or resumed such a run would report numbers from settings the study no
     longer has."""
-    from explab.config import RESUME_KEYS, Config, build_config, load_yaml
-
-    def flat(node: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for k, v in node.items():
-            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-        return out
+    from explab.config import RESUME_KEYS, Config, build_config, flatten, load_yaml
 
     try:
-        saved = flat(Config.from_dict(load_yaml(run_dir / "config.yaml")).to_dict())
+        saved = flatten(Config.from_dict(load_yaml(run_dir / "config.yaml")).to_dict())
     except (OSError, ExplabError) as err:
         raise ConfigError(f"{run_dir}: its config.yaml cannot be read ({err}). Delete the run "
                           "directory to run it again") from None
-    wanted = flat(build_config(data).to_dict())
+    wanted = flatten(build_config(data).to_dict())
     # when checkpoints are kept changes nothing a run computes, and a resume keeps its own
     ignored = {*RESUME_KEYS, "run_root", "init_from", "checkpoint_every_steps", "keep_checkpoints"}
     return sorted(k for k in saved.keys() | wanted.keys()
