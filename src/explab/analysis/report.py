@@ -14,6 +14,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -152,11 +153,12 @@ def collect(study: Study, root: str | Path, window: int = 100,
     return results
 
 
-def run_sources(dirs: list[Path], root: str | Path, archive: str | Path | None) -> str:
-    """Where a page's runs came from (live under the root, archived, how many), so that a
-    page built from the archive alone does not name an empty run root."""
+def run_sources(runs: dict[str, Any], root: str | Path, archive: str | Path | None) -> str:
+    """Where a page's runs (each value's ``dirs``) came from: live under the root, archived,
+    how many; so that a page built from the archive alone does not name an empty run root."""
     from explab.experiments.archive import archived
 
+    dirs = [d for r in runs.values() for d in r.dirs]
     kept = sum(archived(d) is not None for d in dirs)
     parts = []
     if len(dirs) > kept or archive is None:
@@ -243,7 +245,7 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name}` on "
              f"{time.strftime('%Y-%m-%d')} from "
-             f"{run_sources([d for r in results.values() for d in r.dirs], root, archive)}, "
+             f"{run_sources(results, root, archive)}, "
              f"read at {_steps(budget)} steps (`--budget`). The success ratio is that of the "
              f"last {window} training episodes (sampled actions, as the papers measure it "
              "during training); mean ± std over seeds, the number of seeds in brackets."), ""]

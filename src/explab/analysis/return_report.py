@@ -208,7 +208,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
     scale = "" if budget_scale == 1.0 else f" --budget-scale {budget_scale:g}"
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name} --budget {budget}{scale}` "
-              f"on {time.strftime('%Y-%m-%d')} from {run_sources([d for r in runs.values() for d in r.dirs], root, archive)}. Evaluation: the "
+              f"on {time.strftime('%Y-%m-%d')} from {run_sources(runs, root, archive)}. Evaluation: the "
               "policy's mean extrinsic return over the evaluation's episodes on a separate, "
               "identical env; mean ± std over seeds, the number of seeds in brackets. A run "
               f"*solved* the task when {SOLVED:.0%} of its last evaluation's episodes reached "
