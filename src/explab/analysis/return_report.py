@@ -206,13 +206,16 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
     runs = collect_runs(study, root, archive)
     steps_of = {g.key: study.budget(budget, g, budget_scale) for g in study.groups}
     scale = "" if budget_scale == 1.0 else f" --budget-scale {budget_scale:g}"
+    evaluates = bool(study.base.get("eval", {}).get("episodes", 1))
+    evaluation = (" Evaluation: the policy's mean extrinsic return over the evaluation's episodes "
+                  "on a separate, identical env; mean ± std over seeds, the number of seeds in "
+                  f"brackets. A run *solved* the task when {SOLVED:.0%} of its last evaluation's "
+                  "episodes reached the goal." if evaluates else
+                  " There is no reward and so no evaluation: the page measures exploration.")
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name} --budget {budget}{scale}` "
-              f"on {time.strftime('%Y-%m-%d')} from {run_sources(runs, root, archive)}. Evaluation: the "
-              "policy's mean extrinsic return over the evaluation's episodes on a separate, "
-              "identical env; mean ± std over seeds, the number of seeds in brackets. A run "
-              f"*solved* the task when {SOLVED:.0%} of its last evaluation's episodes reached "
-              "the goal."), ""]
+              f"on {time.strftime('%Y-%m-%d')} from {run_sources(runs, root, archive)}."
+              f"{evaluation}"), ""]
     cells = list(dict.fromkeys((c.group.key, c.method.key) for c in study.cells()))
     # ---- the table beside the thesis's
     table = []
