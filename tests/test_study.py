@@ -447,7 +447,7 @@ def test_double_spiral_report_measures_detachment_per_run(tmp_path: Path) -> Non
     assert not (run / "eval.csv").exists()  # eval.episodes=0: no evaluation at all
     text = write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md").read_text()
     assert "## Evaluation return" not in text
-    assert "Evaluation:" not in text and "no evaluation" in text  # the header says what it measures
+    assert "Evaluation:" not in text and "No evaluation runs" in text  # the header says what it measures
     assert "## Detachment: each spiral explored, per run" in text
     rows = [line for line in text.splitlines() if line.startswith("| double spiral | Random |")]
     assert [r.split("|")[3].strip() for r in rows] == ["0", "1"]

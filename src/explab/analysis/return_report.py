@@ -211,7 +211,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                   "on a separate, identical env; mean ± std over seeds, the number of seeds in "
                   f"brackets. A run *solved* the task when {SOLVED:.0%} of its last evaluation's "
                   "episodes reached the goal." if evaluates else
-                  " There is no reward and so no evaluation: the page measures exploration.")
+                  " No evaluation runs in this study (eval.episodes=0): the page measures exploration.")
     lines = [f"# {study.title}", "",
              (f"From {study.paper}. Written by `explab report {study.name} --budget {budget}{scale}` "
               f"on {time.strftime('%Y-%m-%d')} from {run_sources(runs, root, archive)}."
