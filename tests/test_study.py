@@ -538,6 +538,36 @@ def test_a_warm_started_cell_runs_after_its_source_and_starts_from_its_weights(t
     assert cell_status(runs["post/warm"]) == 128 and cell_status(runs["pre/a2c"]) == 128
 
 
+def test_a_warm_start_waits_only_for_a_source_that_runs_in_the_same_sweep() -> None:
+    """A pool fills its cores from the first wave; a warm start held back for a source that has
+    already run would leave a core idle, and one run beside its unfinished source would fail."""
+    import dataclasses
+
+    from explab.experiments.study import _waves
+
+    study = dataclasses.replace(
+        tiny_study(), methods=(),
+        groups=(Group("pre", "pre-training", "gym:CartPole-v1"), Group("post", "after", "gym:CartPole-v1"),
+                Group("late", "after that", "gym:CartPole-v1")),
+        extra=(("pre", Method("a2c", "A2C")), ("post", Method("warm", "from pre", init_from="pre/a2c")),
+               ("post", Method("cold", "from scratch")), ("late", Method("warmer", "from post", init_from="post/warm"))),
+        figures=(), anchors={}, speedups={})
+
+    def waves(only: list[str]) -> list[list[str]]:
+        jobs = [(c, {}, Path(c.key)) for c in study.cells(only=only)]
+        return [[f"{c.key}:{c.seed}" for c, _, _ in wave] for wave in _waves(study, jobs)]
+
+    assert waves(["pre/a2c", "post/warm", "post/cold"]) == [["pre/a2c:0", "post/cold:0"], ["post/warm:0"]]
+    # the source has run: the warm start goes with the first wave, beside the cold run
+    assert waves(["post/warm", "post/cold"]) == [["post/warm:0", "post/cold:0"]]
+    # a chain waits one wave per link
+    assert waves(["pre/a2c", "post/warm", "late/warmer"]) == [["pre/a2c:0"], ["post/warm:0"], ["late/warmer:0"]]
+    assert waves(["post/warm", "late/warmer"]) == [["post/warm:0"], ["late/warmer:0"]]
+    loop = dataclasses.replace(study, extra=(("pre", Method("a2c", "A2C", init_from="late/warmer")), *study.extra[1:]))
+    with pytest.raises(ConfigError, match="init_from chain loops back"):
+        _waves(loop, [(c, {}, Path(c.key)) for c in loop.cells(only=["pre/a2c", "post/warm", "late/warmer"])])
+
+
 def test_an_archived_sweep_survives_the_loss_of_its_runs(tmp_path: Path) -> None:
     """What a session trained outlives its machine: the archive (small files only) makes the
     next sweep skip those cells, and the report read from it alone is the same page."""

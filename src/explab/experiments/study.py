@@ -383,8 +383,9 @@ def sweep(
     pinned to a core of its own, envs stepped in the run's own process when ``jobs`` > 1);
     ``ray_address`` sends each run to a
     Ray cluster instead (``"auto"``, ``"local"`` for a Ray instance on this machine, or
-    ``ray://host:port``), where ``root`` must be storage that every node sees. Cells that
-    warm-start from another cell (``Method.init_from``) run in a later wave than it. Every
+    ``ray://host:port``), where ``root`` must be storage that every node sees. A cell that
+    warm-starts from another cell (``Method.init_from``) runs in a later wave than it when
+    both run in this sweep, and in the first wave when its source has already run. Every
     ``progress_every`` seconds, and as each run ends, one line says how many runs are done,
     running and left, and about how long the rest will take. With ``archive``, cells it holds
     at the budget are done, and each run that finishes is archived there
@@ -396,7 +397,7 @@ def sweep(
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
     cells = study.cells(seeds, only)
     keys = {(c.key, c.seed) for c in cells}
-    waves: list[list[Job]] = [[], []]
+    todo: list[Job] = []
     targets: dict[Path, int] = {}
     stale: list[str] = []
     for cell in cells:
@@ -404,12 +405,10 @@ def sweep(
         data = _deep_merge(study.config_dict(cell, steps, root), parse_overrides(list(overrides)))
         if jobs > 1 or ray_address is not None:
             data.setdefault("env", {})["vectorization"] = "sync"
-        wave = 0
         if cell.method.init_from is not None:
             src = study.source_cell(cell)
             src_dir = study.run_dir(src, root)
             data["init_from"] = str(src_dir.resolve() if ray_address is not None else src_dir)
-            wave = 1
             if (src.key, src.seed) not in keys and cell_status(src_dir) is None:
                 raise ConfigError(
                     f"{cell.key} seed {cell.seed} starts from {src.key} seed {src.seed}, which has "
@@ -439,12 +438,13 @@ def sweep(
             continue
         log(f"  {'resume' if done else 'start':8s} {cell.key} seed {cell.seed} "
             f"({done or 0:,} -> {steps:,} steps)  {run_dir}")
-        waves[wave].append((cell, data, run_dir))
+        todo.append((cell, data, run_dir))
         targets[run_dir] = steps
     if stale:
         raise ConfigError(
             "\n".join(stale) + "\nA sweep would skip or resume these runs and report their numbers "
             "as the study's. Delete them (or pass another --root / --archive) to run them again")
+    waves = _waves(study, todo)
     todo = [job for wave in waves for job in wave]
     if dry_run or not todo:
         return []
@@ -479,6 +479,32 @@ def sweep(
     finally:
         watch.close()
     return results
+
+
+def _waves(study: Study, todo: list[Job]) -> list[list[Job]]:
+    """The runs grouped so that each run's warm-start source, when it runs in this sweep too,
+    is in an earlier group. A cell whose source has already run starts in the first group, so
+    no core waits for runs it does not need."""
+    pending = {(cell.key, cell.seed): cell for cell, _, _ in todo}
+
+    def depth(cell: Cell, seen: frozenset[tuple[str, int]] = frozenset()) -> int:
+        if cell.method.init_from is None:
+            return 0
+        src = study.source_cell(cell)
+        key = (src.key, src.seed)
+        if key not in pending:
+            return 0
+        if key in seen:
+            raise ConfigError(f"{cell.key} seed {cell.seed}: its init_from chain loops back to "
+                              f"{src.key}; a warm start needs a source that starts from elsewhere")
+        return 1 + depth(pending[key], seen | {key})
+
+    waves: list[list[Job]] = []
+    for job in todo:
+        d = depth(job[0])
+        waves.extend([] for _ in range(d + 1 - len(waves)))
+        waves[d].append(job)
+    return waves
 
 
 #: times the local pool is started again after one of its workers died (killed, out of memory)
