@@ -379,6 +379,24 @@ def test_cli_sweep_takes_seeds_n_and_budget_scale(tmp_path: Path, capsys: pytest
         main(["sweep", "vizdoom", "--seeds", "1", "--seed", "3", "--root", str(tmp_path), "--dry-run"])
 
 
+def test_cli_sweep_ends_with_the_report_command_of_the_runs_it_trained(
+        tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> None:
+    import shlex
+
+    from explab.cli import main
+    from explab.experiments.study import STUDIES
+
+    monkeypatch.setitem(STUDIES, "tiny", tiny_study)
+    main(["sweep", "tiny", "--only", "short/a2c", "--budget-scale", "0.5", "--root", str(tmp_path / "runs"),
+          "--archive", str(tmp_path / "kept"), "--progress-every", "0"])
+    hint = capsys.readouterr().out.splitlines()[-1]
+    command = hint.split("`")[1]
+    assert command == (f"explab report tiny --budget reduced --budget-scale 0.5 --root {tmp_path / 'runs'} "
+                       f"--archive {tmp_path / 'kept'}")
+    main([*shlex.split(command)[1:], "--out", str(tmp_path / "page.md")])
+    assert "short/a2c" in (tmp_path / "page.md").read_text()  # the page found the runs
+
+
 def _return_study(tmp_path: Path) -> Study:
     base = {"algo": "random", "env": {"num_envs": 2}, "minigrid": {"obs": "symbolic"},
             "eval": {"every_steps": 256, "episodes": 2, "num_envs": 1}, "checkpoint_every_steps": 256,

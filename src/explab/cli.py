@@ -141,7 +141,20 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
         print(f"\n{stop or 'sweep stopped'}: the same command resumes them from their checkpoints")
         sys.exit(130)
     if results:
-        print(f"{len(results)} runs trained; `explab report {study.name} --budget {args.budget}` writes the page")
+        print(f"{len(results)} runs trained; `{_report_command(args)}` writes the page")
+
+
+def _report_command(args: argparse.Namespace) -> str:
+    """The report of the sweep just run: the budget, scale, root and archive it used, so the
+    page reads the same runs."""
+    parts = ["explab report", args.study, "--budget", str(args.budget)]
+    if args.budget_scale != 1.0:
+        parts += ["--budget-scale", f"{args.budget_scale:g}"]
+    if args.root != "runs/studies":
+        parts += ["--root", str(args.root)]
+    if args.archive:
+        parts += ["--archive", str(args.archive)]
+    return " ".join(parts)
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
