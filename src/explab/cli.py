@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -147,14 +148,14 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
 def _report_command(args: argparse.Namespace) -> str:
     """The report of the sweep just run: the budget, scale, root and archive it used, so the
     page reads the same runs."""
-    parts = ["explab report", args.study, "--budget", str(args.budget)]
+    parts = ["explab", "report", args.study, "--budget", str(args.budget)]
     if args.budget_scale != 1.0:
         parts += ["--budget-scale", f"{args.budget_scale:g}"]
     if args.root != "runs/studies":
         parts += ["--root", str(args.root)]
     if args.archive:
         parts += ["--archive", str(args.archive)]
-    return " ".join(parts)
+    return shlex.join(parts)  # a path with a space still pastes as one argument
 
 
 def _cmd_report(args: argparse.Namespace) -> None:
