@@ -9,6 +9,9 @@ from pathlib import Path
 
 from explab.errors import ExplabError
 
+#: where `explab sweep` puts its runs and `explab report` reads them
+STUDY_ROOT = "runs/studies"
+
 
 def _cmd_train(args: argparse.Namespace) -> None:
     from explab.config import build_config
@@ -151,7 +154,7 @@ def _report_command(args: argparse.Namespace) -> str:
     parts = ["explab", "report", args.study, "--budget", str(args.budget)]
     if args.budget_scale != 1.0:
         parts += ["--budget-scale", f"{args.budget_scale:g}"]
-    if args.root != "runs/studies":
+    if args.root != STUDY_ROOT:
         parts += ["--root", str(args.root)]
     if args.archive:
         parts += ["--archive", str(args.archive)]
@@ -236,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how often a line says what is done and the time left (0: only as runs end)")
     p.add_argument("--only", nargs="+", metavar="GROUP[/METHOD]",
                    help="cells to run, e.g. very_sparse/sgem sparse '*/rnd'")
-    p.add_argument("--root", default="runs/studies", help="where the runs go")
+    p.add_argument("--root", default=STUDY_ROOT, help="where the runs go")
     p.add_argument("--jobs", type=int, default=1, help="runs side by side on this machine")
     p.add_argument("--ray", metavar="ADDRESS", help="send the runs to a Ray cluster (auto, local, ray://...)")
     p.add_argument("--dry-run", action="store_true", help="list what would run")
@@ -247,7 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study")
     p.add_argument("--budget", default="reduced", help="the step to read the table at: a budget's name or a number")
     p.add_argument("--budget-scale", type=float, default=1.0, metavar="F", help="as the sweep's")
-    p.add_argument("--root", default="runs/studies")
+    p.add_argument("--root", default=STUDY_ROOT)
     p.add_argument("--out", help="the markdown file (default <root>/<study>/report.md)")
     p.add_argument("--window", type=int, default=100, help="episodes in the success ratio")
     p.add_argument("--archive", metavar="DIR", help="archived runs (explab sweep --archive) to read beside --root")
