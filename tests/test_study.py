@@ -774,3 +774,26 @@ def test_each_thesis_page_states_the_evaluation_its_study_runs() -> None:
             assert f"evaluation every {ev['every_steps'] // 1000}k steps over {ev['episodes']} episodes" in said
         else:
             assert "no evaluation" in said and "evaluation every" not in said
+
+
+@pytest.mark.parametrize("raised, said", [(KeyboardInterrupt(), "sweep stopped"),
+                                          (KeyboardInterrupt("sweep stopped; 2 runs to resume"),
+                                           "sweep stopped; 2 runs to resume")])
+def test_cli_sweep_says_it_stopped_and_how_to_resume(
+        tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch,
+        raised: KeyboardInterrupt, said: str) -> None:
+    """Ctrl-C in a one-job sweep reaches the CLI as a bare KeyboardInterrupt, whose text is
+    empty: the line must still say what happened."""
+    import explab.experiments.study as study_mod
+    from explab.cli import main
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        raise raised
+
+    monkeypatch.setitem(study_mod.STUDIES, "tiny", tiny_study)
+    monkeypatch.setattr(study_mod, "sweep", interrupted)
+    with pytest.raises(SystemExit) as stop:
+        main(["sweep", "tiny", "--only", "short/a2c", "--root", str(tmp_path / "runs")])
+    assert stop.value.code == 130
+    assert capsys.readouterr().out.splitlines()[-1] == (
+        f"{said}: the same command resumes them from their checkpoints")

@@ -142,7 +142,8 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
                         budget_scale=args.budget_scale, progress_every=args.progress_every,
                         archive=args.archive)
     except KeyboardInterrupt as stop:
-        print(f"\n{stop or 'sweep stopped'}: the same command resumes them from their checkpoints")
+        # a bare KeyboardInterrupt (one run in this process) has no message of its own
+        print(f"\n{str(stop) or 'sweep stopped'}: the same command resumes them from their checkpoints")
         sys.exit(130)
     if results:
         print(f"{len(results)} runs trained; `{_report_command(args)}` writes the page")
