@@ -49,7 +49,7 @@ import platform
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -263,6 +263,16 @@ def write_json(path: Path | None, samples: dict[str, list[float]], med: dict[str
         path.write_text(json.dumps({"samples": samples, "medians": med}, indent=2) + "\n")
 
 
+def _unpinned(fn: Callable[[], dict[str, Any]]) -> Callable[[], dict[str, Any]]:
+    def run() -> dict[str, Any]:
+        from explab.envs.vizdoom import unpin
+
+        unpin()
+        return fn()
+
+    return run
+
+
 def main_vizdoom(args: argparse.Namespace) -> int:
     from explab.experiments.presets import PRESETS
 
@@ -273,6 +283,9 @@ def main_vizdoom(args: argparse.Namespace) -> int:
     ] + [(what, (lambda p=preset: bench_doom_train(p, args.steps, args.threads, args.set)))
          for what, preset in train]
     cores = usable_cores()  # before the pinned envs pin this process to one of them
+    # Each case starts unpinned: a trainer's torch threads made while an earlier case's
+    # pin held would all share one core (--threads 2 ran at 26 steps/s).
+    cases = [(what, _unpinned(fn)) for what, fn in cases]
     samples, med = alternating_rounds(cases, args.rounds)
     one = med["env-only, one process (sync)"]
     icm = med.get("+ ICM")

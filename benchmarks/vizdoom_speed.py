@@ -19,7 +19,6 @@ a machine shared with other jobs the best round is the nearer to the uncontended
 from __future__ import annotations
 
 import argparse
-import os
 import time
 from collections.abc import Callable
 
@@ -27,7 +26,7 @@ import numpy as np
 
 from explab.config import Config
 from explab.envs import make_vector_env
-from explab.envs.vizdoom import _CORES, ACTIONS, VizDoomEnv, pin_to_core
+from explab.envs.vizdoom import ACTIONS, VizDoomEnv, pin_to_core, unpin
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -40,9 +39,6 @@ def main(argv: list[str] | None = None) -> None:
     n = args.num_envs
     variant = args.env.split(":", 1)[1]
     rng = np.random.default_rng(0)
-
-    def unpin() -> None:
-        os.sched_setaffinity(0, set(_CORES))
 
     singles = {}
     for pin in (False, True):

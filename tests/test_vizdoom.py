@@ -221,7 +221,21 @@ def test_pin_cores_puts_each_stepping_process_and_its_engines_on_a_core_of_its_o
         assert all(os.sched_getaffinity(k) == second for k in theirs)
     finally:
         envs.close()
-        os.sched_setaffinity(0, before)  # the rest of the session runs unpinned
+        V.unpin()  # the rest of the session runs unpinned
+        assert os.sched_getaffinity(0) == before
+
+
+def test_unpin_gives_a_pinned_thread_every_core_back():
+    import os
+
+    if len(V._CORES) < 2:
+        pytest.skip("needs two cores")
+    try:
+        V.pin_to_core(1)
+        assert os.sched_getaffinity(0) == {V._CORES[1]}
+    finally:
+        V.unpin()
+    assert os.sched_getaffinity(0) == set(V._CORES)
 
 
 @pytest.mark.parametrize("name", list(V.VARIANTS))

@@ -429,6 +429,15 @@ def pin_to_core(index: int) -> None:
         os.sched_setaffinity(0, {_CORES[index % len(_CORES)]})
 
 
+def unpin() -> None:
+    """Give the calling thread back every core it could use at import. A thread it starts
+    while pinned stays on that one core: torch's second thread, made after the pin, ran a
+    2-thread update at 26 steps/s instead of ~600 here (2026-12-18), so whatever builds a
+    Trainer after a pinned env in the same process calls this first."""
+    if _CORES:
+        os.sched_setaffinity(0, set(_CORES))
+
+
 class BoxFilter:
     """``[h, w]`` frames area-filtered to ``[n, n]`` as two matrix products. The weights
     repeat every ``h / gcd(h, n)`` rows (``w / gcd(w, n)`` columns), so each product runs
