@@ -222,7 +222,7 @@ def test_pin_cores_puts_each_stepping_process_and_its_engines_on_a_core_of_its_o
     finally:
         envs.close()
         V.unpin()  # the rest of the session runs unpinned
-        assert os.sched_getaffinity(0) == before
+    assert os.sched_getaffinity(0) == before
 
 
 def test_unpin_gives_a_pinned_thread_every_core_back():

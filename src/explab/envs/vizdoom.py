@@ -430,10 +430,10 @@ def pin_to_core(index: int) -> None:
 
 
 def unpin() -> None:
-    """Give the calling thread back every core it could use at import. A thread it starts
-    while pinned stays on that one core: torch's second thread, made after the pin, ran a
-    2-thread update at 26 steps/s instead of ~600 here (2026-12-18), so whatever builds a
-    Trainer after a pinned env in the same process calls this first."""
+    """Give the calling thread back every core it could use at import. A thread started
+    while it is pinned keeps that one core (torch's second thread then shares it with the
+    first), so whatever builds a Trainer after a pinned env in the same process calls this
+    first (docs/performance.md measures the cost)."""
     if _CORES:
         os.sched_setaffinity(0, set(_CORES))
 
