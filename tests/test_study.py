@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -615,6 +616,50 @@ def test_an_archived_sweep_survives_the_loss_of_its_runs(tmp_path: Path) -> None
         return [line for line in p.read_text().splitlines()
                 if line.startswith("|") and "training time" not in line and " h |" not in line]
     assert body(page) == body(again) and any("A2C" in line for line in body(again))
+
+
+def test_a_sweep_archives_each_runs_progress_at_its_checkpoints(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A machine lost mid-run keeps the run's curve up to its last checkpoint; the run started
+    again from scratch on the next machine does not replace that longer curve until it has
+    passed it, and its finished run replaces it at the end."""
+    import shutil
+
+    from explab.experiments import archive as arch
+
+    study = tiny_study()
+    only, over = ["short/a2c"], ["checkpoint_every_steps=32"]
+    cell = study.cells(only=only)[0]
+    kept, run = study.run_dir(cell, tmp_path / "kept"), study.run_dir(cell, tmp_path / "runs")
+    real, calls = arch.archive_progress, []
+
+    def machine_lost_at(step_lost: int) -> None:
+        def spy(run_dir: Path, dest: Path, step: int, **kw: Any) -> bool:
+            calls.append((step, real(run_dir, dest, step, **kw)))
+            if step >= step_lost:
+                raise KeyboardInterrupt  # the session ends here
+            return calls[-1][1]
+        monkeypatch.setattr(arch, "archive_progress", spy)
+        with pytest.raises(KeyboardInterrupt):
+            sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
+                  overrides=over, log=lambda s: None, progress_every=0)
+        shutil.rmtree(tmp_path / "runs")
+
+    machine_lost_at(64)
+    assert calls == [(32, True), (64, True)]
+    assert arch.archived(kept)["step"] == 64
+    assert (kept / "metrics.csv").read_text().splitlines()[-1].split(",")[0] == "64"
+    calls.clear()
+    machine_lost_at(32)  # the next machine starts again and is lost sooner
+    assert calls == [(32, False)]
+    assert arch.archived(kept)["step"] == 64
+    calls.clear()
+    monkeypatch.setattr(arch, "archive_progress", lambda *a, **kw: calls.append(a[2]) or real(*a, **kw))
+    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
+          overrides=over, log=lambda s: None, progress_every=0)
+    assert calls == [32, 64, 96, 128] and arch.archived(kept)["step"] == 128 == cell_status(run)
+    log: list[str] = []
+    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept", log=log.append)
+    assert any("archived in" in line for line in log)  # done: nothing runs again
 
 
 def test_a_return_study_archive_thins_the_training_log(tmp_path: Path) -> None:

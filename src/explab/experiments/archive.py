@@ -1,12 +1,13 @@
-"""A study's finished runs, kept small enough to commit beside its results page.
+"""A study's runs, finished or part-way, kept small enough to commit beside its results page.
 
 A sweep spans sessions on machines that are not kept: what a session trained must outlive it,
 but checkpoints and full logs are too big to commit. An archived run keeps what a report
 reads (the config, the evaluation log, the exploration maps, the few columns of the training
 log that the report uses) and the training time, under the same
 ``<study>/<group>/<method>/seed_<k>`` layout as the runs. ``explab sweep --archive DIR``
-skips the cells DIR holds and archives each run it finishes; ``explab report --archive DIR``
-reads DIR wherever the run root has less.
+skips the cells DIR holds at the budget and archives each local run's progress at every
+checkpoint, the finished run last; ``explab report --archive DIR`` reads DIR wherever the
+run root has less.
 """
 
 from __future__ import annotations
@@ -73,6 +74,18 @@ def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = Non
         "step": int(step), "training_s": training_time(run_dir),
         "archived": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1) + "\n")
     return dest
+
+
+def archive_progress(run_dir: Path, dest: Path, step: int, max_rows: int | None = None,
+                     columns: tuple[str, ...] = ()) -> bool:
+    """Archive a run part-way, at one of its checkpoints, unless ``dest`` already holds a copy
+    that got as far: a run started again on a fresh machine must not replace the longer
+    curve the archive kept from the machine before, until it has passed it."""
+    mark = archived(dest)
+    if mark is not None and mark["step"] >= step:
+        return False
+    archive_run(run_dir, dest, step, max_rows=max_rows, columns=columns)
+    return True
 
 
 def _short(value: str) -> str:

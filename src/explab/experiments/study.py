@@ -297,9 +297,12 @@ def _changed(run_dir: Path, data: dict[str, Any]) -> str | None:
     return f"{run_dir} was made with other settings than the study now has ({shown})"
 
 
-def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int) -> dict[str, Any]:
-    """Train one cell to ``data['total_steps']``: start it, or resume and extend it."""
+def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
+              keep: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Train one cell to ``data['total_steps']``: start it, or resume and extend it. With
+    ``keep`` (:func:`_keep`), the run's progress is archived at each checkpoint."""
     from explab.config import build_config
+    from explab.experiments.archive import archive_progress
     from explab.training.trainer import Trainer, resume_config
 
     path = Path(run_dir)
@@ -315,8 +318,13 @@ def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int) -> dict[st
             shutil.rmtree(path)
         cfg = build_config(data, overrides=["progress=false", f"torch_threads={torch_threads}"])
     trainer = Trainer(cfg, run_dir=path, resume=resume)
+    hook = None
+    if keep is not None:
+        def hook(t: Trainer) -> None:
+            archive_progress(path, Path(keep["dest"]), t.global_step, max_rows=keep["max_rows"],
+                             columns=tuple(keep["columns"]))
     try:
-        result = trainer.train()
+        result = trainer.train(on_checkpoint=hook)
     except KeyboardInterrupt:
         if _STOP is None:  # one run in this process: Ctrl-C ends the sweep, as it ends a run
             raise
@@ -336,13 +344,13 @@ _STOP: Any = None
 _RUNNING = False
 
 
-def _run_pooled(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
+def _run_pooled(data: dict[str, Any], run_dir: str, keep: dict[str, Any] | None = None) -> dict[str, Any]:
     global _RUNNING
     if _STOP is not None and _STOP.is_set():
         return {"run_dir": run_dir, "step": cell_status(Path(run_dir)) or 0, "stopped": True}
     _RUNNING = True
     try:
-        return _run_cell(data, run_dir, 1)
+        return _run_cell(data, run_dir, 1, keep)
     except KeyboardInterrupt:  # before its training loop took Ctrl-C over: nothing to save
         _STOP.set()
         return {"run_dir": run_dir, "step": cell_status(Path(run_dir)) or 0, "stopped": True}
@@ -351,6 +359,15 @@ def _run_pooled(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
 
 
 Job = tuple[Cell, dict[str, Any], Path]
+
+
+def _keep(study: Study, cell: Cell, archive: str | Path | None) -> dict[str, Any] | None:
+    """Where and how a local run archives its progress (picklable, for a pool worker)."""
+    if archive is None:
+        return None
+    return {"dest": str(study.run_dir(cell, archive)),
+            "max_rows": 500 if study.metric == "return" else None,
+            "columns": list(study.train_columns())}
 
 
 def _sequential_threads(data: dict[str, Any]) -> int:
@@ -388,8 +405,9 @@ def sweep(
     both run in this sweep, and in the first wave when its source has already run. Every
     ``progress_every`` seconds, and as each run ends, one line says how many runs are done,
     running and left, and about how long the rest will take. With ``archive``, cells it holds
-    at the budget are done, and each run that finishes is archived there
-    (:mod:`explab.experiments.archive`)."""
+    at the budget are done, and each run is archived there at every checkpoint and when it
+    finishes (:mod:`explab.experiments.archive`); a Ray run, whose node may not see it, only
+    when it finishes."""
     from explab.config import _deep_merge, build_config, parse_overrides
     from explab.experiments.archive import archive_run, archived
 
@@ -471,11 +489,13 @@ def sweep(
             if ray_address is not None:
                 results += _sweep_ray(wave, ray_address, log, finished)
             elif jobs == 1:
-                for _, data, run_dir in wave:
-                    results.append(_run_cell(data, str(run_dir), _sequential_threads(data)))
+                for cell, data, run_dir in wave:
+                    results.append(_run_cell(data, str(run_dir), _sequential_threads(data),
+                                             _keep(study, cell, archive)))
                     finished(results[-1])
             else:
-                results += _sweep_pool(wave, jobs, log, finished)
+                results += _sweep_pool(wave, jobs, log, finished,
+                                       [_keep(study, cell, archive) for cell, _, _ in wave])
     finally:
         watch.close()
     return results
@@ -512,7 +532,8 @@ POOL_RETRIES = 3
 
 
 def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
-                finished: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
+                finished: Callable[[dict[str, Any]], None],
+                keeps: Sequence[dict[str, Any] | None] | None = None) -> list[dict[str, Any]]:
     """The runs on a pool of ``jobs`` processes. A worker that dies breaks the pool (the
     other workers are stopped too): the runs not finished are sent to a new pool and resume
     from their last checkpoints, so a killed run loses only the steps since its last one."""
@@ -527,7 +548,8 @@ def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
         slots = ctx.Value("i", 0)
         with ProcessPoolExecutor(min(jobs, len(left)), mp_context=ctx, initializer=_init_worker,
                                  initargs=(slots, stop)) as pool:
-            futures = {pool.submit(_run_pooled, todo[i][1], str(todo[i][2])): i for i in left}
+            futures = {pool.submit(_run_pooled, todo[i][1], str(todo[i][2]),
+                                   keeps[i] if keeps is not None else None): i for i in left}
             pending = set(futures)
             while pending:
                 try:

@@ -15,6 +15,7 @@ import math
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -271,9 +272,12 @@ class Trainer:
         )
 
     # ------------------------------------------------------------------------- schedule
-    def train(self, stop_at_step: int | None = None, bar_position: int = 0) -> dict[str, float]:
+    def train(self, stop_at_step: int | None = None, bar_position: int = 0,
+              on_checkpoint: Callable[[Trainer], None] | None = None) -> dict[str, float]:
         """Train to ``cfg.total_steps``; ``stop_at_step`` stops early at an update boundary
-        with a checkpoint, as an interruption would.
+        with a checkpoint, as an interruption would. ``on_checkpoint`` is called after each
+        checkpoint, when the run directory is consistent with it (a sweep archives the run's
+        progress there, so a machine that is not kept loses no curve).
 
         Ctrl-C finishes the current update, saves a checkpoint there and raises
         KeyboardInterrupt, so the resumed run is the same as an unbroken one; a second Ctrl-C
@@ -304,10 +308,10 @@ class Trainer:
         try:
             while self.update_idx < self.num_updates:
                 if interrupted:
-                    self.save()
+                    self._checkpoint(on_checkpoint)
                     raise KeyboardInterrupt
                 if stop_at_step is not None and self.global_step >= stop_at_step:
-                    self.save()
+                    self._checkpoint(on_checkpoint)
                     return self.last_eval
                 t0 = time.perf_counter()
                 state0 = None if self.state is None else (self.state[0].clone(), self.state[1].clone())
@@ -324,7 +328,7 @@ class Trainer:
                 if last or self._crossed(before, cfg.eval.every_steps):
                     self.evaluate()
                 if checkpoint:
-                    self.save()
+                    self._checkpoint(on_checkpoint)
                 if bar is not None:
                     bar.update(self.global_step - before)
                     post = {"sps": f"{sps:.0f}"}
@@ -400,6 +404,11 @@ class Trainer:
             self.visits.save(self.run_dir / "exploration" / "visits.npz", self.probe.background())
         if self.logger.tb is not None:
             self.logger.tb.flush()
+
+    def _checkpoint(self, hook: Callable[[Trainer], None] | None) -> None:
+        self.save()
+        if hook is not None:
+            hook(self)
 
     def _load(self, ck: dict[str, Any]) -> None:
         if ck.get("algo", "ppo") != self.cfg.algo:
