@@ -298,11 +298,10 @@ def _changed(run_dir: Path, data: dict[str, Any]) -> str | None:
 
 
 def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
-              keep: dict[str, Any] | None = None) -> dict[str, Any]:
+              keep: _Keep | None = None) -> dict[str, Any]:
     """Train one cell to ``data['total_steps']``: start it, or resume and extend it. With
     ``keep`` (:func:`_keep`), the run's progress is archived at each checkpoint."""
     from explab.config import build_config
-    from explab.experiments.archive import archive_progress
     from explab.training.trainer import Trainer, resume_config
 
     path = Path(run_dir)
@@ -318,13 +317,9 @@ def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
             shutil.rmtree(path)
         cfg = build_config(data, overrides=["progress=false", f"torch_threads={torch_threads}"])
     trainer = Trainer(cfg, run_dir=path, resume=resume)
-    hook = None
-    if keep is not None:
-        def hook(t: Trainer) -> None:
-            archive_progress(path, Path(keep["dest"]), t.global_step, max_rows=keep["max_rows"],
-                             columns=tuple(keep["columns"]))
     try:
-        result = trainer.train(on_checkpoint=hook)
+        result = trainer.train(on_checkpoint=None if keep is None else
+                               lambda t: keep.progress(path, t.global_step))
     except KeyboardInterrupt:
         if _STOP is None:  # one run in this process: Ctrl-C ends the sweep, as it ends a run
             raise
@@ -344,7 +339,7 @@ _STOP: Any = None
 _RUNNING = False
 
 
-def _run_pooled(data: dict[str, Any], run_dir: str, keep: dict[str, Any] | None = None) -> dict[str, Any]:
+def _run_pooled(data: dict[str, Any], run_dir: str, keep: _Keep | None = None) -> dict[str, Any]:
     global _RUNNING
     if _STOP is not None and _STOP.is_set():
         return {"run_dir": run_dir, "step": cell_status(Path(run_dir)) or 0, "stopped": True}
@@ -361,13 +356,30 @@ def _run_pooled(data: dict[str, Any], run_dir: str, keep: dict[str, Any] | None 
 Job = tuple[Cell, dict[str, Any], Path]
 
 
-def _keep(study: Study, cell: Cell, archive: str | Path | None) -> dict[str, Any] | None:
-    """Where and how a local run archives its progress (picklable, for a pool worker)."""
+@dataclass(frozen=True)
+class _Keep:
+    """Where and how one cell's run is archived (picklable, for a pool worker)."""
+
+    dest: Path
+    max_rows: int | None
+    columns: tuple[str, ...]
+
+    def finished(self, run_dir: Path, step: int) -> None:
+        from explab.experiments.archive import archive_run
+
+        archive_run(run_dir, self.dest, step, max_rows=self.max_rows, columns=self.columns)
+
+    def progress(self, run_dir: Path, step: int) -> None:
+        from explab.experiments.archive import archive_progress
+
+        archive_progress(run_dir, self.dest, step, max_rows=self.max_rows, columns=self.columns)
+
+
+def _keep(study: Study, cell: Cell, archive: str | Path | None) -> _Keep | None:
     if archive is None:
         return None
-    return {"dest": str(study.run_dir(cell, archive)),
-            "max_rows": 500 if study.metric == "return" else None,
-            "columns": list(study.train_columns())}
+    return _Keep(study.run_dir(cell, archive), 500 if study.metric == "return" else None,
+                 tuple(study.train_columns()))
 
 
 def _sequential_threads(data: dict[str, Any]) -> int:
@@ -409,7 +421,7 @@ def sweep(
     finishes (:mod:`explab.experiments.archive`); a Ray run, whose node may not see it, only
     when it finishes."""
     from explab.config import _deep_merge, build_config, parse_overrides
-    from explab.experiments.archive import archive_run, archived
+    from explab.experiments.archive import archived
 
     if jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
@@ -448,10 +460,8 @@ def sweep(
             continue
         if done is not None and done > steps - _update_size(run_dir):
             log(f"  done     {cell.key} seed {cell.seed} ({done:,} steps)")
-            if archive is not None:  # a run finished before it was archived
-                archive_run(run_dir, study.run_dir(cell, archive), done,
-                            max_rows=500 if study.metric == "return" else None,
-                            columns=study.train_columns())
+            if (keep := _keep(study, cell, archive)) is not None:  # finished before it was archived
+                keep.finished(run_dir, done)
                 log(f"  archived {cell.key} seed {cell.seed} in {archive}")
             continue
         log(f"  {'resume' if done else 'start':8s} {cell.key} seed {cell.seed} "
@@ -475,9 +485,7 @@ def sweep(
         step = cell_status(run_dir)
         if archive is not None and not result.get("stopped") and step is not None \
                 and step > targets[run_dir] - _update_size(run_dir):
-            archive_run(run_dir, study.run_dir(cells_of[run_dir], archive), step,
-                        max_rows=500 if study.metric == "return" else None,
-                        columns=study.train_columns())
+            _keep(study, cells_of[run_dir], archive).finished(run_dir, step)
         if not result.get("stopped"):  # a stop returns every queued run at once: no line each
             watch.report()
 
@@ -533,7 +541,7 @@ POOL_RETRIES = 3
 
 def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
                 finished: Callable[[dict[str, Any]], None],
-                keeps: Sequence[dict[str, Any] | None] | None = None) -> list[dict[str, Any]]:
+                keeps: Sequence[_Keep | None] | None = None) -> list[dict[str, Any]]:
     """The runs on a pool of ``jobs`` processes. A worker that dies breaks the pool (the
     other workers are stopped too): the runs not finished are sent to a new pool and resume
     from their last checkpoints, so a killed run loses only the steps since its last one."""
