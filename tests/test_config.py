@@ -166,3 +166,52 @@ def test_the_tuned_thesis_agent_is_the_thesis_one_with_an_entropy_bonus() -> Non
         tuned = flat(build_config(get_preset(f"thesis-{task}-rnd-tuned")).to_dict())
         assert {k for k in thesis if thesis[k] != tuned[k]} == {"name", "ppo.ent_coef"}
         assert (thesis["ppo.ent_coef"], tuned["ppo.ent_coef"]) == (0.0, 0.01)
+
+
+@pytest.mark.parametrize(
+    ("override", "needle"),
+    [
+        ("ppo.lr=-1", "'ppo.lr' must be >= 0, got -1"),
+        ("ppo.lr=nan", "'ppo.lr' must be >= 0"),
+        ("ppo.gamma=1.5", "'ppo.gamma' must lie in [0, 1], got 1.5"),
+        ("ppo.clip_coef=0", "'ppo.clip_coef' must be positive"),
+        ("ppo.gae_lambda=-0.1", "'ppo.gae_lambda' must lie in [0, 1]"),
+        ("ppo.max_grad_norm=0", "'ppo.max_grad_norm' must be positive"),
+        ("intrinsic.int_coef=-3", "'intrinsic.int_coef' must be >= 0, got -3"),
+        ("intrinsic.gamma=2", "'intrinsic.gamma' must lie in [0, 1]"),
+        ("seed=-1", "'seed' must lie in [0, 4294967295]"),
+        ("checkpoint_every_steps=-5", "'checkpoint_every_steps' must be >= 0"),
+        ("env.max_episode_steps=0", "'env.max_episode_steps' must be positive"),
+        ("eval.every_steps=-1", "'eval.every_steps' must be >= 0"),
+        ("model.hidden=[32,0]", "every entry of config key 'model.hidden' must be positive"),
+        ("model.lstm_hidden=0", "'model.lstm_hidden' must be positive"),
+        ("algo=a2c a2c.gamma=1.01", "'a2c.gamma' must lie in [0, 1]"),
+        ("algo=a2c a2c.ent_coef=-1", "'a2c.ent_coef' must be >= 0"),
+        ("algo=dqn dqn.lr=-1", "'dqn.lr' must be >= 0"),
+        ("algo=dqn dqn.eps_decay=1", "'dqn.eps_decay' must lie in (0, 1)"),
+        ("algo=dqn dqn.eps_fraction=0", "'dqn.eps_fraction' must lie in (0, 1]"),
+        ("intrinsic.method=rnd intrinsic.rnd.obs_clip=0", "'intrinsic.rnd.obs_clip' must be positive"),
+        ("intrinsic.method=rnd intrinsic.rnd.lr=-1", "'intrinsic.rnd.lr' must be >= 0"),
+        ("intrinsic.method=icm intrinsic.icm.eta=-1", "'intrinsic.icm.eta' must be >= 0"),
+        ("intrinsic.method=icm intrinsic.icm.hidden=[0]", "'intrinsic.icm.hidden' must be positive"),
+    ],
+)
+def test_out_of_range_values_are_one_line_naming_key_and_range(override, needle):
+    assert needle in _err(override.split())
+
+
+def test_ddpg_ranges_name_the_key():
+    base = ["env.id=gym:Pendulum-v1", "algo=ddpg"]
+    assert "'ddpg.gamma' must lie in [0, 1]" in _err([*base, "ddpg.gamma=1.5"])
+    assert "'ddpg.tau' must lie in (0, 1]" in _err([*base, "ddpg.tau=0"])
+    assert "'ddpg.hidden' must be positive" in _err([*base, "ddpg.hidden=[64, -1]"])
+
+
+def test_check_range_is_the_shared_helper_for_new_components():
+    from explab.config import check_range
+
+    check_range({"mine.x": 0.5, "mine.unset": None}, 0, 1)
+    with pytest.raises(ConfigError, match=r"'mine.x' must lie in \(0, 1\), got 1 \(a fraction\)"):
+        check_range({"mine.x": 1}, 0, 1, low_open=True, high_open=True, hint="a fraction")
+    with pytest.raises(ConfigError, match="'mine.n' must be <= 3"):
+        check_range({"mine.n": 4}, high=3)

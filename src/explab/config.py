@@ -7,8 +7,14 @@ unknown choice raises one :class:`ConfigError` that names the key and what it ac
 
 from __future__ import annotations
 
+import ast
 import copy
 import dataclasses
+import inspect
+import io
+import math
+import textwrap
+import tokenize
 import types
 import typing
 from dataclasses import dataclass, field
@@ -24,7 +30,9 @@ from explab.errors import ConfigError
 class EnvConfig:
     """What every suite shares; a suite's own keys live in its section (``minigrid.``, ``gym.``)."""
 
+    # suite:EnvId (`explab list envs`): minigrid:, gym:, vizdoom:, arm:, or a suite you register.
     id: str = "minigrid:MiniGrid-DoorKey-5x5-v0"
+    # Envs stepped side by side for training.
     num_envs: int = 8
     # "split": a block of envs in this process and one in each of num_workers worker
     # processes, stepped at the same time (explab.envs.workers); "async": Gymnasium's
@@ -32,14 +40,27 @@ class EnvConfig:
     vectorization: Literal["sync", "async", "split"] = "sync"
     # Worker processes for vectorization=split; None: one per usable core beyond the first.
     num_workers: int | None = None
+    # Steps after which an episode is cut (a truncation). Unset: the env's own limit.
     max_episode_steps: int | None = None
+
+    def check(self, cfg: Config) -> None:
+        """Counts of envs, workers and steps."""
+        check_positive({"env.num_envs": self.num_envs, "env.num_workers": self.num_workers,
+                        "env.max_episode_steps": self.max_episode_steps})
 
 
 @dataclass
 class ModelConfig:
+    """The policy's network (``model.``): encoder, hidden layers, optional LSTM core."""
+
+    # auto: grid_cnn for MiniGrid's symbolic grids, pixel_cnn for pixels, mlp otherwise;
+    # universe: the A3C agents' 4 x 3x3 stride-2 convs with ELUs.
     encoder: Literal["auto", "mlp", "grid_cnn", "pixel_cnn", "universe"] = "auto"
+    # Sizes of the MLP's hidden layers (after the convolutions, for a CNN encoder).
     hidden: list[int] = field(default_factory=lambda: [64, 64])
+    # ff: feed-forward; lstm: an LSTM over the encoder's features, reset at episode starts.
     core: Literal["ff", "lstm"] = "ff"
+    # Units of the LSTM core (model.core=lstm).
     lstm_hidden: int = 128
     # Box actions: the Gaussian head's learned, state-independent log-std starts here.
     log_std_init: float = 0.0
@@ -54,16 +75,15 @@ class ModelConfig:
     freeze_actor_layers: int = 0
 
     def check(self, cfg: Config) -> None:
-        """The model keys that only make sense together, or only for an actor-critic."""
+        """Layer sizes, and the model keys that only make sense together, or only for an
+        actor-critic."""
+        check_positive({"model.hidden": self.hidden, "model.lstm_hidden": self.lstm_hidden})
+        check_range({"model.freeze_actor_layers": self.freeze_actor_layers}, 0)
         if self.separate_critic and self.core == "lstm":
             raise ConfigError(
                 "config key 'model.separate_critic' is for feed-forward policies; with "
                 "model.core=lstm the critic would need an LSTM of its own. Use model.core=ff, "
                 "or model.separate_critic=false"
-            )
-        if self.freeze_actor_layers < 0:
-            raise ConfigError(
-                f"config key 'model.freeze_actor_layers' must be >= 0, got {self.freeze_actor_layers}"
             )
         if self.freeze_actor_layers > len(self.hidden):
             raise ConfigError(
@@ -117,13 +137,16 @@ class IntrinsicConfig(_Sectioned):
     them the same way. A method's own keys are in its section (``intrinsic.rnd.``)."""
 
     _registry: ClassVar[str] = "METHODS"
+    # The bonus: none, rnd, icm, sgem, ec, or one you register (`explab list intrinsic`).
     method: str = "none"
     # Divide the bonus by the running std of each environment's discounted intrinsic return.
     normalize: bool = True
     # advantage = ext_coef * A_E + int_coef * A_I (Burda et al. 2018). Unset: 2 and 1 when a
     # method is chosen (Burda et al.'s), so that a bonus counts by default; 1 and 0 without.
     ext_coef: float | None = None
+    # The intrinsic stream's weight (see ext_coef).
     int_coef: float | None = None
+    # Discount of the intrinsic return.
     gamma: float = 0.99
     # Whether the intrinsic return stops at episode ends. Unset: the method's own choice
     # (RND, ICM, SGEM: no, as Burda et al.; Episodic Curiosity: yes). A non-episodic bonus
@@ -135,13 +158,31 @@ class IntrinsicConfig(_Sectioned):
     warmup_steps: int | None = None
     sections: dict[str, Any] = field(default_factory=dict, repr=False)
 
+    def check(self, cfg: Config) -> None:
+        """The shared keys' ranges (after :func:`validate` filled in the unset ones)."""
+        check_range({"intrinsic.ext_coef": self.ext_coef, "intrinsic.int_coef": self.int_coef}, 0,
+                    hint="a weight of the advantage mix; 0 turns the stream off")
+        check_unit({"intrinsic.gamma": self.gamma}, hint="a discount")
+        check_range({"intrinsic.warmup_steps": self.warmup_steps}, 0, hint="0: no warm-up")
+
 
 @dataclass
 class EvalConfig:
+    """Periodic evaluation on envs of its own (``eval.``)."""
+
+    # Evaluate every this many training steps, and at the end (0: only at the end).
     every_steps: int = 20_000
+    # Episodes per evaluation (0: no evaluation, for a task without reward).
     episodes: int = 50
+    # Envs of the evaluator, apart from the training ones.
     num_envs: int = 8
+    # Greedy actions instead of samples from the policy.
     deterministic: bool = False
+
+    def check(self, cfg: Config) -> None:
+        check_range({"eval.every_steps": self.every_steps}, 0, hint="0: only at the end")
+        check_range({"eval.episodes": self.episodes}, 0, hint="0: no evaluation")
+        check_positive({"eval.num_envs": self.num_envs})
 
 
 @dataclass
@@ -150,13 +191,21 @@ class Config(_Sectioned):
     their own sections; ``algo`` picks the learner, ``env.id``'s prefix the suite."""
 
     _registry: ClassVar[str] = "LEARNERS+SUITES"
+    # The run's name: it is written to run_root/name/seed_<seed>.
     name: str = "run"
+    # Seeds every RNG of the run (Python, numpy, torch, the envs).
     seed: int = 0
+    # Environment steps to train for, all envs counted.
     total_steps: int = 100_000
+    # The learner: ppo, a2c, dqn, ddpg, random, or one you register (`explab list algos`).
     algo: str = "ppo"
+    # cpu, cuda or cuda:N.
     device: str = "cpu"
+    # Threads torch may use (torch.set_num_threads).
     torch_threads: int = 1
+    # Where runs are written: run_root/name/seed_<seed>.
     run_root: str = "runs"
+    # A checkpoint every this many steps, and at the end (0: only at the end).
     checkpoint_every_steps: int = 50_000
     # One metrics.csv row per this many steps, summarising the updates since the last row
     # (0: a row per update). For learners with tiny segments (DDPG: one step per update),
@@ -170,7 +219,9 @@ class Config(_Sectioned):
     normalize_reward: bool = False
     # Checkpoints kept besides latest.pt, so that one damaged file does not end a run.
     keep_checkpoints: int = 3
+    # TensorBoard events in the run's tb/.
     tensorboard: bool = True
+    # A progress bar on the terminal.
     progress: bool = True
     # Modules (or .py files) that register components of your own; a resume imports them too.
     imports: list[str] = field(default_factory=list)
@@ -193,6 +244,14 @@ class Config(_Sectioned):
     def to_dict(self) -> dict[str, Any]:
         return _to_dict(self)
 
+    def check(self) -> None:
+        """The top-level keys' ranges."""
+        check_range({"seed": self.seed}, 0, 2**32 - 1, hint="numpy seeds take 32 bits")
+        check_positive({"total_steps": self.total_steps, "torch_threads": self.torch_threads,
+                        "keep_checkpoints": self.keep_checkpoints})
+        check_range({"checkpoint_every_steps": self.checkpoint_every_steps}, 0, hint="0: only at the end")
+        check_range({"log_every_steps": self.log_every_steps}, 0, hint="0: a row per update")
+
     @classmethod
     def for_env(cls, **keys: Any) -> Config:
         """A default config for one env: ``env.`` keys and the suite's own keys by name,
@@ -212,10 +271,14 @@ class Config(_Sectioned):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
-        if isinstance(data, dict) and isinstance(data.get("imports"), list):
+        """A config from nested plain data. ``imports`` is read and imported first, from a YAML
+        file and an override alike, so the components it registers (a section, an env id) are
+        known to the rest; it is saved as what finds them again from any directory."""
+        if isinstance(data, dict) and data.get("imports"):
             from explab.registry import load_components
 
-            load_components([str(m) for m in data["imports"]])
+            modules = _coerce(list[str], data["imports"], "imports")
+            data = {**data, "imports": load_components(modules)}
         return _build(cls, data, prefix="")
 
 
@@ -234,6 +297,8 @@ def _to_dict(obj: Any) -> Any:
 
 
 def _type_name(tp: Any) -> str:
+    if tp is type(None):
+        return "None"
     origin = get_origin(tp)
     if origin is Literal:
         return " | ".join(repr(a) for a in get_args(tp))
@@ -290,7 +355,7 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
         (inner,) = get_args(tp)
         if isinstance(value, str):
             value = yaml.safe_load(value)
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if isinstance(value, (int, float, str)) and not isinstance(value, bool):
             value = [value]
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"config key '{key}': {value!r} is not a {_type_name(tp)}")
@@ -376,6 +441,104 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     return cls(**kwargs)
 
 
+@dataclass(frozen=True)
+class KeyDoc:
+    """One config key as `explab config --keys` lists it."""
+
+    key: str
+    type: str
+    default: Any
+    doc: str
+
+
+_TOOL_COMMENTS = ("noqa", "type:", "pragma", "fmt:")
+
+
+def field_comments(cls: type) -> dict[str, str]:
+    """Each field's meaning: the comment lines right above it in the class's source (and a
+    comment on its own line), so the source stays the one place a key is explained."""
+    out: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):  # a subclass's comment wins
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            source = textwrap.dedent(inspect.getsource(klass))
+            comments = {tok.start[0]: tok.string.lstrip("#").strip()
+                        for tok in tokenize.generate_tokens(io.StringIO(source).readline)
+                        if tok.type == tokenize.COMMENT}
+            body = ast.parse(source).body[0]
+        except (OSError, TypeError, SyntaxError, tokenize.TokenError):
+            continue  # no source (a class made at run time): no meanings
+        lines = source.splitlines()
+        for node in getattr(body, "body", []):
+            if not (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)):
+                continue
+            n, above = node.lineno - 1, []
+            while n >= 1 and lines[n - 1].lstrip().startswith("#"):
+                above.insert(0, comments.get(n, ""))
+                n -= 1
+            above.append(comments.get(node.lineno, ""))
+            text = " ".join(c for c in above if c and not c.startswith(_TOOL_COMMENTS))
+            if text:
+                out[node.target.id] = text
+    return out
+
+
+def key_docs(cls: type | None = None, prefix: str = "") -> list[KeyDoc]:
+    """Every key of ``cls`` (default: the whole :class:`Config`, registered sections
+    included) with its type, default and meaning, in the order a config.yaml holds them."""
+    cls = cls or Config
+    hints = typing.get_type_hints(cls)
+    notes = field_comments(cls)
+    out: list[KeyDoc] = []
+    nested: list[tuple[str, type]] = []
+    for f in dataclasses.fields(cls):
+        tp = hints.get(f.name)
+        if f.name == "sections":
+            continue
+        if dataclasses.is_dataclass(tp):
+            nested.append((f.name, tp))
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        out.append(KeyDoc(prefix + f.name, _type_name(tp), default, notes.get(f.name, "")))
+    for name, sub in [*nested, *_section_classes(cls).items()]:
+        out += key_docs(sub, f"{prefix}{name}.")
+    return out
+
+
+def _show(value: Any) -> str:
+    """A value as an override would write it."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return str(value).lower()
+    return str(value)
+
+
+def describe_keys(section: str | None = None) -> str:
+    """``key: type = default`` and its meaning, for every key or those under ``section``
+    (``ppo``, ``intrinsic.rnd``, ``top`` for the top level, or one key)."""
+    docs = key_docs()
+    if section:
+        section = section.rstrip(".")
+        if section == "top":
+            docs = [d for d in docs if "." not in d.key]
+        else:
+            docs = [d for d in docs if d.key == section or d.key.startswith(section + ".")]
+        if not docs:
+            from explab.registry import did_you_mean
+
+            names = ["top", *dict.fromkeys(d.key.rsplit(".", 1)[0] for d in key_docs() if "." in d.key)]
+            raise ConfigError(did_you_mean("config section", section, names,
+                                           "A component of your own needs --import MODULE"))
+    lines: list[str] = []
+    for d in docs:
+        lines.append(f"{d.key}: {d.type} = {_show(d.default)}")
+        if d.doc:
+            lines += [f"    {line}" for line in textwrap.wrap(d.doc, 92)]
+    return "\n".join(lines)
+
+
 def _deep_merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for key, value in update.items():
@@ -419,11 +582,53 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def check_positive(values: dict[str, float | int | None]) -> None:
-    """One line per key that must be positive; ``None`` means unset and passes."""
+Number = float | int
+
+
+def _range_text(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    def num(x: float) -> str:
+        return str(x) if isinstance(x, int) else f"{x:g}"
+
+    if high is None:
+        if low == 0 and low_open:
+            return "be positive (> 0)"
+        return f"be {'>' if low_open else '>='} {num(low)}"  # type: ignore[arg-type]
+    if low is None:
+        return f"be {'<' if high_open else '<='} {num(high)}"
+    return f"lie in {'(' if low_open else '['}{num(low)}, {num(high)}{')' if high_open else ']'}"
+
+
+def check_range(values: dict[str, Number | list[Number] | None], low: float | None = None,
+                high: float | None = None, *, low_open: bool = False, high_open: bool = False,
+                hint: str = "") -> None:
+    """One line naming the first key outside ``low``..``high`` and the range it must lie in,
+    so that every section (a component of your own included) reports bad values alike, before
+    a library deep inside raises. Bounds are inclusive unless ``low_open``/``high_open``;
+    ``None`` (unset) passes, NaN never does; a list value is checked element by element
+    (layer sizes). ``hint`` is appended: what the bounds mean, or the fix."""
     for key, value in values.items():
-        if value is not None and value <= 0:
-            raise ConfigError(f"config key '{key}' must be positive, got {value}")
+        if value is None:
+            continue
+        for v in value if isinstance(value, list) else [value]:
+            ok = not math.isnan(v)
+            if low is not None:
+                ok = ok and (v > low if low_open else v >= low)
+            if high is not None:
+                ok = ok and (v < high if high_open else v <= high)
+            if not ok:
+                what = f"every entry of config key '{key}'" if isinstance(value, list) else f"config key '{key}'"
+                raise ConfigError(f"{what} must {_range_text(low, high, low_open, high_open)}, got "
+                                  f"{value}{f' ({hint})' if hint else ''}")
+
+
+def check_positive(values: dict[str, Number | list[Number] | None]) -> None:
+    """One line per key that must be positive; ``None`` means unset and passes."""
+    check_range(values, 0, low_open=True)
+
+
+def check_unit(values: dict[str, Number | None], hint: str = "") -> None:
+    """Discounts, lambdas, fractions and loss weights: each must lie in [0, 1]."""
+    check_range(values, 0, 1, hint=hint)
 
 
 def validate(cfg: Config) -> Config:
@@ -432,18 +637,9 @@ def validate(cfg: Config) -> Config:
     dataclass may define ``check(cfg)``), and fill in the defaults that depend on others."""
     from explab.registry import LEARNERS, METHODS, SUITES
 
-    check_positive({
-        "total_steps": cfg.total_steps,
-        "env.num_envs": cfg.env.num_envs,
-        "env.num_workers": cfg.env.num_workers,
-        "eval.num_envs": cfg.eval.num_envs,
-        "torch_threads": cfg.torch_threads,
-        "keep_checkpoints": cfg.keep_checkpoints,
-    })
-    if cfg.eval.episodes < 0:
-        raise ConfigError(f"config key 'eval.episodes' must be >= 0 (0: no evaluation), got {cfg.eval.episodes}")
-    if cfg.log_every_steps < 0:
-        raise ConfigError(f"config key 'log_every_steps' must be >= 0 (0: a row per update), got {cfg.log_every_steps}")
+    cfg.check()
+    cfg.env.check(cfg)
+    cfg.eval.check(cfg)
     check_device(cfg.device)
     suite = SUITES.get_or_raise(cfg.suite)
     learner = LEARNERS.get_or_raise(cfg.algo)
@@ -468,7 +664,7 @@ def validate(cfg: Config) -> Config:
     suite().check(cfg)
     if ic.warmup_steps is None:
         ic.warmup_steps = 50 * int(getattr(getattr(cfg, cfg.algo, None), "num_steps", 128))
-    check_positive({"intrinsic.warmup_steps": ic.warmup_steps or None})
+    ic.check(cfg)
     if method is not None and getattr(method, "config_class", None) is not None:
         _check_section(getattr(ic, ic.method), cfg)
     return cfg
@@ -524,17 +720,27 @@ def build_config(
     preset: dict[str, Any] | None = None,
     file: str | Path | None = None,
     overrides: list[str] | None = None,
+    imports: list[str] | None = None,
 ) -> Config:
-    """Preset, then YAML file, then overrides; each later source wins."""
+    """Preset, then YAML file, then overrides; each later source wins. ``imports`` (the
+    CLI's ``--import``) add to the ``imports`` these name."""
     data: dict[str, Any] = dict(preset or {})
     if file is not None:
         data = _deep_merge(data, load_yaml(file))
     if overrides:
         data = _deep_merge(data, parse_overrides(overrides))
+    if imports:
+        named = _coerce(list[str], data.get("imports") or [], "imports")
+        data["imports"] = [*named, *imports]
     return validate(Config.from_dict(data))
+
+
+def config_yaml(cfg: Config) -> str:
+    """The config as a run's ``config.yaml`` holds it (what `explab config` prints)."""
+    return yaml.safe_dump(cfg.to_dict(), sort_keys=False)
 
 
 def save_config(cfg: Config, path: str | Path) -> None:
     from explab.core.atomic import atomic_write_text
 
-    atomic_write_text(path, yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    atomic_write_text(path, config_yaml(cfg))

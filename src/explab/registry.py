@@ -17,7 +17,9 @@ from __future__ import annotations
 import difflib
 import importlib
 import importlib.util
+import sys
 from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Any, TypeVar
 
 from explab.errors import ConfigError
@@ -76,9 +78,10 @@ _BUILTINS = ("explab.envs", "explab.agents", "explab.intrinsic")
 _loaded = False
 
 
-def load_components(imports: Iterable[str] = ()) -> None:
+def load_components(imports: Iterable[str] = ()) -> list[str]:
     """Import the built-in components, the ``explab.plugins`` entry points (once), and
-    ``imports``: modules that register components of a user's own."""
+    ``imports``: modules that register components of a user's own. Returns ``imports`` as a
+    config should save them (:func:`import_module`), without repeats."""
     global _loaded
     if not _loaded:
         _loaded = True
@@ -88,31 +91,64 @@ def load_components(imports: Iterable[str] = ()) -> None:
 
         for ep in entry_points(group="explab.plugins"):
             ep.load()
+    saved: list[str] = []
     for module in imports:
-        import_module(module)
+        saved += [m for m in import_module(module) if m not in saved]
+    return saved
 
 
-def import_module(module: str) -> None:
-    """A dotted module name, or the path of a ``.py`` file. The working directory is put on
-    ``sys.path`` first, as ``python -m`` would, so a module beside the user's script loads."""
-    import sys
-    from pathlib import Path
+def import_module(module: str) -> list[str]:
+    """Import a dotted module name, or the path of a ``.py`` file (a package's
+    ``__init__.py`` imports the package); once: a file already imported, under its path or
+    its name, is not run again (Gymnasium would warn of ids registered twice).
 
+    The working directory is put on ``sys.path`` first, as ``python -m`` would, so a module
+    beside the user's script loads. Returns what finds the module again from any directory,
+    for a resume: a file's absolute path; for a module found in the working directory, its
+    file's (with the dotted name after it when it is a submodule); any other name as is."""
     if "" not in sys.path and str(Path.cwd()) not in sys.path:
         sys.path.insert(0, str(Path.cwd()))
     try:
         if module.endswith(".py"):
-            path = Path(module)
-            spec = importlib.util.spec_from_file_location(path.stem, path)
-            if spec is None or spec.loader is None or not path.is_file():
-                raise ImportError(f"no file '{module}'")
-            mod = importlib.util.module_from_spec(spec)
-            sys.modules[path.stem] = mod
-            spec.loader.exec_module(mod)
-        else:
-            importlib.import_module(module)
+            path = Path(module).expanduser().resolve()
+            _import_file(path)
+            return [str(path)]
+        importlib.import_module(module)
     except ImportError as err:
         raise ConfigError(
             f"cannot import module '{module}' ({err}). Check the name, and that its folder is "
             "on PYTHONPATH (run from the folder that holds it)"
         ) from None
+    top = module.split(".")[0]
+    file = getattr(sys.modules.get(top), "__file__", None)
+    if file is None:
+        return [module]
+    path = Path(file).resolve()
+    home = path.parent.parent if path.name == "__init__.py" else path.parent
+    if home != Path.cwd().resolve():
+        return [module]
+    return [str(path)] if module == top else [str(path), module]
+
+
+def _import_file(path: Path) -> None:
+    """Run a ``.py`` file as a module (named after it, or after its package's folder), unless
+    a module imported from that file already exists."""
+    for mod in list(sys.modules.values()):
+        file = getattr(mod, "__file__", None)
+        if file and file.endswith(path.name) and Path(file).resolve() == path:
+            return
+    if not path.is_file():
+        raise ImportError(f"no file '{path}'")
+    package = path.name == "__init__.py"
+    name = path.parent.name if package else path.stem
+    spec = importlib.util.spec_from_file_location(
+        name, path, submodule_search_locations=[str(path.parent)] if package else None)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load '{path}'")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    try:
+        spec.loader.exec_module(mod)
+    except BaseException:
+        del sys.modules[name]
+        raise

@@ -14,7 +14,6 @@ from explab.agents.base import ActorCriticLearner
 from explab.agents.policy import State
 from explab.core.optim import adam
 from explab.core.rollout import RolloutBuffer
-from explab.errors import ConfigError
 from explab.registry import LEARNERS
 
 
@@ -23,22 +22,32 @@ class A2CConfig:
     # Pathak et al.'s A3C settings for the ICM experiments: 20-step rollouts, entropy 0.01,
     # gradient norm clipped at 40. gae_lambda 1 makes the advantages n-step returns.
     num_steps: int = 20
+    # The optimiser's learning rate; 0 trains nothing.
     lr: float = 7e-4
+    # RMSprop (alpha 0.99, eps 1e-5), as A3C, or Adam (eps 1e-5).
     optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    # Decay the learning rate linearly to 0 over total_steps.
     anneal_lr: bool = False
+    # Discount of the extrinsic return.
     gamma: float = 0.99
+    # GAE's lambda; 1: n-step returns over the rollout.
     gae_lambda: float = 1.0
+    # Weight of the entropy bonus.
     ent_coef: float = 0.01
+    # Weight of the value losses.
     vf_coef: float = 0.5
+    # The gradient's norm is clipped to this.
     max_grad_norm: float = 40.0
+    # Normalise the rollout's advantages to mean 0, std 1.
     norm_adv: bool = False
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive
+        from explab.config import check_positive, check_range, check_unit
 
-        check_positive({"a2c.num_steps": self.num_steps})
-        if self.lr < 0:
-            raise ConfigError(f"config key 'a2c.lr' must be >= 0, got {self.lr}")
+        check_positive({"a2c.num_steps": self.num_steps, "a2c.max_grad_norm": self.max_grad_norm})
+        check_range({"a2c.lr": self.lr}, 0, hint="0 trains nothing")
+        check_range({"a2c.ent_coef": self.ent_coef, "a2c.vf_coef": self.vf_coef}, 0)
+        check_unit({"a2c.gamma": self.gamma, "a2c.gae_lambda": self.gae_lambda})
 
 
 @LEARNERS.register()

@@ -41,50 +41,57 @@ class DDPGConfig:
     # segment is followed by as many gradient steps as it holds transitions (Spinning Up's
     # update_every: the updates-to-data ratio stays 1 whatever num_steps is).
     num_steps: int = 1
+    # Gradient steps after each segment (unset: as many as it collected transitions).
     gradient_steps: int | None = None
-    # Table 1: RMSProp at 3e-4 for both networks.
+    # Table 1: RMSProp at 3e-4 for both networks. The actor's learning rate.
     actor_lr: float = 3e-4
+    # The critic's learning rate.
     critic_lr: float = 3e-4
+    # The optimiser of both networks: RMSprop (Table 1) or Adam.
     optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    # Discount of the return the critic estimates.
     gamma: float = 0.99
     # Table 1: tau_Q = tau_pi = 0.001.
     tau: float = 0.001
     # Smaller than the usual 1e6: the replay is saved in every checkpoint.
     buffer_size: int = 200_000
+    # Transitions per gradient step.
     batch_size: int = 64
     # Table 1's warm-up: uniformly random actions for this many env steps (all envs counted),
     # stored in the replay; no gradient step before.
     learning_starts: int = 10_000
     # Table 1: [200, 200] for pi(s) and Q(s, a).
     hidden: list[int] = field(default_factory=lambda: [200, 200])
+    # Exploration noise on the actor's actions: Ornstein-Uhlenbeck (reset at episode
+    # starts), Gaussian, or none.
     noise: Literal["ou", "gaussian", "none"] = "ou"
     # In units of the action half-range (high - low) / 2.
     noise_sigma: float = 0.2
+    # The OU process's pull towards its mean.
     noise_theta: float = 0.15
+    # The OU process's time step.
     noise_dt: float = 1e-2
+    # Clip each network's gradient norm to this (unset: no clipping).
     max_grad_norm: float | None = None
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive
+        from explab.config import check_positive, check_range, check_unit
 
         check_positive({"ddpg.num_steps": self.num_steps, "ddpg.gradient_steps": self.gradient_steps,
                         "ddpg.batch_size": self.batch_size, "ddpg.buffer_size": self.buffer_size,
                         "ddpg.max_grad_norm": self.max_grad_norm, "ddpg.noise_theta": self.noise_theta,
-                        "ddpg.noise_dt": self.noise_dt})
+                        "ddpg.noise_dt": self.noise_dt, "ddpg.hidden": self.hidden})
+        check_range({"ddpg.actor_lr": self.actor_lr, "ddpg.critic_lr": self.critic_lr,
+                     "ddpg.noise_sigma": self.noise_sigma, "ddpg.learning_starts": self.learning_starts}, 0)
+        check_range({"ddpg.tau": self.tau}, 0, 1, low_open=True, hint="1: hard copies")
+        check_unit({"ddpg.gamma": self.gamma})
         if self.buffer_size < cfg.env.num_envs * self.num_steps:
             raise ConfigError(
                 f"config key 'ddpg.buffer_size' ({self.buffer_size}) must hold at least one "
                 f"collected segment, env.num_envs * ddpg.num_steps = {cfg.env.num_envs * self.num_steps}"
             )
-        for key in ("actor_lr", "critic_lr", "noise_sigma", "learning_starts"):
-            if getattr(self, key) < 0:
-                raise ConfigError(f"config key 'ddpg.{key}' must be >= 0, got {getattr(self, key)}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ConfigError(f"config key 'ddpg.tau' must lie in (0, 1] (1: hard copies), got {self.tau}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ConfigError(f"config key 'ddpg.gamma' must lie in [0, 1], got {self.gamma}")
-        if not self.hidden or any(h <= 0 for h in self.hidden):
-            raise ConfigError(f"config key 'ddpg.hidden' must be a non-empty list of positive sizes, got {self.hidden}")
+        if not self.hidden:
+            raise ConfigError("config key 'ddpg.hidden' must be a non-empty list of positive sizes, got []")
         if self.noise == "ou" and self.noise_theta * self.noise_dt >= 1.0:
             raise ConfigError(
                 f"config keys 'ddpg.noise_theta' * 'ddpg.noise_dt' must be below 1 (the OU "
@@ -222,6 +229,7 @@ class DDPG(Learner):
     def predict(self, obs: torch.Tensor, starts: torch.Tensor, state: State,
                 deterministic: bool = False) -> tuple[torch.Tensor, State]:
         """The actor's action, without noise (DDPG's policy is deterministic either way)."""
+        self.check_obs(obs)
         return self.actor(obs.to(self.device)).cpu(), None
 
     def env_action(self, action: torch.Tensor) -> np.ndarray:

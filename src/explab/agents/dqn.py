@@ -28,15 +28,23 @@ from explab.registry import LEARNERS
 class DQNConfig:
     # Steps per environment collected between training phases (SB3's train_freq).
     num_steps: int = 4
+    # Gradient steps after each collected segment.
     gradient_steps: int = 1
+    # Adam's learning rate; 0 trains nothing.
     lr: float = 1e-4
+    # Discount of the return the Q-values estimate.
     gamma: float = 0.99
+    # Transitions the replay buffer holds (saved in every checkpoint).
     buffer_size: int = 100_000
+    # Transitions per gradient step.
     batch_size: int = 64
+    # Transitions collected (all envs counted) before the first gradient step.
     learning_starts: int = 1_000
     # Copy the online network into the target one every this many env steps.
     target_update_every: int = 1_000
+    # Epsilon of the epsilon-greedy policy at the start.
     eps_start: float = 1.0
+    # The floor epsilon decays to.
     eps_end: float = 0.05
     # Fraction of total_steps over which epsilon falls linearly from eps_start to eps_end.
     eps_fraction: float = 0.1
@@ -45,27 +53,30 @@ class DQNConfig:
     # 0.01). k counts transitions: every env of the vector counts, so one step of 8 envs
     # multiplies epsilon by eps_decay**8.
     eps_decay: float | None = None
+    # Double DQN: the online network picks the next action, the target network values it.
     double: bool = True
+    # The gradient's norm is clipped to this.
     max_grad_norm: float = 10.0
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive
+        from explab.config import check_positive, check_range, check_unit
 
         check_positive({"dqn.num_steps": self.num_steps, "dqn.gradient_steps": self.gradient_steps,
                         "dqn.batch_size": self.batch_size, "dqn.buffer_size": self.buffer_size,
-                        "dqn.target_update_every": self.target_update_every})
+                        "dqn.target_update_every": self.target_update_every,
+                        "dqn.max_grad_norm": self.max_grad_norm})
+        check_range({"dqn.lr": self.lr}, 0, hint="0 trains nothing")
+        check_range({"dqn.learning_starts": self.learning_starts}, 0)
+        check_unit({"dqn.gamma": self.gamma, "dqn.eps_start": self.eps_start, "dqn.eps_end": self.eps_end})
+        check_range({"dqn.eps_fraction": self.eps_fraction}, 0, 1, low_open=True,
+                    hint="the fraction of total_steps epsilon falls over")
+        check_range({"dqn.eps_decay": self.eps_decay}, 0, 1, low_open=True, high_open=True,
+                    hint="a factor per env step, e.g. 0.999; dqn.eps_decay=none for the linear "
+                         "schedule of dqn.eps_fraction")
         if self.buffer_size < cfg.env.num_envs * self.num_steps:
             raise ConfigError(
                 f"config key 'dqn.buffer_size' ({self.buffer_size}) must hold at least one "
                 f"collected segment, env.num_envs * dqn.num_steps = {cfg.env.num_envs * self.num_steps}"
-            )
-        if not (0.0 <= self.eps_end <= 1.0 and 0.0 <= self.eps_start <= 1.0 and 0.0 < self.eps_fraction <= 1.0):
-            raise ConfigError("config keys 'dqn.eps_start', 'dqn.eps_end' must lie in [0, 1] and 'dqn.eps_fraction' in (0, 1]")
-        if self.eps_decay is not None and not 0.0 < self.eps_decay < 1.0:
-            raise ConfigError(
-                f"config key 'dqn.eps_decay' must lie in (0, 1) (a factor per env step, e.g. "
-                f"0.999), got {self.eps_decay}. Unset it (dqn.eps_decay=none) for the linear "
-                "schedule of dqn.eps_fraction"
             )
         if cfg.model.core != "ff":
             raise ConfigError("config key 'model.core': dqn takes a feed-forward network (model.core=ff)")
@@ -127,6 +138,7 @@ class DQN(Learner):
 
     def predict(self, obs: torch.Tensor, starts: torch.Tensor, state: State,
                 deterministic: bool = False) -> tuple[torch.Tensor, State]:
+        self.check_obs(obs)
         return self._greedy(obs), None
 
     def env_action(self, action: torch.Tensor) -> np.ndarray:

@@ -31,24 +31,39 @@ from explab.registry import LEARNERS
 
 @dataclass
 class PPOConfig:
+    """The ``ppo.`` section (CleanRL's defaults)."""
+
+    # Rollout length: steps per env collected before each update.
     num_steps: int = 128
+    # Adam's (or RMSprop's) learning rate; 0 trains nothing.
     lr: float = 2.5e-4
+    # Decay the learning rate linearly to 0 over total_steps.
     anneal_lr: bool = True
+    # Discount of the extrinsic return.
     gamma: float = 0.99
+    # GAE's lambda (1: Monte Carlo returns, 0: one-step TD).
     gae_lambda: float = 0.95
+    # Passes over each rollout.
     epochs: int = 4
+    # Minibatches per pass; they must divide num_envs * num_steps (num_envs for an LSTM).
     num_minibatches: int = 4
+    # The surrogate's clip range: the probability ratio is kept within 1 +- clip_coef.
     clip_coef: float = 0.2
+    # Clip the value losses around the rollout's values by clip_coef too.
     clip_vloss: bool = True
+    # Weight of the entropy bonus.
     ent_coef: float = 0.01
+    # Weight of the value losses.
     vf_coef: float = 0.5
     # None: no clipping (Spinning Up clips nothing). Each optimiser clips its own parameters.
     max_grad_norm: float | None = 0.5
+    # Normalise each minibatch's advantages to mean 0, std 1.
     norm_adv: bool = True
     # Stop the actor's passes once a minibatch's approximate KL to the rollout's policy
     # exceeds kl_stop_factor * target_kl (Spinning Up: 1.5 x 0.01). Joint updates stop after
     # that minibatch's step; actor-then-critic ones before it, as Spinning Up does.
     target_kl: float | None = None
+    # The multiple of target_kl at which the actor's passes stop.
     kl_stop_factor: float = 1.0
     # A separate critic's own Adam at this rate (Spinning Up: 1e-3 beside the actor's 3e-4);
     # needs model.separate_critic. Unset: one Adam over everything at ppo.lr.
@@ -60,12 +75,16 @@ class PPOConfig:
     optimizer: Literal["adam", "rmsprop"] = "adam"
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive
+        from explab.config import check_positive, check_range, check_unit
 
         check_positive({"ppo.num_steps": self.num_steps, "ppo.epochs": self.epochs,
-                        "ppo.num_minibatches": self.num_minibatches,
-                        "ppo.kl_stop_factor": self.kl_stop_factor, "ppo.critic_lr": self.critic_lr,
-                        "ppo.critic_epochs": self.critic_epochs})
+                        "ppo.num_minibatches": self.num_minibatches, "ppo.clip_coef": self.clip_coef,
+                        "ppo.kl_stop_factor": self.kl_stop_factor, "ppo.target_kl": self.target_kl,
+                        "ppo.critic_epochs": self.critic_epochs,
+                        "ppo.max_grad_norm": self.max_grad_norm})
+        check_range({"ppo.lr": self.lr, "ppo.critic_lr": self.critic_lr}, 0, hint="0 trains nothing")
+        check_range({"ppo.ent_coef": self.ent_coef, "ppo.vf_coef": self.vf_coef}, 0)
+        check_unit({"ppo.gamma": self.gamma, "ppo.gae_lambda": self.gae_lambda})
         check_minibatches("ppo", self.num_minibatches, self.num_steps, cfg)
         for key, value in (("critic_lr", self.critic_lr), ("critic_epochs", self.critic_epochs)):
             if value is not None and not cfg.model.separate_critic:

@@ -74,14 +74,15 @@ class ICMConfig:
     optimizer: Literal["adam", "rmsprop"] = "adam"
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive
+        from explab.config import check_positive, check_range, check_unit
 
         check_positive({"intrinsic.icm.lr": self.lr, "intrinsic.icm.epochs": self.epochs,
                         "intrinsic.icm.num_minibatches": self.num_minibatches,
-                        "intrinsic.icm.feature_dim": self.feature_dim})
-        if not 0.0 <= self.beta <= 1.0:
-            raise ConfigError(f"config key 'intrinsic.icm.beta' must lie in [0, 1] (the forward "
-                              f"loss's weight), got {self.beta}")
+                        "intrinsic.icm.feature_dim": self.feature_dim,
+                        "intrinsic.icm.encoder_hidden": self.encoder_hidden,
+                        "intrinsic.icm.hidden": self.hidden})
+        check_unit({"intrinsic.icm.beta": self.beta}, hint="the forward loss's weight")
+        check_range({"intrinsic.icm.eta": self.eta}, 0, hint="the bonus's scale")
         if self.encoder == "identity" and self.beta == 0.0:
             raise ConfigError("config key 'intrinsic.icm.beta' is 0 with intrinsic.icm.encoder=identity: "
                               "fixed features leave only the forward model to train; set beta > 0")

@@ -19,7 +19,6 @@ from torch import nn
 from explab.core.normalize import RunningMeanStd
 from explab.core.optim import adam
 from explab.core.rollout import Transitions
-from explab.errors import ConfigError
 from explab.intrinsic.base import IntrinsicReward
 from explab.nets import layer_init, mlp
 
@@ -43,17 +42,17 @@ class RNDConfig:
     obs_clip: float = 5.0
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive
+        from explab.config import check_positive, check_range
 
         if self.update_proportion is None:
             self.update_proportion = min(1.0, REFERENCE_KEPT_ENVS / cfg.env.num_envs)
-        if not 0.0 < self.update_proportion <= 1.0:
-            raise ConfigError("config key 'intrinsic.rnd.update_proportion' must lie in (0, 1]")
+        check_range({"intrinsic.rnd.update_proportion": self.update_proportion}, 0, 1, low_open=True,
+                    hint="the fraction of each batch the predictor trains on")
         check_positive({"intrinsic.rnd.epochs": self.epochs,
                         "intrinsic.rnd.num_minibatches": self.num_minibatches,
-                        "intrinsic.rnd.embed_dim": self.embed_dim})
-        if self.lr < 0:  # 0 is a control arm: a predictor that never learns
-            raise ConfigError(f"config key 'intrinsic.rnd.lr' must be >= 0, got {self.lr}")
+                        "intrinsic.rnd.embed_dim": self.embed_dim, "intrinsic.rnd.hidden": self.hidden,
+                        "intrinsic.rnd.obs_clip": self.obs_clip})
+        check_range({"intrinsic.rnd.lr": self.lr}, 0, hint="0: a predictor that never learns")
 
 CHUNK = 1024  # samples per forward pass when scoring a whole rollout
 NORMED_BYTES = 256 * 2**20  # the most a whole normalised batch may take, kept across epochs
