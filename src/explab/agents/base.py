@@ -21,6 +21,7 @@ import torch
 from explab.agents.policy import ActorCritic, State
 from explab.core.advantage import gae
 from explab.core.rollout import RolloutBuffer
+from explab.errors import ExplabError
 
 if TYPE_CHECKING:
     from explab.config import Config
@@ -58,6 +59,17 @@ class Learner(ABC):
 
     def initial_state(self, batch: int) -> State:
         return None
+
+    def check_obs(self, obs: torch.Tensor) -> None:
+        """One line naming the expected and the received shape, where a network would fail
+        deep inside (a plain env's observation, not the view the run was trained on)."""
+        want = tuple(self.obs_space.shape or ())
+        if tuple(obs.shape[1:]) != want:
+            raise ExplabError(
+                f"predict: this policy takes observations of shape {want}, one or a batch "
+                f"[N, {', '.join(map(str, want))}], got {tuple(obs.shape)}. Step the env it was "
+                "trained on, explab.make_env(run) (README: a plain Gymnasium env)"
+            )
 
     @abstractmethod
     def act(self, obs: torch.Tensor, starts: torch.Tensor, state: State) -> tuple[torch.Tensor, Extras, State]:
@@ -140,6 +152,7 @@ class ActorCriticLearner(Learner):
 
     def predict(self, obs: torch.Tensor, starts: torch.Tensor, state: State,
                 deterministic: bool = False) -> tuple[torch.Tensor, State]:
+        self.check_obs(obs)
         action, _, _, _, state = self.policy.act(self._dev(obs), self._dev(starts), state, deterministic)
         return action.cpu(), state
 
