@@ -100,8 +100,9 @@ class ArmConfig:
     ball_rewards: list[float] = field(default_factory=lambda: [25.0, 10.0, 5.0])
     # Bins along x and y of the end-effector's top-down exploration map.
     probe_bins: int = 40
-    # Size of render() frames (explab render).
+    # Width of render() frames in pixels (explab render).
     render_width: int = 480
+    # Height of render() frames in pixels.
     render_height: int = 360
 
     def check(self, cfg: Any) -> None:
@@ -122,11 +123,21 @@ class ArmConfig:
                 raise ConfigError(f"config key 'arm.{key}' must be positive, got {getattr(self, key)}")
 
 
-def _mujoco() -> Any:
-    """MuJoCo, imported on first use (``import explab`` works without it), headless by default."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
+#: what gives the arm its MuJoCo (pyproject.toml's ``mujoco`` extra)
+INSTALL = "pip install 'explab[mujoco]'"
 
+
+def _mujoco() -> Any:
+    """MuJoCo, imported on first use (``import explab`` works without it), headless by
+    default; one line with the install command where it is missing."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        import mujoco
+    except ImportError:
+        raise ConfigError(
+            f"config key 'env.id': the arm: suite needs the mujoco package, which is not installed. "
+            f"Install it with `{INSTALL}`"
+        ) from None
     return mujoco
 
 
@@ -408,11 +419,15 @@ def start_ee() -> np.ndarray:
 class ArmSuite(Suite):
     name = "arm"
     config_class = ArmConfig
-    description = "seed 002's 7-DOF arm reaching balls by joint accelerations (MuJoCo kinematics)"
+    description = f"seed 002's 7-DOF arm reaching balls by joint accelerations (MuJoCo kinematics); `{INSTALL}`"
     state_modules = ("numpy",)  # a state is a dict of numpy arrays and ints
 
     def ids(self, cfg: Any = None) -> list[str]:
         return list(TASKS)
+
+    def check(self, cfg: Any) -> None:
+        _mujoco()
+        super().check(cfg)
 
     def snapshot(self, cfg: Any) -> bool:
         return True

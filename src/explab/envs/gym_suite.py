@@ -1,5 +1,7 @@
 """``gym:``: any Gymnasium-registered id (classic control, Box2D and MuJoCo where their extras
-are installed), with Box or Discrete actions and Box observations.
+are installed), with Box or Discrete actions and Box observations. Registered ids this suite
+cannot train (tabular ones, MuJoCo's v2/v3, JAX envs, a missing extra) are named with why by
+:func:`unavailable` before any env is made.
 
 Exploration maps need a probe; one is declared for the ids below (:data:`PROBES`), and any
 other id trains without maps. Success is declared per id too (:data:`SUCCESS`); elsewhere
@@ -8,6 +10,7 @@ success is simply not reported.
 
 from __future__ import annotations
 
+import importlib.util
 import pickle
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,6 +43,37 @@ SUCCESS: dict[str, Callable[[bool, bool, float], bool]] = {
     "LunarLander-v3": lambda term, trunc, ret: ret >= 200.0,
     "LunarLanderContinuous-v3": lambda term, trunc, ret: ret >= 200.0,
 }
+
+
+MUJOCO_INSTALL = "pip install 'explab[mujoco]'"
+BOX2D_INSTALL = "pip install swig, then pip install 'gymnasium[box2d]'"
+
+
+def unavailable(env_id: str) -> str | None:
+    """Why a registered id cannot be trained by this suite, with the fix; None where its
+    registration tells of no obstacle (its spaces are checked when an env is made)."""
+    spec = gym.registry.get(env_id)
+    if spec is None:
+        return None
+    entry = spec.entry_point
+    if callable(entry):
+        fn = getattr(entry, "__name__", "")
+        if "mujoco_py" in fn:
+            return ("Gymnasium's v2/v3 MuJoCo ids need mujoco-py, which no longer installs; train the "
+                    f"same task's -v5 (or -v4) id, with `{MUJOCO_INSTALL}`")
+        if "shimmy" in fn:
+            return "it wraps an old OpenAI Gym env through shimmy; register your env with Gymnasium instead"
+        return None
+    module = entry.split(":")[0]
+    if module.startswith("gymnasium.envs.toy_text"):
+        return "its observations are Discrete (or a Tuple of them), a tabular task; the gym suite takes Box observations"
+    if module.startswith(("gymnasium.envs.phys2d", "gymnasium.envs.tabular")):
+        return "it is a functional JAX env; explab steps numpy envs (use its plain Gymnasium id)"
+    if module.startswith("gymnasium.envs.box2d") and importlib.util.find_spec("Box2D") is None:
+        return f"it needs Box2D, which is not installed: {BOX2D_INSTALL}"
+    if module.startswith("gymnasium.envs.mujoco") and importlib.util.find_spec("mujoco") is None:
+        return f"it needs MuJoCo, which is not installed: `{MUJOCO_INSTALL}`"
+    return None
 
 
 @dataclass
@@ -130,9 +164,12 @@ def make_gym(env_id: str, max_episode_steps: int | None = None, render_mode: str
         kwargs["max_episode_steps"] = max_episode_steps
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
+    reason = unavailable(env_id)
+    if reason is not None:
+        raise ConfigError(f"config key 'env.id': gym:{env_id} cannot be trained: {reason}")
     try:
         env = gym.make(env_id, **kwargs)
-    except gym.error.DependencyNotInstalled as err:
+    except (gym.error.DependencyNotInstalled, ImportError) as err:
         raise ConfigError(f"config key 'env.id': gym:{env_id} needs a package that is not installed: {err}") from None
     if not isinstance(env.observation_space, gym.spaces.Box):
         raise ConfigError(
@@ -164,10 +201,14 @@ class ScaledBinnedProbe(BinnedProbe):
 class GymSuite(Suite):
     name = "gym"
     config_class = GymConfig
-    description = "any Gymnasium id with Box observations (classic control, Box2D, MuJoCo)"
+    description = ("any Gymnasium id with Box observations and Box or Discrete actions (classic "
+                   f"control; MuJoCo with `{MUJOCO_INSTALL}`; Box2D with {BOX2D_INSTALL})")
 
     def ids(self, cfg: Any = None) -> list[str]:
         return sorted(k for k in gym.registry if not k.startswith(("MiniGrid-", "BabyAI-")))
+
+    def unavailable(self, name: str) -> str | None:
+        return unavailable(name)
 
     def snapshot(self, cfg: Any) -> bool:
         spec = gym.spec(split_env_id(cfg.env.id)[1])

@@ -74,7 +74,16 @@ class Suite(ABC):
         if name not in ids:
             raise ConfigError("config key 'env.id': " + did_you_mean(
                 f"environment{self.where(cfg)}", cfg.env.id, [f"{self.name}:{i}" for i in ids],
-                "Run `explab list envs` for all ids.", n=3, show_choices=False))
+                "Run `explab list envs` for all ids; an env a module of yours registers needs "
+                "--import MODULE (or imports=[MODULE]).", n=3, show_choices=False))
+        reason = self.unavailable(name)
+        if reason is not None:
+            raise ConfigError(f"config key 'env.id': {cfg.env.id} cannot be trained: {reason}")
+
+    def unavailable(self, name: str) -> str | None:
+        """Why an id that :meth:`ids` lists cannot be trained here (and the fix), or None:
+        `explab list` marks such ids and a run on one stops with this one line."""
+        return None
 
     def where(self, cfg: Config) -> str:
         """Words placing an id (a backend, say) in an unknown-id message."""
