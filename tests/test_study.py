@@ -260,7 +260,9 @@ def test_ctrl_c_stops_a_parallel_sweep_with_checkpoints_and_it_resumes(tmp_path:
     import sys
     import time
 
-    budget = 40_000
+    from explab.experiments.study import run_progress
+
+    budget = 10_000_000  # never reached: however loaded the machine, the runs are stopped mid-way
     script = tmp_path / "sweep.py"
     script.write_text(SWEEP_SCRIPT.format(tests=str(Path(__file__).parent), budget=budget,
                                           root=str(tmp_path / "runs")))
@@ -268,13 +270,15 @@ def test_ctrl_c_stops_a_parallel_sweep_with_checkpoints_and_it_resumes(tmp_path:
                             text=True, start_new_session=True)
     study = tiny_study()
     dirs = [study.run_dir(c, tmp_path / "runs") for c in study.cells(seeds=[0, 1], only=["short"])]
-    deadline = time.time() + 120
-    # no periodic checkpoints: any checkpoint found below was written by the Ctrl-C
-    while time.time() < deadline and not any((d / "metrics.csv").is_file() for d in dirs):
+    # No periodic checkpoints: any checkpoint found below was written by the Ctrl-C. Wait (a
+    # generous deadline, polling) until both pool workers are in their training loops, each
+    # with a logged row: a fixed sleep assumed an idle machine.
+    deadline = time.monotonic() + 600
+    while sum(run_progress(d) > 0 for d in dirs) < 2:
+        assert proc.poll() is None and time.monotonic() < deadline, "the sweep never had two runs training"
         time.sleep(0.2)
-    time.sleep(1.0)
     os.killpg(proc.pid, signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
+    out, err = proc.communicate(timeout=600)
     assert "STOPPED" in out, (out, err)
     assert "Traceback" not in err
     steps = [cell_status(d) for d in dirs]
@@ -329,11 +333,17 @@ def test_report_shows_each_methods_first_visits_in_the_heatmap_group(tmp_path: P
         assert (tmp_path / "img" / "tiny" / f"short_{method}_first_visits.png").stat().st_size > 0
 
 
-def test_a_budget_between_updates_counts_as_done(tmp_path: Path) -> None:
+def test_a_budget_between_updates_is_run_in_full_before_it_counts_as_done(tmp_path: Path) -> None:
     study = tiny_study()  # 2 envs x 8 steps = 16 steps an update
-    sweep(study, 140, only=["short/a2c"], root=tmp_path, log=lambda s: None)
-    assert cell_status(study.run_dir(study.cells(only=["short/a2c"])[0], tmp_path)) == 128
+    run_dir = study.run_dir(study.cells(only=["short/a2c"])[0], tmp_path)
+    # where the trainer's old rounding down left a budget of 140: one update short of it
+    sweep(study, 128, only=["short/a2c"], root=tmp_path, log=lambda s: None)
+    assert cell_status(run_dir) == 128
     log: list[str] = []
+    sweep(study, 140, only=["short/a2c"], root=tmp_path, log=log.append)
+    assert log[0].strip().startswith("resume")  # 128 of 140 is not done
+    assert cell_status(run_dir) == 144  # whole updates, rounded up: at least what was asked
+    log.clear()
     assert sweep(study, 140, only=["short/a2c"], root=tmp_path, log=log.append) == []
     assert log[0].strip().startswith("done")
 
@@ -513,14 +523,14 @@ def test_ray_retries_a_killed_worker_and_the_run_resumes_losing_nothing(tmp_path
         overrides=["checkpoint_every_steps=320"])))
     thread.start()
     run = study.run_dir(study.cells(only=only)[0], tmp_path / "ray")
-    deadline = time.time() + 120
+    deadline = time.time() + 600
     while time.time() < deadline and (cell_status(run) or 0) < 640:
         time.sleep(0.05)
     killed = _ray_task_pids()
     assert killed and (cell_status(run) or 0) < budget, "the run ended before it could be killed"
     for pid in killed:
         os.kill(pid, signal.SIGKILL)
-    thread.join(timeout=240)
+    thread.join(timeout=900)
     assert not thread.is_alive()
     assert out["r"][0]["step"] == budget and cell_status(run) == budget
     a = (tmp_path / "plain" / "tiny" / "short" / "a2c" / "seed_0" / "metrics.csv").read_text()
@@ -726,13 +736,13 @@ def test_local_pool_reruns_a_killed_workers_runs_losing_nothing(tmp_path: Path) 
         progress_every=0)))
     thread.start()
     runs = [study.run_dir(c, tmp_path / "pool") for c in study.cells(only=only)]
-    deadline = time.time() + 120
+    deadline = time.time() + 600
     while time.time() < deadline and (cell_status(runs[0]) or 0) < 640:
         time.sleep(0.05)
     workers = _pool_worker_pids(os.getpid())
     assert workers and (cell_status(runs[0]) or 0) < budget, "the run ended before it could be killed"
     os.kill(workers[0], signal.SIGKILL)
-    thread.join(timeout=240)
+    thread.join(timeout=900)
     assert not thread.is_alive(), "the sweep hung on a dead worker"
     assert any(line.startswith("a worker died") for line in log), log
     assert sorted(r["step"] for r in out["r"]) == [budget, budget]
@@ -796,18 +806,6 @@ def test_report_draws_any_column_gives_milestones_and_last_evaluation_from_the_a
     for key in ("reached", "train"):
         assert f"![{'reached' if key == 'reached' else 'training'}](img/armish/{key}.png)" in text
         assert (tmp_path / "img" / "armish" / f"{key}.png").stat().st_size > 0
-
-
-def test_a_run_of_one_update_without_a_section_counts_its_update_from_zero(tmp_path: Path) -> None:
-    """The random learner has no section to read its update size from; with a single logged
-    update that size is the update's own step, so a one-update run counts as finished."""
-    from explab.experiments.study import _update_size
-
-    (tmp_path / "config.yaml").write_text("algo: random\nenv:\n  num_envs: 2\n")
-    (tmp_path / "metrics.csv").write_text("step,train/episodes\n256,3\n")
-    assert _update_size(tmp_path) == 256
-    (tmp_path / "metrics.csv").write_text("step,train/episodes\n256,3\n512,3\n")
-    assert _update_size(tmp_path) == 256
 
 
 def test_each_thesis_page_states_the_evaluation_its_study_runs() -> None:

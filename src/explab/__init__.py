@@ -10,8 +10,9 @@ if TYPE_CHECKING:
     from explab.training.loading import Agent
 
 
-def load(path: Any) -> Agent:
-    """A trained agent from a run directory or checkpoint: ``explab.load(run).predict(obs)``."""
+def load(path: Any, which: str = "latest") -> Agent:
+    """A trained agent from a run directory or checkpoint: ``explab.load(run).predict(obs)``;
+    ``which="best"``: the run's best evaluated policy (``checkpoints/best.pt``)."""
     from explab.training.loading import load as _load
 
-    return _load(path)
+    return _load(path, which)

@@ -11,6 +11,9 @@ from explab.errors import ExplabError
 
 #: where `explab sweep` puts its runs and `explab report` reads them
 STUDY_ROOT = "runs/studies"
+#: `explab eval` and `explab render`: which checkpoint of a run directory to load
+CHECKPOINT_CHOICE = {"choices": ["latest", "best"], "default": "latest",
+                     "help": "latest (where training stopped) or best (the best evaluation so far)"}
 
 
 def _cmd_train(args: argparse.Namespace) -> None:
@@ -60,7 +63,8 @@ def _cmd_train(args: argparse.Namespace) -> None:
 def _cmd_eval(args: argparse.Namespace) -> None:
     from explab.training.loading import evaluate_checkpoint
 
-    result = evaluate_checkpoint(args.path, episodes=args.episodes, deterministic=args.deterministic)
+    result = evaluate_checkpoint(args.path, episodes=args.episodes, deterministic=args.deterministic,
+                                 which=args.checkpoint)
     for key, value in result.items():
         print(f"{key}: {value:.4f}")
 
@@ -182,7 +186,7 @@ def _cmd_render(args: argparse.Namespace) -> None:
     from explab.training.loading import render_episodes
 
     out = render_episodes(args.path, args.out, episodes=args.episodes, deterministic=args.deterministic,
-                          fps=args.fps, max_steps=args.max_steps, seed=args.seed)
+                          fps=args.fps, max_steps=args.max_steps, seed=args.seed, which=args.checkpoint)
     print(f"{args.out}: {int(out['frames'])} frames, mean return {out['return']:.3f}")
 
 
@@ -204,6 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path")
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--deterministic", action="store_true", help="greedy actions")
+    p.add_argument("--checkpoint", **CHECKPOINT_CHOICE)
     p.set_defaults(func=_cmd_eval)
 
     p = sub.add_parser("plot", help="learning curves (mean ± std over seeds) and heatmaps")
@@ -226,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=int, default=15)
     p.add_argument("--max-steps", type=int, default=2_000)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--checkpoint", **CHECKPOINT_CHOICE)
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("sweep", help="run a study's grid of runs (resumable; locally or on Ray)")

@@ -28,6 +28,9 @@ _RUN_FILES = ("eval.csv", "metrics.csv", "config.yaml")
 _VISITS = Path("exploration") / "visits.npz"
 _GRID_KEYS = ("first_visit", "reachable", "image", "start", "goals")  # a MiniGrid layout
 _BINNED_KEYS = ("first_visit", "reachable", "extent", "labels")  # binned continuous axes
+#: a curve of at most this many points gets a marker at each: a line alone hides a single
+#: point and makes a few look like a smooth curve
+FEW_POINTS = 12
 
 
 # ---------------------------------------------------------------------------------------------
@@ -194,7 +197,7 @@ def plot_curves(
         mean = values.mean(axis=0)
         n = len(seeds)
         (line,) = ax.plot(steps, mean, label=f"{label} ({n} seed{'s' if n != 1 else ''})",
-                          marker="o" if len(steps) == 1 else None)
+                          marker=curve_marker(len(steps)))
         if n > 1:
             std = values.std(axis=0)
             ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2,
@@ -208,6 +211,22 @@ def plot_curves(
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=DPI, bbox_inches="tight")
     return out
+
+
+def curve_marker(points: int) -> str | None:
+    """The marker of a curve of ``points`` points: one at each where there are few."""
+    return "o" if points <= FEW_POINTS else None
+
+
+def curve_grid(steps: Iterable[np.ndarray], lo: float, hi: float, n: int = 200) -> np.ndarray:
+    """The steps to draw the mean of curves logged at ``steps`` between ``lo`` and ``hi``:
+    their own steps where they have few (marked, :func:`curve_marker`), else ``n`` evenly
+    spaced ones. An even grid over one logged point is ``n`` copies of it: no line at all."""
+    points = np.unique(np.concatenate([np.asarray(s, np.float64).reshape(-1) for s in steps]))
+    points = points[(points >= lo) & (points <= hi)]
+    if 0 < len(points) <= FEW_POINTS:
+        return points
+    return np.linspace(lo, hi, n)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -258,9 +277,7 @@ def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, Any]:
         raise ExplabError(f"heatmap kind '{kind}' is not one of {', '.join(_KINDS)}")
     path = run_dir / _VISITS
     if not path.is_file():
-        raise ExplabError(f"'{run_dir}' has no {_VISITS.as_posix()}. It is written at each "
-                          f"checkpoint and at the end of training; is this a run directory "
-                          f"(runs/<name>/seed_<k>) whose run has saved at least once?")
+        raise ExplabError(_no_visits(run_dir))
     try:
         with np.load(path) as data:
             visits = {k: data[k] for k in data.files}
@@ -289,6 +306,26 @@ def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, Any]:
         visits["labels"] = _check_labels(path, visits["labels"])
         _check_plan(path, visits)
     return visits
+
+
+def _no_visits(run_dir: Path) -> str:
+    """Why a run directory has no visits file: a run that has saved (a checkpoint, or an
+    archived copy) would have one, had its env an exploration probe to record."""
+    from explab.config import load_yaml
+    from explab.experiments.archive import MARK
+
+    saved = (run_dir / "checkpoints" / "latest.pt").is_file() or (run_dir / MARK).is_file()
+    if not saved:
+        return (f"'{run_dir}' has no {_VISITS.as_posix()}. It is written at each checkpoint and "
+                "at the end of training; is this a run directory (runs/<name>/seed_<k>) whose run "
+                "has saved at least once?")
+    try:
+        env = f"'{load_yaml(run_dir / 'config.yaml')['env']['id']}'"
+    except Exception:  # noqa: BLE001  (an unreadable config: the env is then unnamed)
+        env = "its env"
+    return (f"'{run_dir}' has no exploration map: {env} has no exploration probe, so the run "
+            "recorded no visits. Leave --heatmaps out for it (MiniGrid, ViZDoom, the arm and the "
+            "gym: ids with a declared probe have maps)")
 
 
 def _check_plan(path: Path, visits: dict[str, Any]) -> None:

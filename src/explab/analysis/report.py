@@ -3,7 +3,8 @@ and the speed-ups, and its figures, from the runs a sweep wrote.
 
 The success ratio of a run at a step is the share of successful training episodes among the
 last ``window`` episodes that ended by then (fewer at the very start), read from the
-``train/success`` and ``train/episodes`` columns each update logs. That is the navigation
+``train/success`` and ``train/episodes`` columns each update logs (an episode without a
+reported success is a failure once the env has reported one). That is the navigation
 success ratio the papers plot during training; the evaluator's greedy episodes are separate
 (``eval.csv``).
 """
@@ -11,6 +12,7 @@ success ratio the papers plot during training; the evaluator's greedy episodes a
 from __future__ import annotations
 
 import math
+import shlex
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,17 +40,18 @@ class Curve:
         return int(self.steps[-1]) if len(self.steps) else 0
 
     def covers(self, step: int) -> bool:
-        """Whether the run trained up to ``step``: a budget that is no whole number of
-        updates ends one update short of it."""
-        if len(self.steps) < 2:
-            return self.last_step >= step
-        return self.last_step + (self.steps[-1] - self.steps[-2]) > step
+        """Whether the run trained up to ``step`` (the trainer rounds its updates up, so a
+        finished run does; an older one, rounded down, is short of it)."""
+        return self.last_step >= step
 
 
 def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
     rows = read_csv(Path(run_dir) / "metrics.csv")
     steps, eps, wins, cover, wall = [], [], [], [], 0.0
     prev = 0.0
+    # Once the env has reported success in the run, an episode without it is a failure (as
+    # the trainer counts them): rows logged before the first report count as failures too.
+    seen = any(math.isfinite(row.get("train/success", math.nan)) for row in rows)
     for row in rows:
         step = row.get("step", math.nan)
         if not math.isfinite(step):
@@ -59,11 +62,11 @@ def success_curve(run_dir: str | Path, window: int = 100) -> Curve:
         prev = step
         n = row.get("train/episodes", math.nan)
         s = row.get("train/success", math.nan)
-        ok = math.isfinite(n) and n > 0 and math.isfinite(s)
+        ok = math.isfinite(n) and n > 0 and (math.isfinite(s) or seen)
         steps.append(step)
         cover.append(row.get("explore/coverage", math.nan))
         eps.append(n if ok else 0.0)
-        wins.append(s * n if ok else 0.0)
+        wins.append(s * n if ok and math.isfinite(s) else 0.0)
     steps_a = np.asarray(steps, dtype=np.float64)
     ratio = np.full(len(steps), np.nan)
     full = np.zeros(len(steps), dtype=bool)
@@ -193,7 +196,7 @@ def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:
 
 def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str, out: Path,
                       budget: int, window: int = 100) -> Path | None:
-    from explab.analysis.plots import ratio_panel, save_figure
+    from explab.analysis.plots import curve_grid, curve_marker, ratio_panel, save_figure
 
     spec = next(f for f in study.figures if f.key == fig_key)
     groups = [g for g in spec.groups if any(f"{g}/{m}" in results for m in spec.methods)]
@@ -208,21 +211,17 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
             if res is None:
                 continue
             hi = min(min(c.last_step for c in res.curves), budget)
-            grid = np.linspace(0, hi, 200)
-            vals = []
-            for c in res.curves:
-                # from the 20th episode on: the first few alone swing between 0 and 1
-                ok = np.isfinite(c.ratio) & (c.episodes >= min(20, window))
-                if ok.sum() < 1:
-                    continue
-                vals.append(np.interp(grid, c.steps[ok], c.ratio[ok], left=0.0))
-            if not vals:
+            # from the 20th episode on: the first few alone swing between 0 and 1
+            kept = [(c.steps[ok], c.ratio[ok]) for c in res.curves
+                    if (ok := np.isfinite(c.ratio) & (c.episodes >= min(20, window))).any()]
+            if not kept:
                 continue
-            arr = np.stack(vals)
+            grid = curve_grid([s for s, _ in kept], 0, hi)
+            arr = np.stack([np.interp(grid, s, r, left=0.0) for s, r in kept])
             mean, std = arr.mean(0), arr.std(0)
-            label = f"{study.method(mkey).label} ({len(vals)})"
-            (line,) = ax.plot(grid, mean, label=label)
-            if len(vals) > 1:
+            label = f"{study.method(mkey).label} ({len(kept)})"
+            (line,) = ax.plot(grid, mean, label=label, marker=curve_marker(len(grid)))
+            if len(kept) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
         ratio_panel(ax, study.group(gkey).label, f"success ratio (last {window} episodes)" if i == 0 else None)
     return save_figure(fig, out, spec.title)
@@ -238,12 +237,13 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
         from explab.analysis.return_report import write_return_report
 
         return write_return_report(study, root, out, budget or "reduced", budget_scale, archive)
+    command = report_command(study, budget or "reduced", budget_scale, root, archive, out, window)
     budget = study.budget(budget or "reduced", None, budget_scale)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     results = collect(study, root, window, archive)
     img_dir = out.parent / "img" / study.name
     lines = [f"# {study.title}", "",
-             (f"From {study.paper}. Written by `explab report {study.name}` on "
+             (f"From {study.paper}. {provenance(command)} on "
              f"{time.strftime('%Y-%m-%d')} from "
              f"{run_sources(results, root, archive)}, "
              f"read at {_steps(budget)} steps (`--budget`). The success ratio is that of the "
@@ -352,6 +352,10 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
                       ("The training step at which each cell of the map was first visited "
                       "(any env), at the end of the run so far."), ""]
             lines += [f"![]({m.relative_to(out.parent).as_posix()})" for m in maps] + [""]
+    # ---- each bonus's health over training
+    from explab.analysis.diagnostics import study_section
+
+    lines += study_section(study, results, budget, img_dir, out.parent)
     # ---- what ran
     lines += ["## Runs", "", "| cell | seeds | steps (least) | training time per seed |", "|---|---|---:|---:|"]
     for key, res in sorted(results.items()):
@@ -363,6 +367,41 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
         f"explab sweep {study.name} --budget reduced        # this machine, resumable",
         f"explab sweep {study.name} --budget full --ray auto # the paper's budget, on a Ray cluster",
         f"explab report {study.name} --budget {budget}"])
+
+
+def report_command(study: Study, budget: str | int, budget_scale: float, root: str | Path,
+                   archive: str | Path | None, out: str | Path | None, window: int = 100) -> str:
+    """The ``explab report`` command line that writes this page again."""
+    parts = ["explab", "report", study.name, "--budget", str(budget)]
+    if budget_scale != 1.0:
+        parts += ["--budget-scale", f"{budget_scale:g}"]
+    for flag, value, default in (("--root", root, "runs/studies"), ("--archive", archive, None),
+                                 ("--out", out, None), ("--window", window, 100)):
+        if value is not None and str(value) != str(default):
+            parts += [flag, str(value)]
+    return shlex.join(parts)
+
+
+def provenance(command: str) -> str:
+    """"Generated by `command` at commit abc1234": what a reader needs to make the page again,
+    the code's commit included (and whether it had uncommitted changes)."""
+    import subprocess
+
+    src = Path(__file__).resolve().parent
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(src), *args], capture_output=True, text=True,
+                              check=True, timeout=30).stdout.strip()
+
+    try:
+        commit = f"commit {git('rev-parse', '--short', 'HEAD')}"
+        if git("status", "--porcelain", "--untracked-files=no"):
+            commit += " with uncommitted changes"
+    except (OSError, subprocess.SubprocessError):
+        from explab import __version__
+
+        commit = f"explab {__version__} (not a git checkout, so no commit)"
+    return f"Generated by `{command}` at {commit}"
 
 
 def finish_page(out: Path, lines: list[str], study: Study, notes_heading: str,

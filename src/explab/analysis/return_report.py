@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.experiments.study import Study, _update_size
+from explab.experiments.study import Study, reached
 from explab.training.metrics import read_csv
 
 #: a run solved its task when this share of its last evaluation's episodes reached the goal
@@ -113,7 +113,7 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
                  out: Path) -> Path | None:
     """One panel per group: each method's mean of the figure's column (the evaluation
     return unless it names another), std shaded."""
-    from explab.analysis.plots import ratio_panel, save_figure
+    from explab.analysis.plots import curve_grid, curve_marker, ratio_panel, save_figure
 
     spec = next(f for f in study.figures if f.key == fig_key)
     data = {k: [c for c in (column_curve(d, spec.column) for d in runs[k].dirs) if len(c[0])]
@@ -135,10 +135,11 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
             if not curves:
                 continue
             hi = min(min(float(c[0][-1]) for c in curves), budget)
-            grid = np.linspace(min(float(c[0][0]) for c in curves), hi, 200)
+            grid = curve_grid([c[0] for c in curves], min(float(c[0][0]) for c in curves), hi)
             arr = spec.scale * np.stack([np.interp(grid, *c) for c in curves])
             mean, std = arr.mean(0), arr.std(0)
-            (line,) = ax.plot(grid, mean, label=f"{study.method(mkey).label} ({len(curves)})")
+            (line,) = ax.plot(grid, mean, label=f"{study.method(mkey).label} ({len(curves)})",
+                              marker=curve_marker(len(grid)))
             if len(curves) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2,
                                 linewidth=0)
@@ -199,8 +200,9 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                         budget: str | int, budget_scale: float = 1.0,
                         archive: str | Path | None = None) -> Path:
     from explab.analysis.plots import plot_first_visits_averaged, plot_heatmap
-    from explab.analysis.report import finish_page, run_sources
+    from explab.analysis.report import finish_page, provenance, report_command, run_sources
 
+    command = report_command(study, budget, budget_scale, root, archive, out)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     img_dir = out.parent / "img" / study.name
     runs = collect_runs(study, root, archive)
@@ -213,7 +215,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                   "episodes reached the goal." if evaluates else
                   " No evaluation runs in this study (eval.episodes=0): the page measures exploration.")
     lines = [f"# {study.title}", "",
-             (f"From {study.paper}. Written by `explab report {study.name} --budget {budget}{scale}` "
+             (f"From {study.paper}. {provenance(command)} "
               f"on {time.strftime('%Y-%m-%d')} from {run_sources(runs, root, archive)}."
               f"{evaluation}"), ""]
     cells = list(dict.fromkeys((c.group.key, c.method.key) for c in study.cells()))
@@ -233,7 +235,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
             continue  # a group without evaluation (no reward): its own section below
         rets = np.array([v[0] for v in vals])
         solved = sum(1 for v in vals if math.isfinite(v[1]) and v[1] >= SOLVED)
-        short = any(_last_step(d) <= step - _update_size(d) for d in res.dirs)
+        short = not all(reached(_last_step(d), step) for d in res.dirs)
         ours = f"{_num(float(np.nanmean(rets)))} ± {_num(float(np.nanstd(rets)))} ({len(vals)})"
         if short:
             ours += f", some at {_steps(min(_last_step(d) for d in res.dirs))}"

@@ -250,23 +250,22 @@ def cell_status(run_dir: Path) -> int | None:
     return files[-1][0] if files else 0
 
 
-def _update_size(run_dir: Path) -> int:
-    """Steps per update of a started run: a budget that is no whole number of updates ends
-    within one update short of it, and the run is then as finished as it will get."""
-    from explab.config import load_yaml
+def reached(step: int | None, target: int) -> bool:
+    """Whether a run that got to ``step`` is done at ``target`` steps: only at the target or
+    past it. The trainer rounds its updates up, so a finished run is never short of it; one
+    that is (an older run, rounded down) trains on to it."""
+    return step is not None and step >= target
 
-    try:
-        saved = load_yaml(run_dir / "config.yaml")
-        return int(saved["env"]["num_envs"]) * int(saved[saved["algo"]]["num_steps"])
-    except (OSError, KeyError, TypeError, ValueError, ExplabError):
-        pass
-    try:  # a learner without a section of its own (random): the log's last update
-        from explab.training.metrics import read_csv
 
-        steps = [0.0] + [r["step"] for r in read_csv(run_dir / "metrics.csv")[-2:]]  # one row: from 0
-        return max(1, int(steps[-1] - steps[-2]))
-    except (OSError, KeyError, IndexError, ValueError, ExplabError):
-        return 1
+def scaled_eval_every(data: dict[str, Any], scale: float) -> dict[str, Any]:
+    """``data`` with its evaluation cadence times ``scale`` (``--budget-scale``), so that a
+    quick version of a study gets as many evaluation points as the full one."""
+    from explab.config import EvalConfig
+
+    every = int(data.get("eval", {}).get("every_steps", EvalConfig.every_steps))
+    if scale != 1.0 and every > 0:
+        data.setdefault("eval", {})["every_steps"] = max(1, round(every * scale))
+    return data
 
 
 def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
@@ -282,8 +281,11 @@ def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
         raise ConfigError(f"{run_dir}: its config.yaml cannot be read ({err}). Delete the run "
                           "directory to run it again") from None
     wanted = flatten(build_config(data).to_dict())
-    # when checkpoints are kept changes nothing a run computes, and a resume keeps its own
-    ignored = {*RESUME_KEYS, "run_root", "init_from", "checkpoint_every_steps", "keep_checkpoints"}
+    # when checkpoints are kept and evaluations run (on envs and an RNG of their own) change
+    # nothing a run trains, and a resume keeps its own: a quick sweep (--budget-scale, its
+    # evaluations scaled) extends to the full one
+    ignored = {*RESUME_KEYS, "run_root", "init_from", "checkpoint_every_steps", "keep_checkpoints",
+               "eval.every_steps"}
     return sorted(k for k in saved.keys() | wanted.keys()
                   if k not in ignored and saved.get(k) != wanted.get(k))
 
@@ -432,7 +434,8 @@ def sweep(
     stale: list[str] = []
     for cell in cells:
         steps = study.budget(budget, cell.group, budget_scale)
-        data = _deep_merge(study.config_dict(cell, steps, root), parse_overrides(list(overrides)))
+        data = _deep_merge(scaled_eval_every(study.config_dict(cell, steps, root), budget_scale),
+                           parse_overrides(list(overrides)))
         if jobs > 1 or ray_address is not None:
             data.setdefault("env", {})["vectorization"] = "sync"
         if cell.method.init_from is not None:
@@ -451,14 +454,14 @@ def sweep(
             if mark is not None and (line := _changed(kept, data)) is not None:
                 stale.append(line)
                 continue
-            if mark is not None and mark["step"] > steps - _update_size(kept):
+            if mark is not None and reached(mark["step"], steps):
                 log(f"  done     {cell.key} seed {cell.seed} ({mark['step']:,} steps, archived in {archive})")
                 continue
         done = cell_status(run_dir)
         if done and (line := _changed(run_dir, data)) is not None:
             stale.append(line)
             continue
-        if done is not None and done > steps - _update_size(run_dir):
+        if reached(done, steps):
             log(f"  done     {cell.key} seed {cell.seed} ({done:,} steps)")
             if (keep := _keep(study, cell, archive)) is not None:  # finished before it was archived
                 keep.finished(run_dir, done)
@@ -483,8 +486,7 @@ def sweep(
         run_dir = Path(result["run_dir"])
         run_dir = next((d for d in cells_of if d.resolve() == run_dir.resolve()), run_dir)
         step = cell_status(run_dir)
-        if archive is not None and not result.get("stopped") and step is not None \
-                and step > targets[run_dir] - _update_size(run_dir):
+        if archive is not None and not result.get("stopped") and reached(step, targets[run_dir]):
             _keep(study, cells_of[run_dir], archive).finished(run_dir, step)
         if not result.get("stopped"):  # a stop returns every queued run at once: no line each
             watch.report()
@@ -633,8 +635,7 @@ class _Progress:
             at = min(run_progress(d), target)
             trained += max(0, at - self.start[d])
             remaining += target - at
-            step_ok = cell_status(d)
-            if step_ok is not None and step_ok > target - _update_size(d):
+            if reached(cell_status(d), target):
                 done += 1
             elif at > self.start[d]:
                 running += 1

@@ -9,6 +9,10 @@ arrays as they are.
 History: each save writes ``step_<global_step:012d>.pt`` beside ``latest.pt`` and points
 ``latest.pt`` at the same bytes, keeping the newest ``keep`` step files. If ``latest.pt`` is
 missing or unreadable, loading falls back to the newest step file that reads, with a warning.
+
+Best: ``best.pt`` (:func:`write_checkpoint`, outside the history) holds the payload of the
+evaluation that scored best so far; the trainer writes it and ``explab.load(which="best")``,
+``explab eval --checkpoint best`` read it.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from explab.errors import CheckpointError
 #: 2: arrays stored tagged and read with weights_only (1 held pickled numpy objects).
 FORMAT_VERSION = 2
 LATEST_NAME = "latest.pt"
+BEST_NAME = "best.pt"
 _STEP_RE = re.compile(r"^step_(\d{12,})\.pt$")
 
 _ARRAY_TAG = "__explab_ndarray__"
@@ -177,6 +182,13 @@ def _point_at(path: Path, target: Path) -> None:
         raise
 
 
+def write_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
+    """Write ``payload`` to ``path`` alone, atomically, in the format :func:`load_checkpoint`
+    reads: for a file outside the step history, such as ``best.pt``."""
+    encoded = {"format_version": FORMAT_VERSION, **_encode(payload, "payload")}
+    atomic_write(Path(path), lambda tmp: torch.save(encoded, tmp))
+
+
 def save_checkpoint(path: str | Path, payload: dict[str, Any], keep: int = 3) -> None:
     """Write ``payload`` as ``step_<global_step>.pt`` beside ``path``, point ``path`` (the
     trainer's ``checkpoints/latest.pt``) at it, and delete all but the newest ``keep`` step
@@ -190,9 +202,8 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any], keep: int = 3) ->
         step = int(payload["global_step"])
     except (KeyError, TypeError, ValueError):
         raise CheckpointError("a checkpoint payload needs an integer 'global_step'") from None
-    encoded = {"format_version": FORMAT_VERSION, **_encode(payload, "payload")}
     target = step_path(path.parent, step)
-    atomic_write(target, lambda tmp: torch.save(encoded, tmp))
+    write_checkpoint(target, payload)
     if target != path:
         _point_at(path, target)
     older = [p for s, p in step_files(path.parent) if s <= step]

@@ -2,7 +2,9 @@
 
 Success is what the suite says it is: ``info["final_info"]["is_success"]`` at an episode's
 end. Where a suite declares none (most ``gym:`` ids), success is not reported rather than
-guessed from the reward. A suite can report more per episode: every ``ep_<name>`` number in
+guessed from the reward. Once an env has reported it in a run, an episode that ends without it
+is a failure (:func:`success_means`): a user's env that sets it only at the goal would
+otherwise show success 1.0 beside a return near 0. A suite can report more per episode: every ``ep_<name>`` number in
 the final info (the arm's balls reached, its collisions) is averaged over the finished
 episodes as ``train/<name>`` and ``eval/<name>``, with no code of the suite's in the trainer.
 """
@@ -37,6 +39,23 @@ def extras_means(episodes: Sequence[Episode], prefix: str, taken: Sequence[str] 
             key = f"{prefix}/{EXTRA_PREFIX}{name}"
         out[key] = float(np.mean([e.extras[name] for e in episodes if name in e.extras]))
     return out
+
+
+def success_means(episodes: Sequence[Episode], prefix: str, seen: bool = False) -> dict[str, float]:
+    """``{prefix}/success``, the share of ``episodes`` that succeeded, and
+    ``{prefix}/success_reported``, how many of them reported ``is_success`` at all. Once the
+    env has reported it in the run (``seen``, or in these episodes) an episode without it
+    counts as a failure; before that the env may define no success, and nothing is given."""
+    reported = [e.success for e in episodes if e.success is not None]
+    if not episodes or not (seen or reported):
+        return {}
+    return {f"{prefix}/success": float(sum(reported)) / len(episodes),
+            f"{prefix}/success_reported": float(len(reported))}
+
+
+def reports_success(episodes: Sequence[Episode]) -> bool:
+    """Whether any of ``episodes`` reported ``is_success``: from then on the run's env has it."""
+    return any(e.success is not None for e in episodes)
 
 
 class EpisodeStats:

@@ -2,6 +2,8 @@
 
 ``explab.load(run).predict(obs, state, episode_start, deterministic)`` acts as
 Stable-Baselines3's ``predict`` does, for feed-forward and recurrent policies alike.
+``which="best"`` (``--checkpoint best``) picks the run's best evaluated policy,
+``checkpoints/best.pt``, instead of its latest one.
 """
 
 from __future__ import annotations
@@ -15,23 +17,44 @@ import torch
 from explab.config import Config, validate
 from explab.errors import CheckpointError, ExplabError
 from explab.registry import LEARNERS
-from explab.training.checkpoint import load_checkpoint
+from explab.training.checkpoint import BEST_NAME, LATEST_NAME, load_checkpoint
 from explab.training.evaluation import Evaluator
 
+#: the checkpoints of a run directory that ``which`` can pick
+WHICH = ("latest", "best")
 
-def resolve_checkpoint(path: str | Path) -> Path:
+
+def resolve_checkpoint(path: str | Path, which: str = "latest") -> Path:
+    """The checkpoint file ``which`` of a run directory, or ``path`` itself for a file."""
     path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoints" / "latest.pt"
-    return path
+    if which not in WHICH:
+        raise ExplabError(f"checkpoint '{which}' is not one of {', '.join(WHICH)}: pick latest "
+                          "(where training stopped) or best (the best evaluation so far)")
+    if not path.is_dir():
+        if which == "best" and path.name != BEST_NAME:
+            raise ExplabError(f"'{path}' is a checkpoint file already; to pick the best one, "
+                              "pass its run directory with --checkpoint best")
+        return path
+    chosen = path / "checkpoints" / f"{which}.pt"
+    if which == "best" and not chosen.is_file() and (path / "checkpoints" / LATEST_NAME).is_file():
+        raise ExplabError(f"'{path}' has no checkpoints/{BEST_NAME}: it is written when an "
+                          "evaluation beats the best so far, and this run has not evaluated yet "
+                          "(or evaluates nothing, eval.episodes=0, or predates best.pt). Use "
+                          "--checkpoint latest")
+    return chosen
 
 
 class Agent:
     """A trained learner with the observation and action spaces it was trained on."""
 
-    def __init__(self, cfg: Config, learner: Any) -> None:
+    def __init__(self, cfg: Config, learner: Any, step: int = 0, success_seen: bool = False) -> None:
         self.cfg = cfg
         self.learner = learner
+        #: the training step of the checkpoint
+        self.step = step
+        #: whether the env reported is_success in training: an evaluation then counts an
+        #: episode without it as a failure, as training did
+        self.success_seen = success_seen
         self.observation_space = learner.obs_space
         self.action_space = learner.action_space
 
@@ -56,11 +79,12 @@ class Agent:
         return (out[0] if single else out), state
 
 
-def load(path: str | Path) -> Agent:
-    """The trained agent of a run directory (its latest checkpoint) or of a checkpoint file."""
+def load(path: str | Path, which: str = "latest") -> Agent:
+    """The trained agent of a run directory (its ``which`` checkpoint: ``latest`` or
+    ``best``) or of a checkpoint file."""
     from explab.envs import get_suite
 
-    ck = load_checkpoint(resolve_checkpoint(path))
+    ck = load_checkpoint(resolve_checkpoint(path, which))
     try:
         cfg = validate(Config.from_dict(ck["config"]))
     except KeyError:
@@ -76,21 +100,24 @@ def load(path: str | Path) -> Agent:
         learner.load_state_dict(ck["learner"])
     except (KeyError, RuntimeError, ValueError) as err:
         raise CheckpointError(f"checkpoint '{path}' does not match its config's network: {err}") from None
-    return Agent(cfg, learner)
+    seen = ck.get("success_seen", "eval/success" in ck.get("last_eval", {}))
+    return Agent(cfg, learner, step=int(ck.get("global_step", 0)), success_seen=bool(seen))
 
 
-def evaluate_checkpoint(path: str | Path, episodes: int = 50, deterministic: bool = False, seed: int = 12345) -> dict[str, float]:
-    agent = load(path)
+def evaluate_checkpoint(path: str | Path, episodes: int = 50, deterministic: bool = False,
+                        seed: int = 12345, which: str = "latest") -> dict[str, float]:
+    agent = load(path, which)
     torch.set_num_threads(agent.cfg.torch_threads)
     evaluator = Evaluator(agent.cfg, min(agent.cfg.eval.num_envs, episodes), seed=seed)
     try:
-        return evaluator.run(agent.learner, episodes, deterministic)
+        return evaluator.run(agent.learner, episodes, deterministic, success_seen=agent.success_seen)
     finally:
         evaluator.close()
 
 
 def render_episodes(path: str | Path, out: str | Path, episodes: int = 1, deterministic: bool = False,
-                    fps: int = 15, max_steps: int = 2_000, seed: int = 0) -> dict[str, float]:
+                    fps: int = 15, max_steps: int = 2_000, seed: int = 0,
+                    which: str = "latest") -> dict[str, float]:
     """Record ``episodes`` episodes of a trained policy as a GIF (or an MP4 where imageio's
     ffmpeg plugin is installed). Returns the episodes' mean return and frame count."""
     from explab.envs import get_suite
@@ -98,7 +125,7 @@ def render_episodes(path: str | Path, out: str | Path, episodes: int = 1, determ
     out = Path(out)
     if out.suffix.lower() not in (".gif", ".mp4"):
         raise ExplabError(f"--out '{out}': write a .gif or an .mp4")
-    agent = load(path)
+    agent = load(path, which)
     env = get_suite(agent.cfg).make_env(agent.cfg, render_mode="rgb_array")
     frames: list[np.ndarray] = []
     returns = []

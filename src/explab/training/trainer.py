@@ -31,13 +31,28 @@ from explab.errors import DivergenceError, ExplabError
 from explab.intrinsic import make_intrinsic
 from explab.nets.heads import action_layout, random_actions
 from explab.registry import LEARNERS, load_components
-from explab.training.checkpoint import load_checkpoint, save_checkpoint
-from explab.training.episodes import Episode, EpisodeStats, extras_means
+from explab.training.checkpoint import load_checkpoint, save_checkpoint, write_checkpoint
+from explab.training.episodes import (
+    Episode,
+    EpisodeStats,
+    extras_means,
+    reports_success,
+    success_means,
+)
 from explab.training.evaluation import Evaluator
 from explab.training.exploration import VisitTracker
 from explab.training.metrics import MetricsLogger
 
 CHECKPOINT = Path("checkpoints") / "latest.pt"
+#: the checkpoint of the best evaluation so far (:func:`eval_score`); a resume reads latest.pt
+BEST = Path("checkpoints") / "best.pt"
+
+
+def eval_score(row: dict[str, float]) -> tuple[float, float]:
+    """How evaluations rank for ``best.pt``: by success rate, then by mean return (success
+    counts as 0 where the env reported none, so an env without success ranks by return)."""
+    success = row.get("eval/success", 0.0)
+    return (0.0 if math.isnan(success) else success, row["eval/return"])
 
 
 def default_run_dir(cfg: Config) -> Path:
@@ -99,7 +114,8 @@ class Trainer:
         self.warmup_counted = (
             self.warmup_per_env * N if self.warmup_per_env and self.intrinsic.warmup_counts else 0
         )
-        self.num_updates = max(1, (cfg.total_steps - self.warmup_counted) // self.steps_per_update)
+        # Whole updates, rounded up: a run trains at least the total_steps it was asked for.
+        self.num_updates = max(1, -(-(cfg.total_steps - self.warmup_counted) // self.steps_per_update))
         # eval.episodes=0: no evaluation at all (a task without reward has nothing to measure)
         if cfg.eval.episodes > 0:
             self.evaluator = Evaluator(cfg, cfg.eval.num_envs, seed=cfg.seed + 100_000)
@@ -122,6 +138,12 @@ class Trainer:
         self.pending_episodes: list[Episode] = []
         self.pending_metrics: list[dict[str, float]] = []
         self.last_eval: dict[str, float] = {}
+        # whether the env has reported is_success in this run: from then on an episode that
+        # ends without it is a failure, in training and evaluation alike
+        self.success_seen = False
+        # the best evaluation so far: {"score": eval_score(...), "step": ...}, kept in every
+        # checkpoint so that a resume knows what best.pt has to beat
+        self.best: dict[str, Any] | None = None
         self.warmed_up = False
 
         resume_step = None
@@ -135,6 +157,15 @@ class Trainer:
                 self.note(warm_start(cfg, self.run_dir, self.learner, self.intrinsic))
             save_config(cfg, self.run_dir / "config.yaml")
         self.logger = MetricsLogger(self.run_dir, resume_step, tensorboard=cfg.tensorboard)
+        if self.final_step != cfg.total_steps and self.update_idx < self.num_updates:
+            self.note(f"total_steps={cfg.total_steps:,} is not a whole number of updates of "
+                      f"{self.steps_per_update:,} steps ({N} envs x {self.learner.num_steps}): "
+                      f"{self.num_updates:,} updates run, to step {self.final_step:,}")
+
+    @property
+    def final_step(self) -> int:
+        """The step the run ends at: the counted warm-up plus whole updates."""
+        return self.warmup_counted + self.num_updates * self.steps_per_update
 
     def note(self, text: str) -> None:
         """A line for the user, kept in the run's log.txt too."""
@@ -226,7 +257,8 @@ class Trainer:
             self.visits.record(np.concatenate(cells),
                                np.repeat(np.asarray(cell_steps, dtype=np.int64), [len(c) for c in cells]))
         self.pending_episodes += finished
-        return episode_row(finished)
+        self.success_seen = self.success_seen or reports_success(finished)
+        return episode_row(finished, self.success_seen)
 
     def learn(self, state0: Any) -> dict[str, float]:
         buf, cfg = self.buffer, self.cfg
@@ -290,7 +322,7 @@ class Trainer:
         if cfg.progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=self.warmup_counted + self.num_updates * self.steps_per_update,
+            bar = tqdm(total=self.final_step,
                        initial=self.global_step,
                        unit="step", unit_scale=True, desc=cfg.name, dynamic_ncols=True,
                        position=bar_position)
@@ -347,7 +379,7 @@ class Trainer:
     def _log_row(self, from_step: int, from_time: float) -> dict[str, float]:
         """One metrics.csv row for the updates since the last: the episodes that ended in
         them, each learner metric averaged over them, the speed over all of them."""
-        row = episode_row(self.pending_episodes)
+        row = episode_row(self.pending_episodes, self.success_seen)
         metrics = self.pending_metrics
         if len(metrics) == 1:
             row.update(metrics[0])
@@ -369,17 +401,25 @@ class Trainer:
         if self.evaluator is None:
             return self.last_eval
         self.last_eval = self.evaluator.run(
-            self.learner, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round
+            self.learner, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round,
+            success_seen=self.success_seen,
         )
+        self.success_seen = self.success_seen or self.last_eval.get("eval/success_reported", 0) > 0
         self.eval_round += 1
         self.logger.log("eval", self.global_step, self.last_eval)
+        score = eval_score(self.last_eval)
+        if self.best is None or score > tuple(self.best["score"]):
+            # as Stable-Baselines3's EvalCallback(best_model_save_path=...): the final policy
+            # is often not the best one (DQN on CartPole can fall from 500 back to 130)
+            self.best = {"score": list(score), "step": self.global_step}
+            write_checkpoint(self.run_dir / BEST, self._payload())
         return self.last_eval
 
     # ------------------------------------------------------------------------ persistence
-    def save(self) -> None:
-        """One atomic checkpoint plus the exploration arrays of this moment."""
+    def _payload(self) -> dict[str, Any]:
+        """Everything a run needs to go on exactly from this moment."""
         snapshot = self.suite.snapshot(self.cfg)
-        payload = {
+        return {
             "global_step": self.global_step,
             "update_idx": self.update_idx,
             "eval_round": self.eval_round,
@@ -397,9 +437,14 @@ class Trainer:
             "episodes": self.episodes.state_dict(),
             "visits": self.visits.state_dict() if self.visits is not None else None,
             "last_eval": dict(self.last_eval),
+            "success_seen": self.success_seen,
+            "best": self.best,
             "config": self.cfg.to_dict(),
         }
-        save_checkpoint(self.run_dir / CHECKPOINT, payload, keep=self.cfg.keep_checkpoints)
+
+    def save(self) -> None:
+        """One atomic checkpoint plus the exploration arrays of this moment."""
+        save_checkpoint(self.run_dir / CHECKPOINT, self._payload(), keep=self.cfg.keep_checkpoints)
         if self.visits is not None:
             self.visits.save(self.run_dir / "exploration" / "visits.npz", self.probe.background())
         if self.logger.tb is not None:
@@ -447,6 +492,9 @@ class Trainer:
         if self.visits is not None and ck["visits"] is not None:
             self.visits.load_state_dict(ck["visits"])
         self.last_eval = ck["last_eval"]
+        # a checkpoint from before the flag: an evaluation with a success column had seen it
+        self.success_seen = bool(ck.get("success_seen", "eval/success" in self.last_eval))
+        self.best = ck.get("best")
 
     def close(self) -> None:
         self.logger.close()
@@ -455,15 +503,14 @@ class Trainer:
             self.evaluator.close()
 
 
-def episode_row(finished: list[Episode]) -> dict[str, float]:
-    """The training row's episode columns: return, success where the suite defines it, how
-    many ended, and the means of the suite's own per-episode numbers."""
+def episode_row(finished: list[Episode], success_seen: bool = False) -> dict[str, float]:
+    """The training row's episode columns: return, success where the suite defines it (every
+    episode counted once the env has reported it, ``success_seen``), how many ended, and the
+    means of the suite's own per-episode numbers."""
     stats: dict[str, float] = {}
     if finished:
         stats["train/episode_return"] = float(np.mean([e.ret for e in finished]))
-        known = [e.success for e in finished if e.success is not None]
-        if known:
-            stats["train/success"] = float(np.mean(known))
+        stats.update(success_means(finished, "train", success_seen))
         stats["train/episodes"] = float(len(finished))
         stats.update(extras_means(finished, "train", taken=list(stats)))
     return stats
