@@ -91,6 +91,15 @@ def test_success_means_the_same_in_training_evaluation_and_eval_of_a_checkpoint(
     assert out["eval/success"] == out["eval/return"] == 0.5
 
 
+def test_a_report_counts_the_episodes_before_the_first_reported_success_as_failures(tmp_path: Path) -> None:
+    from explab.analysis.report import success_curve
+
+    (tmp_path / "metrics.csv").write_text(
+        "step,train/episodes,train/success\n100,4,\n200,4,0.5\n")
+    curve = success_curve(tmp_path, window=8)
+    assert list(curve.ratio) == [0.0, 0.25]  # 2 successes in 8 episodes, not 2 in 4
+
+
 # ----------------------------------------------------------------------------- item 2
 def test_a_run_trains_at_least_its_total_steps_and_says_what_runs(tmp_path: Path) -> None:
     tr = _train(_cfg(tmp_path, "total_steps=100", "eval.episodes=0"))  # 24 steps an update
