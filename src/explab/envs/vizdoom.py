@@ -33,6 +33,7 @@ from typing import Any, ClassVar, Literal
 import gymnasium as gym
 import numpy as np
 
+from explab.core.stopping import shielded
 from explab.envs.probe import PositionProbe, Probe
 from explab.envs.suite import Suite, split_env_id, vectorize
 from explab.errors import ConfigError
@@ -459,6 +460,77 @@ class BoxFilter:
         return ((y @ self.cols).reshape(n, n) + 0.5).astype(np.uint8)
 
 
+# ------------------------------------------------------------- engines outlive no controller
+# A game's engine is a process of its own that does not watch the process driving it: killed
+# outright (kill -9, the OOM killer, a pool's terminate), that process would leave its engines
+# running with parent 1. So each process that makes games starts a small reaper, shielded from
+# group signals, that it tells of each engine; when the pipe to it closes or its parent
+# changes, the reaper kills the engines still listed, and exits.
+_REAPER = r"""
+import os, select, signal
+parent, engines, buf = os.getppid(), set(), ""
+while os.getppid() == parent:
+    if select.select([0], [], [], 1.0)[0]:
+        data = os.read(0, 4096).decode()
+        if not data:
+            break
+        buf += data
+        *words, buf = buf.split(" ")
+        for w in filter(None, words):
+            (engines.add if w[0] == "+" else engines.discard)(int(w[1:]))
+for pid in engines:
+    try:
+        with open(f"/proc/{pid}/comm") as fh:
+            if fh.read().strip() == "vizdoom":
+                os.kill(pid, signal.SIGKILL)
+    except OSError:
+        pass
+"""
+
+_reaper: dict[str, Any] = {"pid": None, "proc": None, "known": set()}
+
+
+def _new_engine() -> int | None:
+    """The engine a game.init() just started: a child of this process named vizdoom that was
+    not there before (None where there is no /proc)."""
+    me, found = os.getpid(), None
+    try:
+        entries = [e for e in os.listdir("/proc") if e.isdigit()]
+    except OSError:
+        return None
+    for entry in entries:
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                text = fh.read()
+        except OSError:
+            continue
+        name, rest = text[text.index("(") + 1:text.rindex(")")], text[text.rindex(")") + 2:].split()
+        if name == "vizdoom" and int(rest[1]) == me and int(entry) not in _reaper["known"]:
+            found = int(entry)
+    if found is not None:
+        _reaper["known"].add(found)
+    return found
+
+
+def _tell_reaper(message: str) -> None:
+    """Tell this process's reaper (started on first use) that an engine came or went."""
+    import subprocess
+    import sys
+
+    if not message:
+        return
+    if _reaper["pid"] != os.getpid():  # none yet here (a forked child has its parent's)
+        with shielded():
+            _reaper["proc"] = subprocess.Popen([sys.executable, "-c", _REAPER], stdin=subprocess.PIPE,
+                                               close_fds=True)
+        _reaper["pid"] = os.getpid()
+    try:
+        _reaper["proc"].stdin.write(f"{message} ".encode())
+        _reaper["proc"].stdin.flush()
+    except (BrokenPipeError, OSError):
+        pass
+
+
 class VizDoomEnv(gym.Env):
     """One MyWayHome game. It is created on the first reset in the process that steps it
     (a game cannot be forked or pickled) and re-created if the env finds itself in another
@@ -495,6 +567,7 @@ class VizDoomEnv(gym.Env):
         self._return = 0.0
         self._vars: Any = None
         self._resize: BoxFilter | None = None  # made once the render's size is known
+        self._engine: int | None = None  # the game's engine process
 
     # -------------------------------------------------------------------------- game
     def _make_game(self) -> Any:
@@ -523,7 +596,13 @@ class VizDoomEnv(gym.Env):
         game.set_doom_config_path(str(cache_dir() / "_vizdoom.ini"))
         if self.cheats:
             game.add_game_args("+sv_cheats 1")
-        game.init()
+        # The engine (a process of its own) inherits a blocked mask for Ctrl-C, SIGTERM and
+        # SIGHUP: a signal to the process group would kill it mid-update (it has no use for
+        # them), and this process, which gets it too, closes it once its run has saved.
+        with shielded():
+            game.init()
+        self._engine = _new_engine()
+        _tell_reaper(f"+{self._engine}" if self._engine else "")
         self._vars = (vzd.GameVariable.POSITION_X, vzd.GameVariable.POSITION_Y)
         return game
 
@@ -589,6 +668,8 @@ class VizDoomEnv(gym.Env):
     def close(self) -> None:
         if self.game is not None and self._pid == os.getpid():
             self.game.close()
+            if self._engine:
+                _tell_reaper(f"-{self._engine}")
         self.game = None
 
 

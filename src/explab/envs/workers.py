@@ -15,23 +15,30 @@ Env ``i`` is seeded ``seed + i`` and autoresets on the same step, exactly as in 
 ``SyncVectorEnv`` it replaces, so both give the same observations, rewards and infos
 (``tests/test_workers.py`` checks it). ``call``, ``get_attr`` and ``set_attr`` reach every env in
 order, which the trainer's exact resume (pickled env states) relies on.
+
+A worker lives no longer than this process: it starts shielded from the signals a process group
+gets (the trainer, which gets them too, saves and then closes it), ends on the signal Linux
+sends when this process dies, and otherwise notices within a second (``core/stopping.py``).
 """
 
 from __future__ import annotations
 
 import itertools
 import multiprocessing as mp
+import os
 import signal
 import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from functools import partial
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
+from explab.core.stopping import PARENT_POLL_S, die_with_parent, orphaned, shielded, unshield
 from explab.envs import usable_cores
 
 
@@ -58,15 +65,29 @@ def _blocks(n: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
 
-def _worker(conn: Any, fns: list[Callable[[], gym.Env]]) -> None:
+def _on_stop_signal(parent_pid: int, signum: int, frame: Any) -> None:
+    # While the parent lives it decides when to stop (it got the signal too), then closes us;
+    # after its death (the signal PR_SET_PDEATHSIG sends) this ends us, closing the envs.
+    if orphaned(parent_pid):
+        raise SystemExit(0)
+
+
+def _worker(conn: Any, fns: list[Callable[[], gym.Env]], parent_pid: int) -> None:
     # Ctrl-C reaches the whole process group; the trainer decides when to stop, then closes us.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, partial(_on_stop_signal, parent_pid))
+    die_with_parent(parent_pid)
+    unshield()
     envs = None
     try:
         envs = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
         conn.send(("ok", None))
         while True:
             _spin(conn, SPIN_S)
+            while not conn.poll(PARENT_POLL_S):
+                if orphaned(parent_pid):  # where no signal came (not Linux)
+                    return
             cmd, arg = conn.recv()
             if cmd == "step":
                 out: Any = envs.step(arg)
@@ -156,8 +177,9 @@ class SplitVectorEnv(gym.vector.VectorEnv):
         try:
             for a, b in self.blocks[1:]:
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, list(env_fns[a:b])), daemon=True)
-                proc.start()
+                proc = ctx.Process(target=_worker, args=(child, list(env_fns[a:b]), os.getpid()), daemon=True)
+                with shielded():
+                    proc.start()
                 child.close()
                 self.conns.append(parent)
                 self.procs.append(proc)
