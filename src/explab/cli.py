@@ -5,9 +5,16 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+import textwrap
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from explab.core.stopping import exit_code, interrupting, stop_reason
 from explab.errors import ExplabError
+
+if TYPE_CHECKING:
+    from explab.config import Config
 
 #: where `explab sweep` puts its runs and `explab report` reads them
 STUDY_ROOT = "runs/studies"
@@ -16,9 +23,30 @@ CHECKPOINT_CHOICE = {"choices": ["latest", "best"], "default": "latest",
                      "help": "latest (where training stopped) or best (the best evaluation so far)"}
 
 
-def _cmd_train(args: argparse.Namespace) -> None:
+def _resolved_config(args: argparse.Namespace, command: str) -> Config:
+    """The config ``args.source`` (a preset, a YAML file, or the first override), the
+    overrides and ``--import`` give, built and checked as a run would get it."""
     from explab.config import build_config
     from explab.experiments.presets import get_preset
+
+    overrides = list(args.overrides)
+    preset, file = None, None
+    if args.source is not None:
+        if "=" in args.source:
+            overrides.insert(0, args.source)
+        elif args.source.endswith((".yaml", ".yml")) or Path(args.source).is_file():
+            file = args.source
+        else:
+            preset = get_preset(args.source)
+    elif command == "train" and not overrides:
+        raise ExplabError("explab train needs a preset (`explab list presets`), a YAML file or key=value "
+                          "overrides; `explab train env.id=minigrid:MiniGrid-DoorKey-5x5-v0` trains the "
+                          "defaults (`explab config --keys` lists them)")
+    return build_config(preset, file, overrides, imports=args.imports)
+
+
+def _cmd_train(args: argparse.Namespace) -> None:
+    from explab.config import config_yaml
     from explab.training import Trainer
     from explab.training.trainer import resume_config
 
@@ -30,34 +58,45 @@ def _cmd_train(args: argparse.Namespace) -> None:
                                   "its saved config.yaml is used")
             overrides.insert(0, args.source)
         cfg = resume_config(args.resume, overrides)
+        if args.print_config:
+            print(config_yaml(cfg), end="")
+            return
         trainer = Trainer(cfg, run_dir=args.resume, resume=True)
     else:
-        overrides = list(args.overrides)
-        if args.imports:
-            from explab.registry import load_components
-
-            load_components(args.imports)
-            overrides.append(f"imports={list(args.imports)!r}")
-        preset, file = None, None
-        if args.source is not None:
-            if "=" in args.source:
-                overrides.insert(0, args.source)
-            elif args.source.endswith((".yaml", ".yml")) or Path(args.source).is_file():
-                file = args.source
-            else:
-                preset = get_preset(args.source)
-        cfg = build_config(preset, file, overrides)
+        cfg = _resolved_config(args, "train")
+        if args.print_config:
+            print(config_yaml(cfg), end="")
+            return
+        if args.source is None or "=" in args.source:
+            print(f"no preset or config file: explab's defaults with your overrides ({cfg.algo} on "
+                  f"{cfg.env.id}; `explab config` prints them all)")
         trainer = Trainer(cfg, run_dir=args.run_dir)
     print(f"run directory: {trainer.run_dir}")
     try:
         result = trainer.train()
-    except KeyboardInterrupt:
-        print(f"\ninterrupted; checkpoint saved. Resume with: explab train --resume {trainer.run_dir}")
-        sys.exit(130)
+    except KeyboardInterrupt as stop:  # Ctrl-C, SIGTERM or SIGHUP (core/stopping.py)
+        saved = "checkpoint saved" if getattr(stop, "saved", False) else "before a checkpoint"
+        print(f"\n{stop_reason(stop)}; {saved}. Resume with: explab train --resume {trainer.run_dir}")
+        sys.exit(exit_code(stop))
     finally:
         trainer.close()
     if result:
         print("final evaluation: " + ", ".join(f"{k}={v:.3f}" for k, v in result.items()))
+
+
+def _cmd_config(args: argparse.Namespace) -> None:
+    """The config keys (``--keys``), or the resolved config of a preset, file and overrides."""
+    from explab.config import config_yaml, describe_keys
+    from explab.registry import load_components
+
+    load_components(args.imports or [])
+    if args.keys is not None:
+        if args.source is not None or args.overrides:
+            raise ExplabError("explab config --keys [SECTION] lists the keys and their defaults; "
+                              "without --keys it prints a preset's or file's resolved config")
+        print(describe_keys(args.keys or None))
+        return
+    print(config_yaml(_resolved_config(args, "config")), end="")
 
 
 def _cmd_eval(args: argparse.Namespace) -> None:
@@ -91,19 +130,28 @@ def _cmd_list(args: argparse.Namespace) -> None:
     from explab.registry import LEARNERS, METHODS, SUITES, load_components
 
     load_components(args.imports or [])
-    what = args.what
+    what = _LIST_ALIASES.get(args.what, args.what)
     if what in ("all", "envs"):
         for name, suite in SUITES.items():
             print(f"environments of suite '{name}' ({suite.description}), prefixed {name}:")
+            blocked: dict[str, list[str]] = {}
             for env_id in list_env_ids(name):
-                print(f"  {env_id}")
+                reason = suite().unavailable(env_id.split(":", 1)[1])
+                if reason is None:
+                    print(f"  {env_id}")
+                else:
+                    blocked.setdefault(reason, []).append(env_id)
+            for reason, env_ids in blocked.items():
+                print(f"  not trainable ({reason}):")
+                print(textwrap.fill(", ".join(env_ids), 100, initial_indent="    ", subsequent_indent="    "))
             if name != "minigrid":
                 continue
             try:
                 cfg = Config()
                 cfg.minigrid.backend = "envpool"
                 n = len(list_env_ids("minigrid", cfg))
-                print(f"  ({n} MiniGrid ids also run on minigrid.backend=envpool, in C++, symbolic view)")
+                print(f"  ({n} MiniGrid ids also run on minigrid.backend=envpool, in C++, symbolic view; "
+                      "the `explab[envpool]` extra)")
             except ExplabError:
                 print("  (minigrid.backend=envpool needs `pip install 'explab[envpool]'`)")
     if what in ("all", "algos"):
@@ -119,13 +167,39 @@ def _cmd_list(args: argparse.Namespace) -> None:
         for name, text in DESCRIPTIONS.items():
             print(f"  {name:30s} {text}")
     if what in ("all", "studies"):
-        from explab.experiments.study import studies
+        print("studies (explab sweep NAME, then explab report NAME; --ray needs "
+              "`pip install 'explab[cluster]'`):")
+        print(_study_lines())
 
-        print("studies (explab sweep NAME, then explab report NAME):")
-        for name, make in studies().items():
-            study = make()
-            budgets = ", ".join(f"{k} {v:,}" for k, v in study.budgets.items())
-            print(f"  {name:26s} {study.title} [{study.paper}]; {len(study.cells())} runs; budgets: {budgets} steps")
+
+#: words `explab list` takes for its sections
+_LIST_ALIASES = {"algorithms": "algos", "learners": "algos", "methods": "intrinsic", "bonuses": "intrinsic"}
+
+
+def _study_lines() -> str:
+    """One line per shipped study: its name, title, paper, runs and budgets."""
+    from explab.experiments.study import studies
+
+    lines = []
+    for name, make in studies().items():
+        study = make()
+        budgets = ", ".join(f"{k} {v:,}" for k, v in study.budgets.items())
+        lines.append(f"  {name:26s} {study.title} [{study.paper}]; {len(study.cells())} runs; budgets: {budgets} steps")
+    return "\n".join(lines)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose epilog may be a function, run only when help is shown (the
+    studies' list imports them all)."""
+
+    def __init__(self, *args: object, epilog_fn: Callable[[], str] | None = None, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.epilog_fn = epilog_fn
+
+    def format_help(self) -> str:
+        if self.epilog_fn is not None:
+            self.epilog = self.epilog_fn()
+        return super().format_help()
 
 
 def _cmd_sweep(args: argparse.Namespace) -> None:
@@ -148,7 +222,7 @@ def _cmd_sweep(args: argparse.Namespace) -> None:
     except KeyboardInterrupt as stop:
         # a bare KeyboardInterrupt (one run in this process) has no message of its own
         print(f"\n{str(stop) or 'sweep stopped'}: the same command resumes them from their checkpoints")
-        sys.exit(130)
+        sys.exit(exit_code(stop))
     if results:
         print(f"{len(results)} runs trained; `{_report_command(args)}` writes the page")
 
@@ -191,7 +265,7 @@ def _cmd_render(args: argparse.Namespace) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="explab", description="Curiosity-driven exploration experiments.")
+    parser = _Parser(prog="explab", description="Curiosity-driven exploration experiments.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("train", help="train from a preset or YAML config, with key=value overrides")
@@ -202,7 +276,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue an interrupted run, or extend a finished one with total_steps=")
     p.add_argument("--import", dest="imports", action="append", metavar="MODULE",
                    help="a module or .py file that registers a suite, learner or bonus of your own")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the resolved config (as config.yaml would hold it) and exit without training")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("config", help="the resolved config of a preset or file, or every key with its default",
+                       description="explab config [PRESET|FILE.yaml] [key=value ...] prints the resolved "
+                                   "config without training; explab config --keys [SECTION] lists every "
+                                   "key (or a section's: ppo, env, intrinsic.rnd, top) with its type, "
+                                   "default and meaning.")
+    p.add_argument("source", nargs="?", help="preset name (see `explab list presets`) or a YAML file")
+    p.add_argument("overrides", nargs="*", help="key=value, e.g. ppo.lr=3e-4")
+    p.add_argument("--keys", nargs="?", const="", metavar="SECTION",
+                   help="list the keys, their types, defaults and meanings (all, or one section's)")
+    p.add_argument("--import", dest="imports", action="append", metavar="MODULE",
+                   help="a module or .py file whose components' keys to include")
+    p.set_defaults(func=_cmd_config)
 
     p = sub.add_parser("eval", help="evaluate a run directory or checkpoint")
     p.add_argument("path")
@@ -219,7 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("list", help="environments, algorithms, intrinsic methods, presets")
-    p.add_argument("what", nargs="?", default="all", choices=["all", "envs", "algos", "intrinsic", "presets", "studies"])
+    p.add_argument("what", nargs="?", default="all",
+                   choices=["all", "envs", "algos", "intrinsic", "presets", "studies", *_LIST_ALIASES])
     p.add_argument("--import", dest="imports", action="append", metavar="MODULE")
     p.set_defaults(func=_cmd_list)
 
@@ -234,7 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", **CHECKPOINT_CHOICE)
     p.set_defaults(func=_cmd_render)
 
-    p = sub.add_parser("sweep", help="run a study's grid of runs (resumable; locally or on Ray)")
+    p = sub.add_parser("sweep", help="run a study's grid of runs (resumable; locally or on Ray)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog_fn=lambda: "studies:\n" + _study_lines())
     p.add_argument("study", help="see `explab list studies`")
     p.add_argument("overrides", nargs="*", help="key=value for every run, e.g. env.num_envs=8")
     p.add_argument("--budget", default="reduced", help="a budget of the study (`explab list studies`) or a number of steps per run")
@@ -281,10 +373,14 @@ def main(argv: list[str] | None = None) -> None:
     elif extra:
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
-        args.func(args)
+        with interrupting():  # SIGTERM and SIGHUP stop a command as Ctrl-C does
+            args.func(args)
     except ExplabError as err:
         print(f"explab: error: {err}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt as stop:  # before a command could save anything
+        print(f"\nexplab: {stop_reason(stop)}", file=sys.stderr)
+        sys.exit(exit_code(stop))
 
 
 if __name__ == "__main__":  # pragma: no cover
