@@ -78,9 +78,36 @@ def test_memory_adds_only_novel_observations_and_scores_them():
 
 
 def test_novelty_threshold_decides_what_is_added():
+    """The first version's rule, kept for configs that set it: bonus > novelty_threshold."""
     ec = _stub(_ec(novelty_threshold=0.6))  # nothing can beat alpha * beta = 0.5
     ec.compute(_walk([[0, 0], [10, 0], [20, 0], [30, 0]]))
     assert ec.sizes.tolist() == [1]  # only the episode's first observation
+
+
+@pytest.mark.parametrize("beta", [0.5, 1.0, 2.0])
+def test_similarity_threshold_decides_what_is_added_whatever_beta_is(beta):
+    """As the reference: join the memory iff C(M, e) < similarity_threshold; beta only
+    offsets the bonus (with the first rule, beta = 2 added every observation)."""
+    far = [[0, 0], [10, 0], [20, 0], [30, 0]]  # each far from the others: similarity ~0
+    near = [[0, 0], [0, 0], [0, 0], [0, 0]]  # the first one again: similarity 1
+    for pts, size in ((far, 4), (near, 1)):
+        ec = _stub(_ec(beta=beta))
+        ec.compute(_walk(pts))
+        assert ec.sizes.tolist() == [size], (beta, pts)
+    ec = _stub(_ec(beta=beta, similarity_threshold=0.0))  # nothing is below 0: only the first
+    ec.compute(_walk(far))
+    assert ec.sizes.tolist() == [1]
+
+
+def test_pretrain_fraction_is_a_share_of_the_budget_resolved_once():
+    cfg = build_config({"total_steps": 1_000_000, "env": {"id": "vizdoom:MyWayHome-Sparse"},
+                        "intrinsic": {"method": "ec", "ec": {"pretrain_fraction": 0.06}}})
+    assert cfg.intrinsic.ec.pretrain_steps == 60_000 and cfg.intrinsic.ec.pretrain_fraction is None
+    # the saved config replays the same pre-training, even at another budget (a resume)
+    again = build_config({**cfg.to_dict(), "total_steps": 10_000_000})
+    assert again.intrinsic.ec.pretrain_steps == 60_000
+    with pytest.raises(ConfigError, match="pretrain_fraction"):
+        build_config({"intrinsic": {"method": "ec", "ec": {"pretrain_fraction": 1.5}}})
 
 
 def test_percentile_aggregation_matches_numpy():

@@ -16,7 +16,7 @@ from explab.config import build_config
 from explab.core.rollout import Transitions
 from explab.errors import ConfigError
 from explab.intrinsic import METHODS
-from explab.intrinsic.sgem import SGEM, SGEMConfig, kl_standard_normal
+from explab.intrinsic.sgem import LEGACY, SGEM, SGEMConfig, kl_standard_normal
 from explab.training import Trainer
 
 VEC = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
@@ -126,8 +126,23 @@ def test_prediction_is_causal_and_aligned(delta, action_space):
         torch.testing.assert_close(sgem.predict(with_action(i))[0][t], x_hat[t], rtol=0, atol=1e-6)
     # The target is f* of the successor, o_k = obs[t + 1].
     torch.testing.assert_close(x[t], sgem.target(base.obs[t + 1]))
-    # And the bonus is eta / 2 * ||x_hat - x||^2 at the deterministic mean.
+    # The bonus is eta * E_q[1/2 ||g(z) - x||^2] over bonus_samples draws (the generator's
+    # next ones, which compute leaves unspent) ...
     sgem.cfg.eta = 3.0
+    state = sgem.gen.get_state()
+    bonus = sgem.compute(base)
+    assert torch.equal(sgem.gen.get_state(), state)
+    h_o, seq_act, valid_, _ = sgem._belief(base)
+    idx = torch.nonzero(valid_.flatten()).flatten()
+    mu, sigma = sgem._latent(h_o, seq_act, idx)
+    eps = torch.randn((sgem.cfg.bonus_samples, *mu.shape), generator=torch.Generator().manual_seed(0)
+                      .set_state(state))
+    err = 0.5 * (sgem.net.decoder(mu + sigma * eps) - x.flatten(0, 1)[idx]).pow(2).sum(-1).mean(0)
+    want = torch.zeros(T * 2)
+    want[idx] = 3.0 * err
+    torch.testing.assert_close(bonus.values, want.view(T, 2).detach())
+    # ... and with bonus=mean (Eq. 1 read literally) eta / 2 * ||x_hat - x||^2 at the mean.
+    sgem.cfg.bonus = "mean"
     bonus = sgem.compute(base)
     torch.testing.assert_close(bonus.values[t], 1.5 * (x_hat[t] - x[t]).pow(2).sum(-1))
 
@@ -210,16 +225,19 @@ def test_update_loss_is_reconstruction_plus_beta_kl():
     assert metrics["sgem/kl"] > 0
 
 
+@pytest.mark.parametrize("settings", [{}, LEGACY], ids=["default", "legacy"])
 @pytest.mark.parametrize("obs_space", [VEC, PIX], ids=["vector", "pixels"])
-def test_loss_falls_on_a_fixed_batch_and_not_with_lr_zero(obs_space):
+def test_loss_falls_on_a_fixed_batch_and_not_with_lr_zero(obs_space, settings):
     tl = Timeline(12, 3, [(7, 2)], obs_space=obs_space, seed=7)
     if obs_space is PIX:  # 7 x 7 blocks: iid pixel noise would give f* nearly one embedding
         g = torch.Generator().manual_seed(0)
         tl.obs, tl.final = (torch.randint(0, 256, (n, 3, 6, 6, 1), generator=g, dtype=torch.uint8)
                             .repeat_interleave(7, 2).repeat_interleave(7, 3) for n in (13, 12))
     batch = tl.rollout(0, 12)  # every env starts an episode at t=0: the kept state is moot
-    trained = _sgem(obs_space, delta=3, lr=3e-3)
-    control = _sgem(obs_space, delta=3, lr=0.0)
+    trained = _sgem(obs_space, delta=3, lr=3e-3, **settings)
+    control = _sgem(obs_space, delta=3, lr=0.0, **settings)
+    for m in (trained, control):  # the whitening's statistics: then fixed, as the batch is
+        m.warmup(batch.next_obs.flatten(0, 1))
     start = trained.compute(batch).values.sum()
     assert torch.equal(start, control.compute(batch).values.sum())
     first = trained.update(batch)["sgem/loss"]
@@ -230,7 +248,10 @@ def test_loss_falls_on_a_fixed_batch_and_not_with_lr_zero(obs_space):
     assert last < 0.6 * first
     assert trained.compute(batch).values.sum() < 0.6 * start
     assert _same(before, control.net)
-    assert torch.equal(control.compute(batch).values.sum(), start)
+    if settings:  # the mean's bonus is deterministic
+        assert torch.equal(control.compute(batch).values.sum(), start)
+    else:  # the expected one draws anew each time, about the same
+        assert control.compute(batch).values.sum() > 0.85 * start
 
 
 def test_score_is_compute_then_update():
@@ -271,16 +292,19 @@ CUT_CASES = {
 @pytest.mark.parametrize("cuts", [(20,), (2, 18, 13, 7)], ids=["halves", "uneven"])
 def test_bonuses_do_not_depend_on_where_rollouts_are_cut(case, cuts):
     """With the model fixed (lr=0), one 40-step rollout gives the bonuses of shorter ones,
-    episode ends inside and near the cuts included (also a piece shorter than δ - 1)."""
+    episode ends inside and near the cuts included (also a piece shorter than δ - 1). The
+    deterministic bonus and target (``bonus=mean``, ``target_input=raw``): the expected
+    bonus's draws and the whitening's statistics follow the rollouts by design."""
     obs_space, action_space, delta = CUT_CASES[case]
     N = 3
     ends = [(5, 0), (18, 0), (19, 1), (21, 1), (30, 1), (10, 2), (20, 2), (22, 2), (23, 2)]
     tl = Timeline(40, N, ends, obs_space=obs_space, action_space=action_space, seed=9)
-    whole = _sgem(obs_space, action_space, N, seed=4, delta=delta, lr=0.0)
+    fixed = {"bonus": "mean", "target_input": "raw"}
+    whole = _sgem(obs_space, action_space, N, seed=4, delta=delta, lr=0.0, **fixed)
     params = _params(whole.net)
     ref, _ = whole.score(tl.rollout(0, 40))
     assert _same(params, whole.net)
-    pieces = _sgem(obs_space, action_space, N, seed=4, delta=delta, lr=0.0)
+    pieces = _sgem(obs_space, action_space, N, seed=4, delta=delta, lr=0.0, **fixed)
     values, valid, lo = [], [], 0
     for size in cuts if sum(cuts) == 40 else (*cuts, 40 - sum(cuts)):
         got, _ = pieces.score(tl.rollout(lo, lo + size))
@@ -346,7 +370,9 @@ def test_observation_and_action_spaces(obs_space, action_space):
 
 def test_registered_with_its_attributes():
     assert METHODS["sgem"] is SGEM
-    assert not SGEM.episodic and not SGEM.needs_warmup and SGEM.config_class is SGEMConfig
+    assert not SGEM.episodic and SGEM.config_class is SGEMConfig
+    # RND's whitening needs a warm-up; the first version's raw f* none
+    assert _sgem().needs_warmup and not _sgem(**LEGACY).needs_warmup
     with pytest.raises(TypeError, match="Discrete and Box"):
         SGEM(VEC, gym.spaces.MultiDiscrete([2, 2]), 2, SGEMConfig(**SMALL))
 

@@ -115,6 +115,11 @@ class CellResult:
             return math.nan, math.nan
         return float(np.mean(vals)), float(np.std(vals))
 
+    def lowest_seed(self) -> tuple[int, Path]:
+        """The lowest seed and its run: the one a page's maps and diagnostics show."""
+        seed = min(self.seeds)
+        return seed, self.dirs[self.seeds.index(seed)]
+
     def coverage_at(self, step: int) -> tuple[float, float]:
         """Over the seeds that trained to ``step`` (a run still short of it would be read
         at an earlier step)."""
@@ -341,8 +346,7 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             res = results.get(f"{study.heatmap_group}/{mkey}")
             if res is None:
                 continue
-            seed = min(res.seeds)
-            run = res.dirs[res.seeds.index(seed)]
+            seed, run = res.lowest_seed()
             if (run / "exploration" / "visits.npz").is_file():
                 path = plot_heatmap(run, img_dir / f"{study.heatmap_group}_{mkey}_first_visits.png",
                                     title=f"{study.method(mkey).label}, seed {seed}")

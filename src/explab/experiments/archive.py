@@ -25,6 +25,19 @@ from explab.core.atomic import atomic_write, atomic_write_text
 KEPT = ("config.yaml", "eval.csv", "log.txt", Path("exploration") / "visits.npz")
 #: the training log's columns a report reads
 COLUMNS = ("step", "train/success", "train/episodes", "train/steps_per_s", "explore/coverage")
+#: and every column under these prefixes, with each registered bonus's own (``sgem/kl``,
+#: ``rnd/loss``): the diagnostics that say why a bonus did or did not drive exploration
+DIAGNOSTIC_PREFIXES = ("intrinsic/", "explore/")
+
+
+def diagnostic_columns(header: list[str]) -> list[str]:
+    """The columns of ``header`` that :data:`DIAGNOSTIC_PREFIXES` or a registered method's
+    name (``<method>/``) open."""
+    from explab.registry import METHODS, load_components
+
+    load_components()  # the built-in methods, and the plugins' entry points
+    prefixes = (*DIAGNOSTIC_PREFIXES, *(f"{name}/" for name in METHODS))
+    return [c for c in header if c.startswith(prefixes)]
 MARK = "archive.json"
 
 
@@ -47,7 +60,8 @@ def training_time(run_dir: Path) -> float:
 def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = None,
                 columns: tuple[str, ...] = ()) -> Path:
     """Copy what a report reads of ``run_dir`` to ``dest``: the training log's
-    :data:`COLUMNS` and ``columns`` (a study's figures'). ``max_rows`` thins the training log
+    :data:`COLUMNS`, its diagnostics (:func:`diagnostic_columns`) and ``columns`` (a study's
+    figures'). ``max_rows`` thins the training log
     (evenly, the last row kept) where the report reads no per-update episode counts from it;
     the success ratio needs every row."""
     dest.mkdir(parents=True, exist_ok=True)
@@ -58,7 +72,8 @@ def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = Non
             atomic_write(dest / name, lambda tmp, src=src: shutil.copyfile(src, tmp))
     with open(run_dir / "metrics.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    cols = [c for c in dict.fromkeys((*COLUMNS, *columns)) if rows and c in rows[0]]
+    header = list(rows[0]) if rows else []
+    cols = [c for c in dict.fromkeys((*COLUMNS, *columns, *diagnostic_columns(header))) if c in header]
     if max_rows is not None and len(rows) > max_rows:
         every = math.ceil(len(rows) / max_rows)
         rows = rows[::every] + ([rows[-1]] if (len(rows) - 1) % every else [])

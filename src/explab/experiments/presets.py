@@ -217,9 +217,10 @@ DOOM_METHODS: dict[str, dict[str, Any]] = {
     # SGEM with the paper's delta = 6 for ViZDoom; its bonus is scaled and mixed as RND's is,
     # since it predicts an RND target (the paper gives no scale; eta cancels in the scaling).
     "sgem": {"intrinsic": {"method": "sgem", "sgem": {"delta": 6}}},
-    # Savinov et al.'s EC with its R-network pre-trained on 0.6M random-policy steps, which
-    # count toward the budget (the paper shifts EC's curves by them), then frozen.
-    "ec": {"intrinsic": {"method": "ec", "ec": {"pretrain_steps": 600_000, "online": False}}},
+    # Savinov et al.'s EC with its R-network pre-trained on random-policy steps, 6 % of the
+    # budget (the paper's 0.6M of 10M), which count toward it (the paper shifts EC's curves
+    # by them), then frozen.
+    "ec": {"intrinsic": {"method": "ec", "ec": {"pretrain_fraction": 0.06, "online": False}}},
 }
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -328,7 +329,7 @@ DESCRIPTIONS = {**DESCRIPTIONS,
     "vizdoom-icm": "LSTM-A2C + ICM, Pathak et al.'s ViZDoom settings, on MyWayHome-Sparse",
     "vizdoom-rnd": "LSTM-A2C + RND on MyWayHome-Sparse",
     "vizdoom-sgem": "LSTM-A2C + SGEM (delta 6) on MyWayHome-Sparse",
-    "vizdoom-ec": "LSTM-A2C + Episodic Curiosity (R-network pre-trained on 0.6M steps) on MyWayHome-Sparse",
+    "vizdoom-ec": "LSTM-A2C + Episodic Curiosity (R-network pre-trained on 6 % of the steps, 0.6M of 10M) on MyWayHome-Sparse",
 }
 
 

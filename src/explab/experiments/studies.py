@@ -23,17 +23,15 @@ def study_vizdoom() -> Study:
     """Seed 000's Table 1 and Figures 5 and 8: ViZDoom MyWayHome with reward dense, sparse and
     very sparse, LSTM-A2C alone and with ICM, EC, RND and SGEM; and SGEM's delta = 6 against
     delta = 1 on very sparse."""
-    fragments = copy.deepcopy(DOOM_METHODS)
-    # EC's pre-training keeps the paper's share of the budget (0.6M of 10M) at the reduced
-    # budget, where the full 0.6M would leave it 40 % of its steps.
-    fragments["ec"]["intrinsic"]["ec"]["pretrain_steps"] = 60_000
+    fragments = copy.deepcopy(DOOM_METHODS)  # EC pre-trains on 6 % of each budget
     methods = tuple(Method(k, _DOOM_LABELS[k], fragments[k])
                     for k in ("a2c", "icm", "ec", "rnd", "sgem") if k in fragments)
     extra: tuple[tuple[str, Method], ...] = ()
     if "sgem" in DOOM_METHODS:
         d1 = copy.deepcopy(DOOM_METHODS["sgem"])
         d1["intrinsic"]["sgem"] = {**d1["intrinsic"].get("sgem", {}), "delta": 1}
-        extra = (("very_sparse", Method("sgem-delta1", "SGEM (δ = 1)", d1)),)
+        extra = (("very_sparse", Method("sgem-delta1", "SGEM (δ = 1)", d1)),
+                 ("very_sparse", _sgem_v1()))
     paper = {"a2c": (1.0, 0.0, 0.0), "icm": (1.0, 0.667, 0.686), "ec": (1.0, 1.0, 0.755),
              "rnd": (1.0, 1.0, 1.0), "sgem": (1.0, 1.0, 1.0)}
     groups = (Group("dense", "dense", "vizdoom:MyWayHome-Dense"),
@@ -57,18 +55,58 @@ def study_vizdoom() -> Study:
         anchors={(g.key, m): v for m, vals in paper.items() for g, v in zip(groups, vals)},
         speedups={("sgem", "icm"): 3.1, ("sgem", "rnd"): 2.0},
         heatmap_group="very_sparse",
+        diagnostic_steps=(0.1, 0.25, 0.5, 1.0),
         notes=(
+            ("SGEM is the version the bonus-health check passes (RND's whitened target, the "
+             "expected error under q as the bonus); 'SGEM, first version' is the one before "
+             "(raw target, the error at the posterior mean, β = 0.1), whose 10M run is archived "
+             "under `sgem-v1`."),
             ("Pathak et al. (2017), ICM + A3C: 100 % success on sparse; on very sparse a perfect "
             "score in 66 % of runs. Plain A3C never succeeds on sparse or very sparse."),
             ("The paper trains each method for 10M steps (6 runs each) with LSTM-A3C; EC's curves "
             "are shifted by its 0.6M pre-training frames. Its success ratio at 10M steps is "
             "the table's 'paper' column."),
-            ("Here EC pre-trains its R-network on 60k random-policy steps, counted in its steps "
-             "(the paper's 6 % of the budget at the reduced 1M; 30 % of a 200k run); the others "
-             "train from step 0."),
+            ("Here EC pre-trains its R-network on random-policy steps, 6 % of its budget as in the "
+             "paper (0.6M of 10M), counted in its steps; the others train from step 0. Runs "
+             "archived before 2026-12-22 pre-trained on 60k steps at every budget."),
             ("Ours: LSTM-A2C (16 envs × 20-step rollouts, RMSprop 7e-4) in place of LSTM-A3C, "
              "two seeds a cell; see the vizdoom-* presets for every setting."),
         ),
+    )
+
+
+def _sgem_v1() -> Method:
+    """SGEM as it was before the bonus-health check (``explab.intrinsic.sgem.LEGACY``)."""
+    from explab.intrinsic.sgem import LEGACY
+
+    v1 = copy.deepcopy(DOOM_METHODS["sgem"])
+    v1["intrinsic"]["sgem"] = {**v1["intrinsic"].get("sgem", {}), **LEGACY}
+    return Method("sgem-v1", "SGEM, first version", v1)
+
+
+@register_study
+def study_vizdoom_pilot() -> Study:
+    """The pilot before the 10M runs: very sparse MyWayHome, 1M steps, the first SGEM, the
+    fixed one and RND, with each bonus's diagnostics at 0.25, 0.5 and 1M steps."""
+    methods = (Method("sgem", "SGEM", copy.deepcopy(DOOM_METHODS["sgem"])), _sgem_v1(),
+               Method("rnd", "RND", copy.deepcopy(DOOM_METHODS["rnd"])))
+    return Study(
+        name="vizdoom-pilot",
+        title="ViZDoom very sparse MyWayHome, 1M steps: SGEM before and after its fix, and RND",
+        paper="seed 000 (SGEM), Table 1's very sparse column (at 10M)",
+        base=_doom_base(),
+        groups=(Group("very_sparse", "very sparse", "vizdoom:MyWayHome-VerySparse"),),
+        methods=methods,
+        budgets={"reduced": 1_000_000, "full": 1_000_000},
+        seeds=(0,),
+        figures=(Figure("success", "Success ratio during training", ("very_sparse",),
+                        tuple(m.key for m in methods)),),
+        anchors={("very_sparse", "sgem"): 1.0, ("very_sparse", "rnd"): 1.0},
+        heatmap_group="very_sparse",
+        diagnostic_steps=(0.25, 0.5, 1.0),
+        notes=(("The paper gives no 1M numbers: its very sparse column is at 10M steps (100 % for "
+                "SGEM and RND). The pilot checks that the fixed bonus keeps exploring before the "
+                "10M runs: coverage, visit spread and the bonus's own curves."),),
     )
 
 

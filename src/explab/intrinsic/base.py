@@ -57,6 +57,10 @@ class IntrinsicReward(ABC):
     #: weights and observation normalisers, not optimisers, RNGs or per-episode memory.
     #: None: undeclared, and a warm start refuses the method rather than guess.
     warm_keys: ClassVar[tuple[str, ...] | None] = None
+    #: Logged metrics that must stay at or above a floor for the bonus to be alive (SGEM's
+    #: KL: a collapsed posterior predicts the mean frame); the bonus-health check
+    #: (:mod:`explab.intrinsic.health`) fails a method whose last update falls below one.
+    health_floors: ClassVar[dict[str, float]] = {}
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: Any,
@@ -69,6 +73,12 @@ class IntrinsicReward(ABC):
         self.num_envs = num_envs
         self.cfg = cfg
         self.device = torch.device(device)
+
+    @property
+    def bonus_floor(self) -> float:
+        """The lowest bonus the method can give (0 for a prediction error): the bonus-health
+        check measures bonuses from it (:mod:`explab.intrinsic.health`)."""
+        return 0.0
 
     def warmup(self, obs: torch.Tensor) -> None:
         """Observe ``[B, ...]`` observations before training (e.g. for normalisers)."""

@@ -4,8 +4,9 @@ An R-network, an embedding network ``E`` and a comparator ``C``, estimates the p
 that two observations are within ``k`` steps of each other. Each environment keeps an
 episodic memory of embeddings, emptied at every episode start. A new observation's
 similarities to the memory are aggregated by a percentile, ``C(M, e)``, and its bonus is
-``b = alpha * (beta - C(M, e))``; if ``b > novelty_threshold`` it is added to the memory (a
-random entry is replaced once the memory is full). The bonus of transition ``t`` is that of
+``b = alpha * (beta - C(M, e))``; if ``C(M, e) < similarity_threshold`` it is added to the
+memory (a random entry is replaced once the memory is full): the bonus's offset ``beta`` and
+the insertion threshold are separate settings, as in the reference. The bonus of transition ``t`` is that of
 its successor observation, as RND's and ICM's are. The bonus is episodic (the intrinsic GAE
 is cut at episode ends).
 
@@ -29,8 +30,8 @@ Constants taken from google-research/episodic-curiosity:
   (``EpisodicMemory.capacity``, ``similarity_to_memory.similarity_aggregation``,
   ``EpisodicMemory.replacement``) and ``episodic_memory.py`` (``np.percentile(..., 90)``);
 * ``beta = 0.5`` and the novelty rule: ``curiosity_env_wrapper.py`` (bonus ``0.5 - s``, add when
-  ``s < similarity_threshold = 0.5``, i.e. ``b > 0``: ``novelty_threshold = 0``); the memory of
-  a new episode starts with its first observation;
+  ``s < similarity_threshold = 0.5``); the memory of a new episode starts with its first
+  observation;
 * ``k = 5`` and ``gamma = 5``: ``constants.py`` (``MAX_ACTION_DISTANCE``,
   ``NEGATIVE_SAMPLE_MULTIPLIER``), negatives outside ``[i - gamma k, i + gamma k]``
   (``r_network_training.py``, ``generate_negative_example``); pairs in random order;
@@ -95,10 +96,14 @@ class ECConfig:
     comparator_hidden: list[int] = field(default_factory=lambda: [128, 128])
     capacity: int = 200
     percentile: float = 90.0
-    # bonus = alpha * (beta - C(M, e)); an embedding joins the memory if bonus > threshold.
+    # bonus = alpha * (beta - C(M, e)); an embedding joins the memory if C(M, e) is below
+    # similarity_threshold (the reference's 0.5, whatever beta is).
     alpha: float = 1.0
     beta: float = 0.5
-    novelty_threshold: float = 0.0
+    similarity_threshold: float = 0.5
+    # The first version's rule, which tied insertion to beta: join if bonus > this. Set only
+    # in configs written before similarity_threshold existed; null: similarity_threshold.
+    novelty_threshold: float | None = None
     # Which entry a full memory gives up: "random" (the reference's) or "fifo" (the oldest).
     replacement: str = "random"
     # Positives at most k steps apart, negatives more than gamma * k apart.
@@ -106,6 +111,9 @@ class ECConfig:
     gamma: float = 5.0
     # Random-policy agent steps (all envs together) to pre-train the R-network on; 0: none.
     pretrain_steps: int = 600_000
+    # Set: pretrain_steps is this fraction of total_steps (the paper's 0.6M of 10M is 0.06),
+    # resolved once when the config is checked, so that a resume keeps what the run did.
+    pretrain_fraction: float | None = None
     # Whether they count toward total_steps / global_step (the paper's shifted curves).
     pretrain_counts: bool = True
     # Train the R-network on the agent's rollouts too (the reference's online variant).
@@ -123,7 +131,14 @@ class ECConfig:
     pair_buffer: int = 10_000
 
     def check(self, cfg: Any = None) -> None:
-        from explab.config import check_positive
+        from explab.config import check_positive, check_range
+
+        check_range({"intrinsic.ec.pretrain_fraction": self.pretrain_fraction}, 0, 1, high_open=True)
+        check_range({"intrinsic.ec.similarity_threshold": self.similarity_threshold}, 0, 1,
+                    hint="a similarity, the comparator's probability of reaching")
+        if self.pretrain_fraction is not None and cfg is not None:
+            self.pretrain_steps = round(self.pretrain_fraction * cfg.total_steps)
+            self.pretrain_fraction = None
 
         check_positive({"intrinsic.ec.capacity": self.capacity, "intrinsic.ec.embed_dim": self.embed_dim,
                         "intrinsic.ec.k": self.k, "intrinsic.ec.batch_size": self.batch_size,
@@ -390,6 +405,11 @@ class EC(IntrinsicReward):
             if not self.cfg.online:
                 self.pairs = None
 
+    @property
+    def bonus_floor(self) -> float:  # type: ignore[override]
+        """``alpha * (beta - 1)``: the bonus of a memory that certainly reaches the query."""
+        return self.cfg.alpha * (self.cfg.beta - 1.0)
+
     # -- pieces ---------------------------------------------------------------------------
     def _embed(self, obs: torch.Tensor) -> torch.Tensor:
         """``[B, D]`` embeddings of ``[B, ...]`` observations, in chunks."""
@@ -481,7 +501,7 @@ class EC(IntrinsicReward):
             agg = masked_percentile(self._similarities(proj, e), self.sizes, cfg.percentile)
             b = cfg.alpha * (cfg.beta - agg)
             bonus[t] = b
-            novel = b > cfg.novelty_threshold
+            novel = agg < cfg.similarity_threshold if cfg.novelty_threshold is None else b > cfg.novelty_threshold
             if bool(novel.any()):
                 self._insert(envs[novel], e[novel], proj)
         return bonus.to(batch.obs.device)

@@ -35,11 +35,24 @@ Deviations from the paper, and what it leaves open:
   SGEM shares no parameters with the policy and has its own Adam optimizer; Adam is
   invariant to a constant weight on the loss, so λ would change nothing but the gradient
   clip's effect, and there is no ``lam`` setting (``lr=0`` is the analogue of λ=0).
-* ``f*`` sees the raw observation (pixels scaled to [0, 1]), not RND's running whitening, so
-  the prediction target never drifts; the trainer's running scaling of the bonus stands in
-  for RND's normalisation of the reward.
-* Layer sizes, ``β``, ``lr``, the clip, the σ parameterisation, and the target network's
-  shape are ours (the paper gives none); δ = 6 is the paper's ViZDoom setting.
+* The bonus is the quantity the loss trains down: ``η·E_q[½‖g(z) - x_k‖²]``, estimated with
+  ``bonus_samples`` draws of ``z`` (the same draws the loss uses), rather than Eq. (1)'s
+  ``‖x̂ - x‖²`` with ``x̂ = g(μ)``. A decoder trained only on samples need not be good at
+  ``μ``: with ``g(μ)`` the training loss fell 4.6× while the bonus doubled. ``bonus=mean``
+  keeps Eq. (1)'s literal reading.
+* ``f*`` is RND's target network on RND's input (Burda et al.): observations whitened by a
+  running per-pixel mean and std, clipped at ``±obs_clip``, after a random-policy warm-up.
+  ``target_input=raw`` keeps the first version's ``f*`` (the A3C conv stack on pixels / 255),
+  whose output varied across frames by only 0.07–0.11 of its mean's squared size.
+* The KL term is ``β·max(KL, free_nats)`` (free nats, as in Dreamer): with β = 0.1 and no
+  floor the posterior collapsed online (KL 35 → 0.4 nats within 64k steps) and the bonus rose
+  toward the predict-the-mean value. The defaults (``beta``, ``free_nats``) are set by the
+  bonus-health check (:mod:`explab.intrinsic.health`, ``benchmarks/bonus_health.py``).
+* Layer sizes, ``lr``, the clip, the σ parameterisation and the decoder's shape are ours (the
+  paper gives none); δ = 6 is the paper's ViZDoom setting.
+
+``target_input=raw bonus=mean beta=0.1 free_nats=0`` is the first version (``LEGACY``), kept
+for the ablation.
 
 The return stream is not episodic (``episodic = False``), as RND's and ICM's: the bonus
 measures how well a model trained across all episodes predicts, so an observation that is new
@@ -50,7 +63,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -58,16 +71,22 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from explab.core.normalize import RunningMeanStd
 from explab.core.optim import adam
 from explab.core.rollout import Transitions
 from explab.errors import ConfigError
 from explab.intrinsic.actions import ActionCoding
 from explab.intrinsic.base import Bonus, IntrinsicReward
 from explab.intrinsic.icm import PixelEncoder, VectorEncoder
+from explab.intrinsic.rnd import RNDNet
 from explab.nets import LSTMCore, layer_init, mlp
 
 #: Floor on the posterior's σ, so that log σ² and the KL stay finite.
 SIGMA_MIN = 1e-3
+TARGET_INPUTS = ("whitened", "raw")
+BONUSES = ("expected", "mean")
+#: The first version's settings (before the bonus-health check), for the ablation.
+LEGACY: dict[str, Any] = {"target_input": "raw", "bonus": "mean", "beta": 0.1, "free_nats": 0.0}
 
 
 @dataclass
@@ -79,8 +98,10 @@ class SGEMConfig:
     delta: int = 6
     # Bonus scale: bonus = eta / 2 * ||g(mu) - x||^2.
     eta: float = 1.0
-    # Weight of the KL term in the loss.
-    beta: float = 0.1
+    # Weight of the KL term in the loss. 0.01 by the bonus-health check on ViZDoom frames:
+    # novel/familiar 11.0 after 5 passes (KL 98 nats) against 8.1 at 0.1 (KL 16); the first
+    # version's 0.1 on the raw target collapsed to 1.5 nats (docs/results/bonus-health.md).
+    beta: float = 0.01
     lr: float = 5e-4
     # Size l of h_o and h_a.
     lstm_hidden: int = 256
@@ -98,16 +119,33 @@ class SGEMConfig:
     epochs: int = 1
     # Clip on the global gradient norm of each step; None: no clipping.
     max_grad_norm: float | None = 5.0
+    # What f* reads: "whitened" (RND's: running per-pixel mean and std, clipped at obs_clip,
+    # after a warm-up) or "raw" (pixels / 255 into the A3C conv stack: the first version).
+    target_input: str = "whitened"
+    obs_clip: float = 5.0
+    # The bonus: "expected" (E_q[1/2 ||g(z) - x||^2], what the loss trains down) or "mean"
+    # (1/2 ||g(mu) - x||^2, Eq. (1) read literally: the first version).
+    bonus: str = "expected"
+    # Draws of z per prediction for the "expected" bonus and the loss.
+    bonus_samples: int = 4
+    # Floor of the KL term in nats: beta * max(KL, free_nats); 0: no floor.
+    free_nats: float = 0.0
 
     def check(self, cfg: Any = None) -> None:
         """One :class:`ConfigError` naming the first bad key."""
         key = "config key 'intrinsic.sgem."
         for name in ("delta", "epochs", "lstm_hidden", "z_dim", "target_dim", "feature_dim",
-                     "action_embed"):
+                     "action_embed", "bonus_samples"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{key}{name}' must be an integer >= 1, got {value!r}")
-        for name in ("eta", "beta", "lr"):
+        for name, choices in (("target_input", TARGET_INPUTS), ("bonus", BONUSES)):
+            value = getattr(self, name)
+            if value not in choices:
+                raise ConfigError(f"{key}{name}' must be one of {', '.join(choices)}, got {value!r}")
+        if not (isinstance(self.obs_clip, (int, float)) and self.obs_clip > 0):
+            raise ConfigError(f"{key}obs_clip' must be a number > 0, got {self.obs_clip!r}")
+        for name in ("eta", "beta", "lr", "free_nats"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ConfigError(f"{key}{name}' must be a finite number >= 0, got {value!r}")
@@ -127,19 +165,24 @@ def kl_standard_normal(mu: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
 
 
 class RandomTarget(nn.Module):
-    """``f*``: a fixed random embedding (RND's target), on pixels scaled to [0, 1] or on the
+    """``f*``: a fixed random embedding. With ``target_input=whitened`` it is RND's target
+    network (:class:`~explab.intrinsic.rnd.RNDNet`) on whitened observations; with ``raw``,
+    the first version's: the A3C conv stack on pixels scaled to [0, 1], or an MLP on the
     flattened vector."""
 
     def __init__(self, shape: tuple[int, ...], cfg: SGEMConfig, pixels: bool) -> None:
         super().__init__()
-        if pixels:
+        self.net: nn.Module
+        if cfg.target_input == "whitened":
+            self.net = RNDNet(shape, cfg.target_hidden, cfg.target_dim, predictor=False, pixels=pixels)
+        elif pixels:
             body = PixelEncoder(shape)
             self.net = nn.Sequential(body, layer_init(nn.Linear(body.out_dim, cfg.target_dim), gain=1.0))
         else:
             self.net = nn.Sequential(
                 nn.Flatten(), mlp(math.prod(shape), cfg.target_hidden, cfg.target_dim, act=nn.ELU)
             )
-        self.pixels = pixels
+        self.pixels = pixels and cfg.target_input == "raw"
         for p in self.parameters():
             p.requires_grad_(False)
 
@@ -194,10 +237,12 @@ class Pass(NamedTuple):
 class SGEM(IntrinsicReward):
     name = "sgem"
     config_class = SGEMConfig
-    needs_warmup = False
     episodic = False
     description = "Sequential Generative Exploration Model: multi-step dual-LSTM VAE prediction error of an RND embedding"
-    warm_keys = ("net", "target")
+    warm_keys = ("net", "target", "obs_rms")
+    # Below a few nats the posterior says little about x_k: the check's ViZDoom frames gave
+    # 1.5 nats for the first version after 5 passes, 16 for the fixed one (bonus-health.md).
+    health_floors: ClassVar[dict[str, float]] = {"sgem/kl": 5.0}
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: SGEMConfig,
@@ -212,6 +257,7 @@ class SGEM(IntrinsicReward):
         self.obs_dtype = torch.from_numpy(np.zeros(0, obs_space.dtype)).dtype
         self.net = SGEMNet(shape, self.actions.dim, cfg, pixels).to(self.device)
         self.target = RandomTarget(shape, cfg, pixels).to(self.device)
+        self.obs_rms = RunningMeanStd(shape)  # f*'s whitening (target_input=whitened)
         self.optimizer = adam(self.net.parameters(), lr=cfg.lr)
         self.gen = torch.Generator(device=self.device)
         self.gen.manual_seed(int(torch.randint(0, 2**31 - 1, ()).item()))
@@ -228,6 +274,15 @@ class SGEM(IntrinsicReward):
             ep_step=torch.zeros(N, dtype=torch.long, device=dev),
         )
 
+    @property
+    def needs_warmup(self) -> bool:  # type: ignore[override]
+        """The whitening needs statistics before the first bonus, as RND's does."""
+        return self.cfg.target_input == "whitened"
+
+    def warmup(self, obs: torch.Tensor) -> None:
+        if self.needs_warmup:
+            self.obs_rms.update(obs)
+
     # -- pieces ---------------------------------------------------------------------------
 
     def _episode_index(self, starts: torch.Tensor, ep_step: torch.Tensor) -> torch.Tensor:
@@ -240,7 +295,10 @@ class SGEM(IntrinsicReward):
     def targets(self, batch: Transitions, flat_idx: torch.Tensor) -> torch.Tensor:
         """``x = f*(successor)`` of the transitions at flat indices ``t * N + env``."""
         with torch.no_grad():
-            return self.target(batch.gather_next(flat_idx.cpu()).to(self.device))
+            obs = batch.gather_next(flat_idx.cpu())
+            if self.cfg.target_input == "whitened":
+                obs = self.obs_rms.normalize(obs, clip=self.cfg.obs_clip)
+            return self.target(obs.to(self.device))
 
     def _belief(self, batch: Transitions) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, EnvState]:
         """``LSTM_o`` over the kept context and the rollout, from the kept state.
@@ -283,7 +341,11 @@ class SGEM(IntrinsicReward):
         return self.net.latent(h_o[idx], h_a[0])
 
     def _pass(self, batch: Transitions, sample: bool, x: torch.Tensor | None = None) -> Pass:
-        """Bonuses (and, with ``sample``, the loss) of the rollout's valid transitions."""
+        """Bonuses (and, with ``sample``, the loss) of the rollout's valid transitions.
+
+        Without ``sample`` the draws of ``z`` come from a copy of the generator, so that
+        ``compute`` gives ``score``'s bonus and changes nothing."""
+        cfg = self.cfg
         T, N = batch.num_steps, batch.num_envs
         h_o, seq_act, valid, new_state = self._belief(batch)
         idx = torch.nonzero(valid.flatten()).flatten()  # flat t * N + env
@@ -293,15 +355,28 @@ class SGEM(IntrinsicReward):
         mu, sigma = self._latent(h_o, seq_act, idx)
         if x is None:
             x = self.targets(batch, idx)
-        # g(μ) on its own (not batched with g(z)), so that score's bonus is compute's bit for bit
-        bonus[idx] = 0.5 * self.cfg.eta * (self.net.decoder(mu).detach() - x).pow(2).sum(-1)
+        if cfg.bonus == "mean":
+            # g(μ) on its own (not batched with g(z)), so that score's bonus is compute's bit for bit
+            bonus[idx] = 0.5 * cfg.eta * (self.net.decoder(mu).detach() - x).pow(2).sum(-1)
+            if not sample:
+                return Pass(bonus.view(T, N), valid.float(), None, None, None, new_state, x)
+            draws = 1
+        else:
+            draws = cfg.bonus_samples
+        gen = self.gen
         if not sample:
-            return Pass(bonus.view(T, N), valid.float(), None, None, None, new_state, x)
-        z = mu + sigma * torch.randn(mu.shape, generator=self.gen, device=self.device)
-        x_z = self.net.decoder(z)
-        recon = 0.5 * (x_z - x).pow(2).sum(-1).mean()
+            gen = torch.Generator(device=self.device)
+            gen.set_state(self.gen.get_state())
+        eps = torch.randn((draws, *mu.shape), generator=gen, device=self.device)
+        err = 0.5 * (self.net.decoder(mu + sigma * eps) - x).pow(2).sum(-1).mean(0)  # [B]
+        if cfg.bonus == "expected":
+            bonus[idx] = cfg.eta * err.detach()
+            if not sample:
+                return Pass(bonus.view(T, N), valid.float(), None, None, None, new_state, x)
+        recon = err.mean()
         kl = kl_standard_normal(mu, sigma).mean()
-        return Pass(bonus.view(T, N), valid.float(), recon + self.cfg.beta * kl, recon, kl,
+        kl_term = kl.clamp(min=cfg.free_nats) if cfg.free_nats > 0 else kl
+        return Pass(bonus.view(T, N), valid.float(), recon + cfg.beta * kl_term, recon, kl,
                     new_state, x)
 
     def predict(self, batch: Transitions) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -334,6 +409,9 @@ class SGEM(IntrinsicReward):
                 self._step(p.loss)
                 passes.append(p)
         self.env_state = first.state
+        if self.cfg.target_input == "whitened":  # after this rollout's targets, as RND's
+            for idx in torch.arange(len(batch)).split(1024):
+                self.obs_rms.update(batch.gather_next(idx))
         if first.loss is None:
             return {}
         return {
@@ -366,6 +444,7 @@ class SGEM(IntrinsicReward):
         return {
             "net": self.net.state_dict(),
             "target": self.target.state_dict(),
+            "obs_rms": self.obs_rms.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "generator": self.gen.get_state(),
             "env_state": {k: v.detach().cpu().clone() for k, v in self.env_state._asdict().items()},
@@ -374,6 +453,8 @@ class SGEM(IntrinsicReward):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.net.load_state_dict(state["net"])
         self.target.load_state_dict(state["target"])
+        if "obs_rms" in state:  # absent from the first version's checkpoints (raw f*)
+            self.obs_rms.load_state_dict(state["obs_rms"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.gen.set_state(state["generator"])
         self.env_state = EnvState(**{k: v.to(self.device) for k, v in state["env_state"].items()})

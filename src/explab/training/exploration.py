@@ -39,6 +39,13 @@ class VisitTracker:
         n = int(self.reachable.sum())
         return float(((self.first_visit >= 0) & self.reachable).sum() / n) if n else 0.0
 
+    def stats(self) -> dict[str, float]:
+        """How evenly the visits spread, beside how far: the entropy of the visit counts
+        (nats; log of the reachable cells' number at most) and the share of the 10 most
+        visited cells. A bonus that has collapsed onto a few rooms shows in both while the
+        coverage, a first-visit count, stays where it was."""
+        return visit_stats(self.counts, self.reachable)
+
     def state_dict(self) -> dict[str, Any]:
         return {"first_visit": self.first_visit.copy(), "counts": self.counts.copy()}
 
@@ -61,3 +68,16 @@ class VisitTracker:
                 )
 
         atomic_write(path, write)
+
+
+def visit_stats(counts: np.ndarray, reachable: np.ndarray, top: int = 10) -> dict[str, float]:
+    """``explore/entropy``, ``explore/entropy_max`` and ``explore/top10_share`` of a count grid."""
+    c = counts.reshape(-1).astype(np.float64)
+    total = c.sum()
+    out = {"explore/entropy_max": float(np.log(max(1, int(reachable.sum()))))}
+    if total <= 0:
+        return {**out, "explore/entropy": 0.0, f"explore/top{top}_share": 0.0}
+    p = c[c > 0] / total
+    out["explore/entropy"] = float(-(p * np.log(p)).sum())
+    out[f"explore/top{top}_share"] = float(np.sort(c)[::-1][:top].sum() / total)
+    return out

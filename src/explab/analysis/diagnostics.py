@@ -1,0 +1,176 @@
+"""Why a bonus did or did not drive exploration: its raw value and its model's losses over
+training, and how evenly the visits spread, read from each run's training log (live or
+archived: the archive keeps these columns, :func:`explab.experiments.archive.diagnostic_columns`).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from explab.analysis.report import CellResult
+    from explab.experiments.study import Study
+
+#: the exploration columns of the table, with their headings
+EXPLORE = (("explore/coverage", "coverage"), ("explore/top10_share", "top-10 share"),
+           ("explore/entropy", "visit entropy"))
+RAW = "intrinsic/raw_mean"
+
+
+def read_log(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Every numeric column of ``metrics.csv``: ``column -> (steps, values)``, rows where
+    it is empty left out."""
+    cols: dict[str, tuple[list[float], list[float]]] = {}
+    path = Path(run_dir) / "metrics.csv"
+    if not path.is_file():
+        return {}
+    with open(path, newline="") as fh:
+        for row in csv.DictReader(fh):
+            try:
+                step = float(row["step"])
+            except (KeyError, ValueError):
+                continue
+            for key, raw in row.items():
+                if key == "step" or not raw:
+                    continue
+                try:
+                    value = float(raw)
+                except ValueError:
+                    continue
+                s, v = cols.setdefault(key, ([], []))
+                s.append(step)
+                v.append(value)
+    return {k: (np.asarray(s), np.asarray(v)) for k, (s, v) in cols.items()}
+
+
+def bonus_columns(log: dict[str, tuple[np.ndarray, np.ndarray]], method: str) -> list[str]:
+    """The raw bonus, then the method's own columns (``sgem/kl``, ``rnd/loss``)."""
+    own = sorted(k for k in log if k.startswith(f"{method}/"))
+    return [c for c in (RAW, *own) if c in log]
+
+
+def value_near(log: dict[str, tuple[np.ndarray, np.ndarray]], column: str, step: float,
+               width: float) -> float:
+    """Mean of ``column`` over the rows in ``(step - width, step]``; NaN where there are none
+    (the run had not got there, or never logged it). A window, not one row: a bonus's
+    per-update value is noisy."""
+    if column not in log:
+        return math.nan
+    s, v = log[column]
+    keep = (s > step - width) & (s <= step)
+    if not keep.any() or s[-1] < step - width:
+        return math.nan
+    return float(v[keep].mean())
+
+
+def _fmt(value: float, column: str) -> str:
+    if not math.isfinite(value):
+        return "–"
+    if column in ("explore/coverage", "explore/top10_share"):
+        return f"{100 * value:.0f} %"
+    return f"{value:.3g}"
+
+
+def diagnostics_table(runs: dict[str, tuple[str, Path]], steps: Sequence[int],
+                      width: float) -> list[str]:
+    """Markdown: per run (``label -> (method, run_dir)``) and step, the exploration columns,
+    the raw bonus and the method's own columns, each averaged over ``width`` steps."""
+    logs = {label: (method, read_log(d)) for label, (method, d) in runs.items()}
+    own = sorted({c for method, log in logs.values() for c in bonus_columns(log, method) if c != RAW})
+    cols = [*EXPLORE, (RAW, "raw bonus"), *((c, c) for c in own)]
+    lines = ["| run | step | " + " | ".join(h for _, h in cols) + " |",
+             "|---|---:|" + "---:|" * len(cols)]
+    for label, (_, log) in logs.items():
+        for step in steps:
+            vals = [_fmt(value_near(log, c, step, width), c) for c, _ in cols]
+            lines.append(f"| {label} | {step:,} | " + " | ".join(vals) + " |")
+    return lines
+
+
+def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) -> Path | None:
+    """One row of panels per run: the raw bonus, then each of its method's own columns
+    (losses, KL), against training steps."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from explab.analysis.plots import curve_marker, save_figure
+
+    rows = [(label, log, bonus_columns(log, method))
+            for label, (method, d) in runs.items() if (log := read_log(d))]
+    rows = [r for r in rows if r[2]]
+    if not rows:
+        return None
+    ncols = max(len(c) for _, _, c in rows)
+    fig = Figure(figsize=(3.6 * ncols, 2.6 * len(rows)))
+    FigureCanvasAgg(fig)
+    for i, (label, log, cols) in enumerate(rows):
+        for j, col in enumerate(cols):
+            ax = fig.add_subplot(len(rows), ncols, i * ncols + j + 1)
+            s, v = log[col]
+            ax.plot(s, v, linewidth=0.6, alpha=0.35, marker=curve_marker(len(s)))
+            if len(v) >= 20:  # a running mean over 2 % of the rows, the trend under the noise
+                k = max(1, len(v) // 50)
+                ax.plot(s[k - 1:], np.convolve(v, np.ones(k) / k, mode="valid"), linewidth=1.4)
+            ax.set_title(f"{label}: {col}", fontsize=8)
+            ax.tick_params(labelsize=7)
+            if (col == RAW or col.endswith(("loss", "recon", "kl"))) and (v > 0).all():
+                ax.set_yscale("log")
+    return save_figure(fig, out, title)
+
+
+def study_section(study: Study, results: dict[str, CellResult], budget: int, img_dir: Path,
+                  page_dir: Path) -> list[str]:
+    """A results page's diagnostics for the study's ``heatmap_group``: the lowest seed of
+    each method with a bonus, its curves (a figure) and, at ``study.diagnostic_steps`` (as
+    fractions of the budget), the table."""
+    group = study.heatmap_group
+    if group is None:
+        return []
+    runs: dict[str, tuple[str, Path]] = {}
+    for mkey in study.method_keys():
+        res = results.get(f"{group}/{mkey}")
+        if res is None:
+            continue
+        seed, run = res.lowest_seed()
+        method = _method_name(run)
+        if method != "none":
+            runs[f"{study.method(mkey).label}, seed {seed}"] = (method, run)
+    if not runs:
+        return []
+    label = study.group(group).label
+    lines = [f"## Diagnostics: each bonus over training ({label})", "",
+             ("The raw bonus (`intrinsic/raw_mean`, before the running scaling) and the bonus "
+              "model's own losses, per update (faint) and as a running mean; then, at a few "
+              "steps, how far and how evenly training had explored: the share of the map "
+              "visited, the share of all visits that fell in the 10 most visited cells, and the "
+              "entropy of the visit counts (nats), each the mean of the log rows over the "
+              f"last {DIAG_WIDTH:.0%} of the budget before the step."), ""]
+    fig = plot_bonus_curves(runs, img_dir / f"{group}_bonus_diagnostics.png",
+                            f"Bonus diagnostics, {label}")
+    if fig is not None:
+        lines += [f"![]({fig.relative_to(page_dir).as_posix()})", ""]
+    steps = [round(f * budget) for f in study.diagnostic_steps]
+    if steps:
+        lines += diagnostics_table(runs, steps, DIAG_WIDTH * budget) + [""]
+    return lines
+
+
+#: the window of the table's means, as a fraction of the budget
+DIAG_WIDTH = 0.02
+
+
+def _method_name(run_dir: Path) -> str:
+    """The run's ``intrinsic.method``, from its saved config."""
+    import yaml
+
+    try:
+        cfg = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return "none"
+    return str((cfg.get("intrinsic") or {}).get("method", "none"))

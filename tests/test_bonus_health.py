@@ -1,0 +1,88 @@
+"""The bonus-health check (explab.intrinsic.health), fast version: MiniGrid FourRooms, familiar
+top-left room, novel bottom-right room (purple floor, balls). Every registered method must
+pass it; the first SGEM, a bonus that never learns and a collapsed posterior must not. The
+full ViZDoom table is benchmarks/bonus_health.py (docs/results/bonus-health.md)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from explab.intrinsic.health import (
+    Stream,
+    build_method,
+    check_health,
+    minigrid_world,
+    probe_bonus,
+    stitch,
+)
+from explab.intrinsic.sgem import LEGACY
+from explab.registry import METHODS, load_components
+
+load_components()
+#: what is registered when this module is collected: the built-ins and installed plugins,
+#: so that a bonus added later is checked without a test of its own
+REGISTERED = sorted(METHODS)
+
+
+@pytest.fixture(scope="module")
+def world():
+    return minigrid_world(seed=0)
+
+
+@pytest.mark.parametrize("method", REGISTERED)
+def test_every_registered_bonus_falls_where_it_learned_and_not_where_it_did_not(world, method):
+    health = check_health(build_method(world, method, seed=0), world, method)
+    assert health.passed, health.problems
+    assert health.familiar_after < health.familiar_before
+    assert health.ratio_after >= world.min_ratio
+
+
+def test_the_first_sgem_fails_its_ratio_falls_as_it_trains(world):
+    health = check_health(build_method(world, "sgem", {"sgem": LEGACY}, seed=0), world, "sgem-v1")
+    assert not health.passed
+    assert any("fell with training" in p for p in health.problems), health.problems
+
+
+def test_a_bonus_that_never_learns_fails(world):
+    health = check_health(build_method(world, "rnd", {"rnd": {"lr": 0.0}}, seed=0), world, "rnd-lr0")
+    assert any("did not fall" in p for p in health.problems), health.problems
+
+
+def test_a_collapsed_posterior_fails_on_sgems_kl_floor(world):
+    """A huge KL weight squeezes q onto the prior: the floor on sgem/kl catches it."""
+    health = check_health(build_method(world, "sgem", {"sgem": {"beta": 50.0}}, seed=0), world)
+    assert health.metrics["sgem/kl"] < 5.0
+    assert any("sgem/kl" in p and "collapsed" in p for p in health.problems), health.problems
+
+
+def test_a_probe_continues_the_familiar_opening_and_leaves_the_method_as_it_was(world):
+    head, tail = world.head.part(0, 5), world.novel.part(0, 4)
+    batch, first = stitch(head, tail)
+    assert batch.num_steps == 9 and first == 4
+    assert bool(batch.episode_starts[0].all()) and not bool(batch.episode_starts[1:].any())
+    # the transition at the join goes from the opening's last frame to the novel one's first
+    assert torch.equal(batch.obs[first], torch.from_numpy(head.obs[4]))
+    assert torch.equal(batch.next_obs[first], torch.from_numpy(tail.obs[0]))
+    assert torch.equal(batch.actions, torch.from_numpy(np.concatenate([head.actions, tail.actions])))
+    ec = build_method(world, "ec", seed=0)  # an episodic memory, which scoring moves on
+    before = copy.deepcopy(ec.state_dict())
+    a = probe_bonus(ec, head, tail)
+    assert probe_bonus(ec, head, tail) == a
+    assert torch.equal(ec.state_dict()["memory"], before["memory"])
+    assert torch.equal(ec.state_dict()["sizes"], before["sizes"])
+
+
+def test_streams_cut_into_rollouts_as_a_trainer_cuts_them(world):
+    s: Stream = world.train
+    batches = s.batches(32)
+    assert len(batches) == s.steps // 32
+    assert bool(batches[0].episode_starts[0].all()) and not bool(batches[1].episode_starts.any())
+    # consecutive: the next rollout opens on the last one's successor
+    assert torch.equal(batches[1].obs[0], batches[0].next_obs[-1])
+    # the novel room looks like no familiar one: its purple floor is in its views
+    floor = 3  # MiniGrid's OBJECT_TO_IDX["floor"]
+    assert (world.novel.obs[..., 0] == floor).any() and not (world.train.obs[..., 0] == floor).any()
