@@ -375,3 +375,38 @@ def test_bad_settings_are_one_clear_error(override, needle):
     with pytest.raises(ConfigError) as info:
         build_config(overrides=["intrinsic.method=ec", override])
     assert needle in str(info.value)
+
+
+@pytest.mark.parametrize("method", ["ec", "rnd", "icm"])
+def test_an_episodic_bonus_normaliser_restarts_at_episode_ends_the_others_run_on(overrides, method, monkeypatch):
+    """EC's intrinsic return is episodic, so the running return its bonus is scaled by
+    restarts after each episode's last step; RND's and ICM's is not (Burda et al.), so they
+    are as before: their running return carries across episode ends."""
+    from explab.core.normalize import DiscountedReturnNormalizer
+
+    extra = [*TINY, "intrinsic.ec.pretrain_steps=64"] if method == "ec" else []
+    # 8-step episodes in 32-step rollouts: every rollout's last step ends one in each env
+    cfg = build_config(overrides=overrides(f"intrinsic.method={method}", *extra, "total_steps=256",
+                                           "env.max_episode_steps=8"))
+    tr = Trainer(cfg)
+    seen: list[tuple[torch.Tensor, torch.Tensor, object]] = []
+    real = DiscountedReturnNormalizer.__call__
+
+    def spy(self, rewards, valid=None, dones=None, clip=None):
+        out = real(self, rewards, valid, dones=dones, clip=clip)
+        if self is tr.int_norm:
+            seen.append((tr.buffer.dones.clone(), self.returns.clone(), dones))
+        return out
+
+    monkeypatch.setattr(DiscountedReturnNormalizer, "__call__", spy)
+    try:
+        tr.train()
+    finally:
+        tr.close()
+    assert tr.int_episodic is (method == "ec")
+    assert seen and all(bool(d[-1].all()) for d, _, _ in seen)
+    for _, returns, given in seen:
+        if method == "ec":
+            assert given is not None and torch.all(returns == 0)  # restarted
+        else:
+            assert given is None and torch.all(returns != 0)  # carried on

@@ -139,6 +139,10 @@ def test_predict_takes_the_made_env_and_a_wrapped_plain_one_and_names_a_wrong_sh
     agent.predict(plain.reset(seed=0)[0])
     with pytest.raises(ExplabError, match=r"shape \(7, 7, 3\).*got \(7, 7\)"):
         agent.predict(obs[..., 0])
+    # a plain env's dict, unwrapped: one line naming the shape and the fix, not a TypeError
+    raw = gym.make("MiniGrid-MultiRoom-N4-S5-v1").reset(seed=0)[0]
+    with pytest.raises(ExplabError, match=r"dict observation.*\(7, 7, 3\).*make_env.*ImgObsWrapper"):
+        agent.predict(raw)
     env.close()
 
 

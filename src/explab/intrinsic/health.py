@@ -392,4 +392,4 @@ def vizdoom_world(num_envs: int = 16, steps: int = 1000, probe: int = 60, seed: 
     return _world("vizdoom-very-sparse", gym.spaces.Box(0, 255, (42, 42, 1), np.uint8),
                   gym.spaces.Discrete(4), True, stream, warm=warm, train=steps, probe=probe,
                   seed=seed, num_steps=20, passes=passes, min_drop=0.3, min_ratio=4.0,
-                  settings={"ec": ec, **(settings or {})})
+                  settings=_deep_update({"ec": ec}, copy.deepcopy(settings or {})))

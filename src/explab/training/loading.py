@@ -63,6 +63,12 @@ class Agent:
         """Actions for a batch of observations ``[N, ...]`` (or one, unbatched), and the next
         recurrent state to pass back in. ``episode_start`` marks envs whose episode just began
         (their recurrent state is reset); with no ``state`` every env starts afresh."""
+        if isinstance(obs, dict):  # a plain MiniGrid env's {"image", "direction", "mission"}
+            raise ExplabError(
+                f"predict got a dict observation (keys {', '.join(map(str, obs))}); the agent "
+                f"was trained on arrays of shape {self.observation_space.shape}. Make the run's "
+                "env with explab.make_env(run_dir), or wrap a plain one into the run's view "
+                "(MiniGrid: minigrid.wrappers.ImgObsWrapper; the README shows how)")
         obs = np.asarray(obs, dtype=self.observation_space.dtype)
         single = obs.shape == self.observation_space.shape
         batch = obs[None] if single else obs
