@@ -22,7 +22,13 @@ from pathlib import Path
 import torch
 
 from explab.experiments.presets import DOOM_METHODS
-from explab.intrinsic.health import Health, build_method, check_health, minigrid_world, vizdoom_world
+from explab.intrinsic.health import (
+    Health,
+    build_method,
+    check_health,
+    minigrid_world,
+    vizdoom_world,
+)
 from explab.intrinsic.sgem import LEGACY
 from explab.registry import METHODS, load_components
 
@@ -96,13 +102,14 @@ def _fmt(x: float, pct: bool = False) -> str:
 
 
 def _table(world, args, rows) -> str:
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], check=False, capture_output=True,
+                            text=True).stdout.strip()
     cmd = "python benchmarks/bonus_health.py " + f"--world {args.world} --seeds {' '.join(map(str, args.seeds))}"
-    lines = [f"`{cmd}` at commit {commit or 'unknown'}, {time.strftime('%Y-%m-%d')}; world "
+    lines = [(f"`{cmd}` at commit {commit or 'unknown'}, {time.strftime('%Y-%m-%d')}; world "
              f"`{world.name}`: {world.num_envs} envs x {world.train.steps} familiar steps, "
              f"{world.passes} passes in rollouts of {world.num_steps}; passes at a drop of "
              f"{world.min_drop:.0%}, novel/familiar >= {world.min_ratio} and risen, and each "
-             "method's floors.", "",
+             "method's floors."), "",
              "| seed | method | familiar before | familiar after | drop | novel/familiar before | after | KL (SGEM) | verdict | s |",
              "|---:|---|---:|---:|---:|---:|---:|---:|---|---:|"]
     for seed, h, secs in rows:
