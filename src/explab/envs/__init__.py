@@ -1,5 +1,5 @@
 """Environment suites behind one id scheme, ``suite:EnvId``; importing this registers the
-built-in ones (``minigrid:``, ``gym:``, ``vizdoom:``, ``arm:``)."""
+built-in ones (``minigrid:``, ``gym:``, ``vizdoom:``, ``arm:``, ``lab3d:``)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ from typing import TYPE_CHECKING
 
 import gymnasium as gym
 
-# vizdoom and arm import vizdoom and mujoco only when an env is made, so explab imports without them
-from explab.envs import arm, gym_suite, minigrid, vizdoom  # noqa: F401  (register the suites)
+# vizdoom, lab3d and arm import vizdoom (labmaze) and mujoco only when an env is made, so explab
+# imports without them
+from explab.envs import arm, gym_suite, lab3d, minigrid, vizdoom  # noqa: F401  (register the suites)
 from explab.envs.suite import Suite, get_suite, split_env_id
 from explab.registry import SUITES
 

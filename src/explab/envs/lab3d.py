@@ -1,0 +1,397 @@
+"""``lab3d:``: DeepMind Lab's Explore Goal Locations and Stairway to Melon, rebuilt on ViZDoom.
+
+DeepMind Lab cannot be installed here (dmlab-gym needs Python >= 3.13 and a Bazel build), so
+both levels are redrawn as UDMF maps written from Python (:mod:`explab.envs.lab3d_maps`) and
+played by ViZDoom with first-person frames, the actions and frame processing of the
+``vizdoom:`` suite (42 x 42 gray, no-op / forward / turn left / turn right, each repeated
+``frame_skip`` = 4 tics). No other project's map file is used: the WADs are made at run time.
+
+* ``ExploreGoalLocations-Small`` (``-Large``): labmaze, DeepMind Lab's own generator, draws
+  an 11 x 11 maze with up to 4 rooms of 3-5 cells (17 x 17, 9 rooms of 3) at every episode,
+  128 map units a cell. The goal is one of the rooms' goal cells (a lamp on a lit floor),
+  drawn once per episode; it stays put. Touching it gives +10 and puts the player on a
+  random spawn cell of the same maze, facing the way it faced. 1,350 agent steps an episode
+  (DeepMind Lab's 90 s at 60 frames/s and action repeat 4; the paper's limit); the large
+  maze 2,025 (135 s). Success: the goal reached at least once; ``ep_goals`` counts the times.
+* ``StairwayToMelon``: the player starts between two corridors. Left, a U-shaped corridor
+  with 14 apples (+1 each, health bonuses) ends in a dead end; right, a lemon (-1, an armour
+  bonus) in a corridor too narrow to pass it, then 16 steps of 16 units up to a platform
+  256 units higher with the melon (+20, green armour), which ends the episode, a success.
+  525 agent steps. ``ep_apples`` counts the apples eaten.
+
+"The next random goal". The paper writes that the agent "is spawned into another random
+location to search for the next random goal". DeepMind Lab's level script
+(``factories/explore/goal_locations_factory.lua``) picks the goal once, in ``start``, and on
+each restart only draws a new spawn (``restart``): the goal stays where it was, and an agent
+that remembers the way scores more each time. The paper ran that script, so this follows it.
+
+How a map is played. ViZDoom 1.3's engine builds a map's nodes when it loads one, so a WAD of
+``<name>``/``TEXTMAP``/``ENDMAP`` lumps is enough, and switching maps (``set_doom_map`` then
+``new_episode``) costs about 3 ms. So each env writes a WAD of ``lab3d.mazes_per_engine``
+fresh mazes (drawn from its own generator), starts its engine on it (about 0.25 s), deletes
+the file (the engine keeps it open) and plays one maze per episode, then starts again with
+new ones. The stairway's one map is cached under ``~/.cache/explab/vizdoom``, written
+atomically. Rewards are read each step in Python: the goal by the player's distance to it
+(touching the lamp, whose box and the player's are 16 units each side), the fruit from the
+health and armour the pickups give. The respawn is the console's ``warp x y`` (``sv_cheats``),
+applied on the first tic of the next action, so the step that reaches the goal still shows it.
+
+A game cannot be saved with the checkpoint, as for MyWayHome: a resumed run starts fresh
+episodes (and fresh mazes).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache, partial
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from explab.core.stopping import shielded
+from explab.envs import lab3d_maps as M
+from explab.envs.probe import PositionProbe, Probe
+from explab.envs.suite import split_env_id, vectorize
+from explab.envs.vizdoom import (
+    ACTIONS,
+    INSTALL,
+    VizDoomConfig,
+    VizDoomEnv,
+    VizDoomSuite,
+    _new_engine,
+    _tell_reaper,
+    cache_dir,
+    pin_to_core,
+    process_index,
+    require_vizdoom,
+)
+from explab.errors import ConfigError
+from explab.registry import SUITES
+
+
+@dataclass(frozen=True)
+class Task:
+    """One ``lab3d:`` id: a maze's labmaze settings (None: the stairway) and its time limit."""
+
+    steps: int
+    maze: tuple[int, int, int, int] | None = None  # size, rooms, room_min, room_max
+
+
+TASKS: dict[str, Task] = {
+    "ExploreGoalLocations-Small": Task(1350, (11, 4, 3, 5)),
+    "ExploreGoalLocations-Large": Task(2025, (17, 9, 3, 3)),
+    "StairwayToMelon": Task(525),
+}
+GOAL_REWARD = 10.0
+APPLE_REWARD, LEMON_REWARD, MELON_REWARD = 1.0, -1.0, 20.0
+#: the goal counts as reached when the player's centre is this close to the lamp's along
+#: both axes: the two 16-unit boxes touch at 32, and a blocked move can stop a tic short
+GOAL_REACH = 42.0
+START_HEALTH = 100
+
+
+def require_labmaze() -> Any:
+    try:
+        import labmaze
+    except ImportError:
+        raise ConfigError(
+            f"config key 'env.id': the lab3d: suite needs the labmaze package, which is not "
+            f"installed. Install it with `{INSTALL}`"
+        ) from None
+    return labmaze
+
+
+# ------------------------------------------------------------------------------- the WADs
+
+
+def stairway_wad() -> Path:
+    """The stairway's WAD, cached under a name holding its text's hash, written atomically
+    (workers that make it at once cannot read half a file)."""
+    from explab.core.atomic import atomic_write
+
+    data = M.wad_bytes({"MAP01": M.udmf_text(M.stairway_layout().grid)})
+    path = cache_dir() / f"lab3d-stairway-{hashlib.sha256(data).hexdigest()[:16]}.wad"
+    if not path.is_file():
+        atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
+    return path
+
+
+def _map_name(k: int) -> str:
+    return f"LAB{k:05d}"
+
+
+# -------------------------------------------------------------------------------- the env
+
+
+class Lab3DEnv(VizDoomEnv):
+    """One ``lab3d:`` game (see the module docstring). Frames, the game's life cycle (made
+    in the process that steps it, closed with its engine) and ``render`` are MyWayHome's;
+    maps, rewards and episode ends are the task's. ``info["position"]`` after every reset
+    and step; at an episode's end ``is_success`` and ``ep_goals`` or ``ep_apples``."""
+
+    def __init__(self, task: str = "ExploreGoalLocations-Small", frame_skip: int = 4,
+                 obs_size: int = 42, frame_stack: int = 1, max_episode_steps: int | None = None,
+                 resolution: str = "160x120", render_mode: str | None = None,
+                 cheats: bool = False, core: int | None = None, mazes_per_engine: int = 64) -> None:
+        if task not in TASKS:
+            raise ConfigError(f"unknown lab3d task '{task}'; choose {', '.join(TASKS)}")
+        self.task = TASKS[task]
+        steps = self.task.steps if max_episode_steps is None else max_episode_steps
+        super().__init__(frame_skip=frame_skip, obs_size=obs_size, frame_stack=frame_stack,
+                         max_episode_steps=steps, resolution=resolution,
+                         render_mode=render_mode, cheats=cheats or self.task.maze is not None,
+                         core=core)
+        self.variant = task
+        self.mazes_per_engine = mazes_per_engine
+        self._layouts: list[M.Layout] = []  # the mazes in the running engine's WAD
+        self._next = 0  # the next of them to play
+        self.layout: M.Layout | None = None  # this episode's
+        self._goals = 0
+        self._apples = 0
+        self._lemon = False
+
+    # -------------------------------------------------------------------------- game
+    def _make_game(self) -> Any:
+        vzd = require_vizdoom()
+        if self.core is not None:
+            pin_to_core(self.core)
+        game = vzd.DoomGame()
+        if self.task.maze is None:
+            wad, first, tmp = stairway_wad(), "MAP01", None
+        else:
+            if not self._layouts:
+                self._draw_mazes()
+            tmp = self._maze_wad()
+            wad, first = tmp, _map_name(0)
+        game.set_doom_scenario_path(str(wad))
+        game.set_doom_map(first)
+        game.set_screen_resolution(getattr(vzd.ScreenResolution, f"RES_{self.resolution.upper()}"))
+        game.set_screen_format(vzd.ScreenFormat.RGB24 if self.render_mode else vzd.ScreenFormat.GRAY8)
+        for setting in ("hud", "weapon", "crosshair", "messages", "screen_flashes"):
+            getattr(game, f"set_render_{setting}")(False)  # DeepMind Lab shows none of them
+        game.set_living_reward(0.0)
+        game.set_episode_timeout(0)  # the time limit is counted here, in agent steps
+        game.set_available_buttons([vzd.Button.MOVE_FORWARD, vzd.Button.TURN_LEFT, vzd.Button.TURN_RIGHT])
+        game.set_available_game_variables([vzd.GameVariable.POSITION_X, vzd.GameVariable.POSITION_Y,
+                                           vzd.GameVariable.POSITION_Z, vzd.GameVariable.HEALTH,
+                                           vzd.GameVariable.ARMOR])
+        game.set_window_visible(False)
+        game.set_sound_enabled(False)
+        game.set_mode(vzd.Mode.PLAYER)
+        game.set_doom_config_path(str(cache_dir() / "_vizdoom.ini"))  # see VizDoomEnv
+        if self.cheats:
+            game.add_game_args("+sv_cheats 1")  # warp: the respawn, and tests
+        try:
+            with shielded():  # the engine ignores group signals (see VizDoomEnv._make_game)
+                game.init()
+        finally:
+            if tmp is not None:
+                os.unlink(tmp)  # the engine holds it open; nothing is left behind
+        self._engine = _new_engine()
+        _tell_reaper(f"+{self._engine}" if self._engine else "")
+        self._vars = (vzd.GameVariable.POSITION_X, vzd.GameVariable.POSITION_Y)
+        self._fruit_vars = (vzd.GameVariable.HEALTH, vzd.GameVariable.ARMOR)
+        return game
+
+    def _draw_mazes(self) -> None:
+        """The next ``mazes_per_engine`` mazes, each from a labmaze seed, its goal and start
+        drawn from this env's generator (so one reset seed fixes every maze after it)."""
+        size, rooms, low, high = self.task.maze
+        rng = self.np_random
+        self._layouts = [M.maze_layout(size, rooms, low, high, int(rng.integers(2**31 - 1)), rng)
+                         for _ in range(self.mazes_per_engine)]
+        self._next = 0
+
+    def _maze_wad(self) -> str:
+        """The current mazes as a WAD in a private temporary file (deleted once loaded)."""
+        data = M.wad_bytes({_map_name(k): M.udmf_text(lay.grid) for k, lay in enumerate(self._layouts)})
+        fd, path = tempfile.mkstemp(prefix="explab-lab3d-", suffix=".wad")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        return path
+
+    # --------------------------------------------------------------------------- API
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        gym.Env.reset(self, seed=seed)
+        if self.task.maze is not None and (seed is not None or self._next >= len(self._layouts)):
+            self._draw_mazes()  # fresh mazes from the (re)seeded generator, in a fresh engine
+            if self.game is not None:
+                self.close()
+        game = self._ensure_game()
+        if self.task.maze is None:
+            self.layout = stairway()
+        else:
+            self.layout = self._layouts[self._next]
+            game.set_doom_map(_map_name(self._next))
+            self._next += 1
+        game.set_seed(int(self.np_random.integers(2**31 - 1)))
+        game.new_episode()
+        self._steps, self._return = 0, 0.0
+        self._goals, self._apples, self._lemon = 0, 0, False
+        self._observe()
+        self._frames[...] = self._frames[..., -1:]
+        return self._frames.copy(), {"position": self._position.copy()}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self.game is None:
+            raise RuntimeError("reset() the env before stepping it")
+        self.game.make_action(ACTIONS[int(action)], self.frame_skip)
+        self._steps += 1
+        self._observe()  # no map exit and no engine timeout: the game never ends by itself
+        reward, terminated = self._explore() if self.task.maze is not None else self._stairway()
+        self._return += reward
+        truncated = not terminated and self._steps >= self.max_episode_steps
+        info: dict[str, Any] = {"position": self._position.copy()}
+        if terminated or truncated:
+            if self.task.maze is not None:
+                info.update(is_success=self._goals > 0, ep_goals=float(self._goals))
+            else:
+                info.update(is_success=terminated, ep_apples=float(self._apples))
+        return self._frames.copy(), reward, terminated, truncated, info
+
+    def _explore(self) -> tuple[float, bool]:
+        """+10 on touching the goal, and a warp to one of the maze's spawns, drawn at random."""
+        if np.abs(self._position - np.asarray(self.layout.goal)).max() > GOAL_REACH:
+            return 0.0, False
+        self._goals += 1
+        x, y = self.layout.spawns[int(self.np_random.integers(len(self.layout.spawns)))]
+        self.game.send_game_command(f"warp {x:.1f} {y:.1f}")
+        return GOAL_REWARD, False
+
+    def _stairway(self) -> tuple[float, bool]:
+        """Apples from the health they add (one each), the lemon and the melon from the
+        armour (an armour bonus: 1; the green armour: 100), the melon ending the episode."""
+        health, armor = (self.game.get_game_variable(v) for v in self._fruit_vars)
+        apples = round(health) - START_HEALTH
+        reward = APPLE_REWARD * (apples - self._apples)
+        self._apples = apples
+        if 1 <= armor < 100 and not self._lemon:  # the melon alone jumps from 0 to 100
+            self._lemon = True
+            reward += LEMON_REWARD
+        melon = armor >= 100
+        return reward + MELON_REWARD * melon, bool(melon)
+
+
+@lru_cache(maxsize=1)
+def stairway() -> M.Layout:
+    return M.stairway_layout()
+
+
+# -------------------------------------------------------------------------- the probe
+
+
+def plan_picture(cells: np.ndarray, heights: np.ndarray | None = None, px: int = 4) -> np.ndarray:
+    """An RGB floor plan (rows from the top, ``px`` pixels a cell): dark solid cells, a
+    light floor, darker as it rises (``heights``, per sector)."""
+    shade = np.full(cells.shape, 228.0)
+    if heights is not None:
+        top = max(float(np.max(heights)), 1.0)
+        shade = np.where(cells >= 0, 228.0 - 90.0 * np.asarray(heights)[np.maximum(cells, 0)] / top, 0)
+    shade = np.where(cells >= 0, shade, 40.0).astype(np.uint8)
+    img = np.repeat(np.repeat(shade, px, axis=0), px, axis=1)
+    return np.ascontiguousarray(np.repeat(img[..., None], 3, axis=2).transpose(1, 0, 2)[::-1])
+
+
+def make_probe(task: str, cell: float) -> PositionProbe:
+    """Stairway: its floor, with the start and the melon marked. Explore: the maze's square
+    (its frame solid, every cell inside one a maze may open), since each episode has its own."""
+    spec = TASKS[task]
+    if spec.maze is None:
+        lay = stairway()
+        cells = lay.grid.cells
+        heights = np.asarray([s.floor for s in lay.grid.sectors], dtype=np.float64)
+        extra = {"plan": plan_picture(cells, heights), "spawns": lay.spawns,
+                 "goals": np.asarray([[t.x, t.y] for t in lay.grid.things if t.type == M.MELON])}
+    else:
+        n = spec.maze[0]
+        cells = np.full((n, n), -1, dtype=np.int64)
+        cells[1:-1, 1:-1] = 0
+        extra = {"plan": plan_picture(cells)}
+    unit = M.STAIR_UNIT if spec.maze is None else M.MAZE_UNIT
+    width, height = cells.shape[0] * unit, cells.shape[1] * unit
+    shape = (int(np.ceil(width / cell)), int(np.ceil(height / cell)))
+    # a probe cell is reachable when its centre lies on a floor cell
+    cx = ((np.arange(shape[0]) + 0.5) * cell / unit).astype(int).clip(0, cells.shape[0] - 1)
+    cy = ((np.arange(shape[1]) + 0.5) * cell / unit).astype(int).clip(0, cells.shape[1] - 1)
+    reachable = cells[np.ix_(cx, cy)] >= 0
+    return PositionProbe(low=(0.0, 0.0), cell=float(cell), shape=shape, reachable=reachable, extra=extra)
+
+
+# ------------------------------------------------------------------------------ the suite
+
+
+@dataclass
+class Lab3DConfig(VizDoomConfig):
+    """The ``lab3d.`` section: the ``vizdoom.`` keys, with each task's time limit."""
+
+    # Game time per episode; unset: the task's, 4 tics an agent step (Explore Goal Locations
+    # 5,400 tics, i.e. 1,350 agent steps at frame_skip 4; its large maze 8,100; Stairway to
+    # Melon 2,100: 525). env.max_episode_steps, when set, gives the limit in agent steps.
+    episode_tics: int | None = None  # type: ignore[assignment]
+    # Map units per cell of the exploration maps (a maze cell is 128, the player 32 wide).
+    probe_cell: int = 64
+    # Mazes written into each engine start (one per episode); then the engine restarts with
+    # new ones (about 0.25 s). Explore Goal Locations only.
+    mazes_per_engine: int = 64
+
+    def check(self, cfg: Any) -> None:
+        from explab.config import check_range
+
+        check_range({f"lab3d.{k}": getattr(self, k) for k in
+                     ("frame_skip", "obs_size", "frame_stack", "episode_tics", "mazes_per_engine")},
+                    1)
+        check_range({"lab3d.probe_cell": self.probe_cell}, 8, hint=" (map units; e.g. 64)")
+        height = int(self.resolution.split("x")[1])
+        check_range({"lab3d.obs_size": self.obs_size}, 16, height,
+                    hint=" (16: the pixel encoders' smallest input; the top: the render's height, "
+                         "lab3d.resolution)")
+
+    def steps(self, cfg: Any, task: str) -> int:
+        if cfg.env.max_episode_steps is not None:
+            return int(cfg.env.max_episode_steps)
+        tics = TASKS[task].steps * 4 if self.episode_tics is None else int(self.episode_tics)
+        return -(-tics // self.frame_skip)
+
+
+@SUITES.register()
+class Lab3DSuite(VizDoomSuite):
+    """DeepMind Lab's Explore Goal Locations and Stairway to Melon on ViZDoom: pixels, no
+    snapshot and ``make_env`` as MyWayHome's."""
+
+    name = "lab3d"
+    config_class = Lab3DConfig
+    description = ("DeepMind Lab's Explore Goal Locations (labmaze mazes) and Stairway to Melon, "
+                   f"rebuilt as ViZDoom maps, 42x42 grayscale; `{INSTALL}`")
+
+    def ids(self, cfg: Any = None) -> list[str]:
+        return list(TASKS)
+
+    def check(self, cfg: Any) -> None:
+        require_vizdoom()
+        require_labmaze()
+        super().check(cfg)
+
+    def _factory(self, cfg: Any, render_mode: str | None = None,
+                 core: int | None = None) -> Callable[[], gym.Env]:
+        require_vizdoom()
+        lab, task = cfg.lab3d, split_env_id(cfg.env.id)[1]
+        return partial(Lab3DEnv, task, frame_skip=lab.frame_skip, obs_size=lab.obs_size,
+                       frame_stack=lab.frame_stack, max_episode_steps=lab.steps(cfg, task),
+                       resolution=lab.resolution, render_mode=render_mode, core=core,
+                       mazes_per_engine=lab.mazes_per_engine)
+
+    def make_vector_env(self, cfg: Any, num_envs: int, mode: str | None = None) -> gym.vector.VectorEnv:
+        mode = mode or cfg.env.vectorization
+        cores: list[int | None] = [None] * num_envs
+        if cfg.lab3d.pin_cores:
+            cores = process_index(num_envs, mode, cfg.env.num_workers)
+        return vectorize([self._factory(cfg, core=c) for c in cores], mode, cfg.env.num_workers)
+
+    def probe(self, cfg: Any, envs: gym.vector.VectorEnv) -> Probe | None:
+        return make_probe(split_env_id(cfg.env.id)[1], cfg.lab3d.probe_cell)

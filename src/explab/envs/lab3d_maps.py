@@ -1,0 +1,324 @@
+"""UDMF maps for ViZDoom, written from Python: the ``lab3d:`` suite's mazes and stairway.
+
+A map is a grid of square cells, each solid or part of a sector (a floor height, a ceiling
+height, flats and a light level). :func:`udmf_text` turns it into a UDMF ``TEXTMAP``: one-sided
+lines (walls) between a sector's cell and a solid one, two-sided lines between cells of two
+sectors (a step where their floors differ), none inside a sector; runs of edges along one
+grid line with the same sectors on both sides become one line, which never leaves a vertex
+inside another line (each run ends where a cell on either side changes). :func:`wad_bytes`
+packs maps as ``<name>``, ``TEXTMAP``, ``ENDMAP`` lumps: ViZDoom 1.3's engine (GZDoom-based)
+builds the nodes itself when a map has none, so no node builder or ACS compiler is needed.
+
+The layouts: :func:`maze_layout` draws one of DeepMind Lab's explore mazes with ``labmaze``
+(its own generator); :func:`stairway_layout` is explab's drawing of Stairway to Melon from
+the level's description (DeepMind Lab's ``.map`` file is not used).
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+
+import numpy as np
+
+WALL_TEXTURE = "BIGBRIK1"  # textures of freedoom2.wad, which ViZDoom plays on
+STEP_TEXTURE = "SILVER2"
+FLOOR_FLAT, CEILING_FLAT = "FLOOR1_6", "CEIL4_2"
+GOAL_FLAT = "TLITE6_1"
+PLAYER_START = 1
+#: Doom thing types: what stands for DeepMind Lab's objects
+APPLE, LEMON, MELON = 2014, 2015, 2018  # health bonus (+1 health), armour bonus (+1 armour), green armour
+GOAL_MARKER = 2028  # a floor lamp: solid, tall, lit; the goal is reached by touching it
+FLAGS = ("skill1", "skill2", "skill3", "skill4", "skill5", "single", "coop", "dm")
+
+
+@dataclass(frozen=True)
+class Sector:
+    floor: int = 0
+    ceiling: int = 128
+    floor_flat: str = FLOOR_FLAT
+    ceiling_flat: str = CEILING_FLAT
+    light: int = 192
+
+
+@dataclass(frozen=True)
+class Thing:
+    x: float
+    y: float
+    type: int
+    angle: int = 0
+
+
+@dataclass
+class GridMap:
+    """``cells[x, y]``: a sector index or -1 (solid), each cell ``unit`` map units square,
+    cell (0, 0) with its lower-left corner at the origin."""
+
+    cells: np.ndarray
+    unit: float
+    sectors: list[Sector]
+    things: list[Thing] = field(default_factory=list)
+
+    def centre(self, x: int, y: int) -> tuple[float, float]:
+        return ((x + 0.5) * self.unit, (y + 0.5) * self.unit)
+
+    def extent(self) -> tuple[float, float]:
+        return (self.cells.shape[0] * self.unit, self.cells.shape[1] * self.unit)
+
+
+def _edges(cells: np.ndarray) -> list[tuple[tuple[int, int], tuple[int, int], int, int]]:
+    """Every boundary edge as (v1, v2, front sector, back sector or -1), in grid units,
+    directed so that the front sector lies on its right (Doom's front side)."""
+    padded = np.pad(cells, 1, constant_values=-1)
+    nx, ny = cells.shape
+    out = []
+    # vertical grid lines x = i, between columns i - 1 and i
+    for i in range(nx + 1):
+        left, right = padded[i, 1:-1], padded[i + 1, 1:-1]
+        for j in range(ny):
+            a, b = int(left[j]), int(right[j])
+            if a == b:
+                continue
+            if b >= 0 and (a < 0 or a > b):  # front: the right-hand cell, going up (+y)
+                out.append(((i, j), (i, j + 1), b, a))
+            else:  # front: the left-hand cell, going down
+                out.append(((i, j + 1), (i, j), a, b))
+    for j in range(ny + 1):  # horizontal grid lines y = j, between rows j - 1 and j
+        below, above = padded[1:-1, j], padded[1:-1, j + 1]
+        for i in range(nx):
+            a, b = int(below[i]), int(above[i])
+            if a == b:
+                continue
+            if a >= 0 and (b < 0 or b > a):  # front below: going east keeps it on the right
+                out.append(((i, j), (i + 1, j), a, b))
+            else:  # front above: going west
+                out.append(((i + 1, j), (i, j), b, a))
+    return out
+
+
+def _merge(edges: list) -> list:
+    """Consecutive unit edges on one grid line with the same direction and sectors, as one."""
+    runs: dict[tuple, list] = {}
+    for v1, v2, front, back in edges:
+        axis = "v" if v1[0] == v2[0] else "h"
+        step = (v2[0] - v1[0], v2[1] - v1[1])
+        key = (axis, v1[0] if axis == "v" else v1[1], step, front, back)
+        runs.setdefault(key, []).append((v1, v2))
+    merged = []
+    for (axis, _, step, front, back), segs in runs.items():
+        k = 1 if axis == "v" else 0
+        segs.sort(key=lambda s: s[0][k] * (step[k] or 1))
+        start, end = segs[0]
+        for v1, v2 in segs[1:]:
+            if v1 == end:
+                end = v2
+            else:
+                merged.append((start, end, front, back))
+                start, end = v1, v2
+        merged.append((start, end, front, back))
+    return sorted(merged)
+
+
+def _block(kind: str, fields: dict[str, object]) -> str:
+    body = []
+    for key, value in fields.items():
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, str):
+            text = f'"{value}"'
+        elif isinstance(value, float):
+            text = f"{value:.3f}"
+        else:
+            text = str(value)
+        body.append(f"{key} = {text};")
+    return f"{kind}\n{{\n" + "\n".join(body) + "\n}\n"
+
+
+def udmf_text(grid: GridMap, wall: str = WALL_TEXTURE, step: str = STEP_TEXTURE) -> str:
+    """The map as a UDMF TEXTMAP in the ``zdoom`` namespace."""
+    lines = _merge(_edges(np.asarray(grid.cells)))
+    vertices: dict[tuple[int, int], int] = {}
+    for v1, v2, _, _ in lines:
+        for v in (v1, v2):
+            vertices.setdefault(v, len(vertices))
+    out = ['namespace = "zdoom";\n']
+    for t in grid.things:
+        out.append(_block("thing", {"x": float(t.x), "y": float(t.y), "angle": int(t.angle),
+                                    "type": int(t.type), **dict.fromkeys(FLAGS, True)}))
+    for (x, y), _ in sorted(vertices.items(), key=lambda kv: kv[1]):
+        out.append(_block("vertex", {"x": float(x * grid.unit), "y": float(y * grid.unit)}))
+    sides: list[dict[str, object]] = []
+    for v1, v2, front, back in lines:
+        if back < 0:
+            sides.append({"sector": front, "texturemiddle": wall})
+            out.append(_block("linedef", {"v1": vertices[v1], "v2": vertices[v2],
+                                          "sidefront": len(sides) - 1, "blocking": True}))
+        else:
+            sides.append({"sector": front, "texturebottom": step, "texturetop": wall})
+            sides.append({"sector": back, "texturebottom": step, "texturetop": wall})
+            out.append(_block("linedef", {"v1": vertices[v1], "v2": vertices[v2],
+                                          "sidefront": len(sides) - 2, "sideback": len(sides) - 1,
+                                          "twosided": True}))
+    out.extend(_block("sidedef", s) for s in sides)
+    for s in grid.sectors:
+        out.append(_block("sector", {"heightfloor": s.floor, "heightceiling": s.ceiling,
+                                     "texturefloor": s.floor_flat, "textureceiling": s.ceiling_flat,
+                                     "lightlevel": s.light}))
+    return "\n".join(out)
+
+
+def wad_bytes(maps: dict[str, str]) -> bytes:
+    """A PWAD holding each map as its marker lump, ``TEXTMAP`` and ``ENDMAP`` (no nodes)."""
+    lumps: list[tuple[str, bytes]] = []
+    for name, text in maps.items():
+        if not (1 <= len(name) <= 8 and name.isascii() and name.isalnum()):
+            raise ValueError(f"map name {name!r}: 1-8 ASCII letters and digits")
+        lumps += [(name.upper(), b""), ("TEXTMAP", text.encode("ascii")), ("ENDMAP", b"")]
+    body, directory, offset = bytearray(), bytearray(), 12
+    for name, data in lumps:
+        directory += struct.pack("<ii8s", offset + len(body), len(data), name.encode("ascii"))
+        body += data
+    return b"PWAD" + struct.pack("<ii", len(lumps), 12 + len(body)) + bytes(body) + bytes(directory)
+
+
+# ------------------------------------------------------------------------ the two layouts
+
+MAZE_UNIT = 128.0  # map units per maze cell (DeepMind Lab's are 100 against a 30-unit player)
+
+
+@dataclass
+class Layout:
+    """One episode's map and where its objects are, in map units."""
+
+    grid: GridMap
+    spawns: np.ndarray  # [K, 2] where the player may (re)spawn
+    goal: tuple[float, float] | None = None
+    text: str = ""  # labmaze's entity layer, for a look
+
+
+def maze_cells(text: str) -> tuple[np.ndarray, list[tuple[int, int]], list[tuple[int, int]]]:
+    """labmaze's entity layer (rows from the top, ``*`` a wall) as ``cells[x, y]`` (0 floor,
+    -1 solid, y up) with its ``P`` (spawn) and ``G`` (goal) cells."""
+    rows = [r for r in text.split("\n") if r]
+    h, w = len(rows), len(rows[0])
+    cells = np.full((w, h), -1, dtype=np.int64)
+    spawns, goals = [], []
+    for r, row in enumerate(rows):
+        for c, ch in enumerate(row):
+            if ch != "*":
+                cells[c, h - 1 - r] = 0
+            if ch == "P":
+                spawns.append((c, h - 1 - r))
+            elif ch == "G":
+                goals.append((c, h - 1 - r))
+    return cells, spawns, goals
+
+
+def maze_layout(size: int, rooms: int, room_min: int, room_max: int, seed: int,
+                rng: np.random.Generator) -> Layout:
+    """DeepMind Lab's explore maze (``factories/explore/factory.lua``'s defaults: 5 spawns
+    and 4 goal candidates a room, no extra connections), drawn by labmaze from ``seed``; the
+    goal one of the ``G`` cells and the start one of the ``P`` cells facing a random way,
+    both drawn from ``rng``. The goal's cell has a lit floor of its own and a lamp."""
+    import labmaze
+
+    maze = labmaze.RandomMaze(height=size, width=size, max_rooms=rooms, room_min_size=room_min,
+                              room_max_size=room_max, spawns_per_room=5, objects_per_room=4,
+                              extra_connection_probability=0.0, random_seed=int(seed))
+    text = str(maze.entity_layer)
+    cells, spawns, goals = maze_cells(text)
+    if not spawns or not goals:  # labmaze always places them in its rooms; be explicit
+        raise RuntimeError(f"labmaze seed {seed} gave a maze without spawns or goals:\n{text}")
+    gx, gy = goals[int(rng.integers(len(goals)))]
+    cells[gx, gy] = 1
+    grid = GridMap(cells, MAZE_UNIT, [Sector(), Sector(floor_flat=GOAL_FLAT, light=255)])
+    sx, sy = spawns[int(rng.integers(len(spawns)))]
+    goal = grid.centre(gx, gy)
+    grid.things = [Thing(*grid.centre(sx, sy), PLAYER_START, int(rng.integers(360))),
+                   Thing(*goal, GOAL_MARKER)]
+    return Layout(grid, np.asarray([grid.centre(x, y) for x, y in spawns]), goal, text)
+
+
+STAIR_UNIT = 32.0  # map units per cell of the stairway's drawing
+STEPS, STEP_RISE = 16, 16  # 16 steps of 16 units: the melon's level is 256 units up
+#: explab's Stairway to Melon, top row north, 32 units a character. ``#`` solid, ``.`` the
+#: ground, ``s`` the start (facing north, between the two paths' mouths), ``a`` apples,
+#: ``l`` the lemon (in a corridor three cells wide, so that no way past it misses it), ``0``-``9``
+#: and ``A``-``F`` the 16 steps, ``m`` the melon on its platform ``p``. Left: a U-shaped
+#: corridor, 14 apples along it, ending in a dead end; right: the lemon, the stairs, the melon.
+STAIRWAY = """
+######################
+#############pppp#####
+#############pmpp#####
+#############pppp#####
+#############pppp#####
+#############FFFF#####
+#############EEEE#####
+#############DDDD#####
+#############CCCC#####
+#############BBBB#####
+#...........#AAAA#####
+#..a.....a..#9999#####
+#.....a.....#8888#####
+#...........#7777#####
+#.a..###..a.#6666#####
+#....###....#5555#####
+#....###....#4444#####
+#..a.###.a..#3333#####
+#....###....#2222#####
+#.a..###....#1111#####
+#....###..a.#0000#####
+#..a.###....#...######
+#....###....#.l.######
+#.a..###.a..#...######
+#....###....#...######
+#..a.###.........#####
+#....###.........#####
+#....###....s....#####
+#.a..###.........#####
+######################
+"""
+
+
+def stairway_layout() -> Layout:
+    """The stairway as a :class:`GridMap`: sector 0 the ground, 1-16 the steps, 17 the
+    platform; every sector's ceiling 128 units above its floor."""
+    rows = [r for r in STAIRWAY.split("\n") if r]
+    h, w = len(rows), len(rows[0])
+    steps = "0123456789ABCDEF"
+    cells = np.full((w, h), -1, dtype=np.int64)
+    things: list[Thing] = []
+    start = None
+    for r, row in enumerate(rows):
+        y = h - 1 - r
+        for x, ch in enumerate(row):
+            if ch == "#":
+                continue
+            cells[x, y] = steps.index(ch) + 1 if ch in steps else STEPS + 1 if ch in "pm" else 0
+            centre = ((x + 0.5) * STAIR_UNIT, (y + 0.5) * STAIR_UNIT)
+            kind = {"a": APPLE, "l": LEMON, "m": MELON}.get(ch)
+            if kind is not None:
+                things.append(Thing(*centre, kind))
+            elif ch == "s":
+                start = centre
+    sectors = [Sector(floor=k * STEP_RISE, ceiling=k * STEP_RISE + 128) for k in range(STEPS + 1)]
+    sectors.append(Sector(floor=STEPS * STEP_RISE, ceiling=STEPS * STEP_RISE + 128, light=224))
+    grid = GridMap(cells, STAIR_UNIT, sectors, [Thing(*start, PLAYER_START, 90), *things])
+    return Layout(grid, np.asarray([start]), None, STAIRWAY.strip("\n"))
+
+
+def connected(cells: np.ndarray, seed: tuple[int, int]) -> np.ndarray:
+    """The cells (not solid) reachable from ``seed`` through shared edges."""
+    free = np.asarray(cells) >= 0
+    reach = np.zeros_like(free)
+    reach[seed] = True
+    while True:
+        grown = reach.copy()
+        grown[1:] |= reach[:-1]
+        grown[:-1] |= reach[1:]
+        grown[:, 1:] |= reach[:, :-1]
+        grown[:, :-1] |= reach[:, 1:]
+        grown &= free
+        if np.array_equal(grown, reach):
+            return reach
+        reach = grown
