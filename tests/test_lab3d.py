@@ -218,7 +218,10 @@ def test_lines_leave_the_floor_on_their_front_and_merge_into_runs():
 def test_the_probe_maps_the_floor_with_the_start_and_melon_reachable():
     probe = get_suite(_cfg(STAIRWAY)).probe(_cfg(STAIRWAY), None)
     bg = probe.background()
-    assert probe.shape == (11, 15) and bg["plan"].shape[2] == 3
+    assert probe.shape == (22, 30) and bg["plan"].shape[2] == 3
+    np.testing.assert_array_equal(probe.reachable, L.stairway().grid.cells >= 0)
+    coarse = L.make_probe(STAIRWAY, 64)  # a cell that any floor overlaps is reachable
+    assert coarse.shape == (11, 15) and coarse.reachable[6, 0] and coarse.reachable.sum() == 96
     for x, y in np.vstack([bg["spawns"], bg["goals"]]):
         cx, cy = probe.cells(None, {"position": np.asarray([[x, y]])})[0]
         assert probe.reachable[cx, cy]
@@ -308,3 +311,23 @@ def test_a2c_learns_to_eat_apples_where_a_frozen_one_would_not(tmp_path):
     rows = [r for r in read_csv(trainer.run_dir / "metrics.csv")
             if r["step"] > 6000 and not math.isnan(r["train/episode_return"])]
     assert rows and np.mean([r["train/episode_return"] for r in rows]) > 1.0
+
+
+def test_every_cell_of_both_studies_is_a_valid_run_with_the_papers_lab_settings():
+    from explab.config import Config, validate
+    from explab.experiments.study import get_study
+
+    for name, env_id, budget in (("lab3d-explore", f"lab3d:{EXPLORE}", 1_700_000),
+                                 ("lab3d-stairway", f"lab3d:{STAIRWAY}", 1_000_000)):
+        study = get_study(name)
+        assert study.budget("full") == budget and study.seeds == (0, 1) and study.metric == "return"
+        seen = {}
+        for cell in study.cells([0]):
+            cfg = validate(Config.from_dict(study.config_dict(cell, budget, "/tmp/unused")))
+            assert (cfg.env.id, cfg.algo, cfg.model.core, cfg.env.num_envs) == (env_id, "a2c", "lstm", 16)
+            seen[cell.method.key] = cfg
+        assert sorted(seen) == ["a2c", "ec", "icm", "rnd", "sgem"]
+        assert seen["sgem"].intrinsic.sgem.delta == 3  # the paper's for DeepMind Lab (6 on ViZDoom)
+        assert seen["ec"].intrinsic.ec.pretrain_steps == round(budget * 0.6 / 1.7)
+    explore = get_study("lab3d-explore")
+    assert {f.column for f in explore.figures} >= {"train/episode_return", "train/goals"}

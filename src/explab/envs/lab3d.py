@@ -316,10 +316,13 @@ def make_probe(task: str, cell: float) -> PositionProbe:
     unit = M.STAIR_UNIT if spec.maze is None else M.MAZE_UNIT
     width, height = cells.shape[0] * unit, cells.shape[1] * unit
     shape = (int(np.ceil(width / cell)), int(np.ceil(height / cell)))
-    # a probe cell is reachable when its centre lies on a floor cell
-    cx = ((np.arange(shape[0]) + 0.5) * cell / unit).astype(int).clip(0, cells.shape[0] - 1)
-    cy = ((np.arange(shape[1]) + 0.5) * cell / unit).astype(int).clip(0, cells.shape[1] - 1)
-    reachable = cells[np.ix_(cx, cy)] >= 0
+    # a probe cell is reachable when any floor cell overlaps it (sampled a map cell apart)
+    sub = max(1, int(np.ceil(cell / unit)))
+    offsets = (np.arange(sub) + 0.5) * cell / sub
+    def index(n: int, size: int) -> np.ndarray:  # [n, sub] map cells under each probe cell
+        return ((np.arange(n)[:, None] * cell + offsets[None]) / unit).astype(int).clip(0, size - 1)
+    ix, iy = index(shape[0], cells.shape[0]), index(shape[1], cells.shape[1])
+    reachable = (cells[ix[:, :, None, None], iy[None, None, :, :]] >= 0).any(axis=(1, 3))
     return PositionProbe(low=(0.0, 0.0), cell=float(cell), shape=shape, reachable=reachable, extra=extra)
 
 
@@ -334,8 +337,9 @@ class Lab3DConfig(VizDoomConfig):
     # 5,400 tics, i.e. 1,350 agent steps at frame_skip 4; its large maze 8,100; Stairway to
     # Melon 2,100: 525). env.max_episode_steps, when set, gives the limit in agent steps.
     episode_tics: int | None = None  # type: ignore[assignment]
-    # Map units per cell of the exploration maps (a maze cell is 128, the player 32 wide).
-    probe_cell: int = 64
+    # Map units per cell of the exploration maps; unset: 64 on the mazes (half a 128-unit maze
+    # cell), 32 on the stairway (the cell it is drawn in; the player is 32 wide).
+    probe_cell: int | None = None  # type: ignore[assignment]
     # Mazes written into each engine start (one per episode); then the engine restarts with
     # new ones (about 0.25 s). Explore Goal Locations only.
     mazes_per_engine: int = 64
@@ -394,4 +398,8 @@ class Lab3DSuite(VizDoomSuite):
         return vectorize([self._factory(cfg, core=c) for c in cores], mode, cfg.env.num_workers)
 
     def probe(self, cfg: Any, envs: gym.vector.VectorEnv) -> Probe | None:
-        return make_probe(split_env_id(cfg.env.id)[1], cfg.lab3d.probe_cell)
+        task = split_env_id(cfg.env.id)[1]
+        cell = cfg.lab3d.probe_cell
+        if cell is None:
+            cell = M.STAIR_UNIT if TASKS[task].maze is None else M.MAZE_UNIT / 2
+        return make_probe(task, cell)

@@ -363,3 +363,131 @@ def study_arm() -> Study:
                 "joint-acceleration control at 100 Hz, and balls and obstacles of its own "
                 "placing (`src/explab/envs/arm.py`), so its numbers compare in shape, not value."),),
     )
+
+
+# ------------------------------------------------- lab3d: DeepMind Lab's levels (issue 28)
+def _lab3d_base() -> dict:
+    """The lab3d-* presets' LSTM-A2C; evaluation every 100k steps (10 episodes on 4 envs), a
+    metrics row per 20k steps (each averages some 200 training episodes of Stairway, 20 of
+    Explore), which the figures and milestones read."""
+    from explab.experiments.presets import PRESETS
+
+    base = copy.deepcopy(PRESETS["lab3d-a2c"])
+    base.pop("name")
+    base["eval"] = {"every_steps": 100_000, "episodes": 10, "num_envs": 4, "deterministic": False}
+    base["log_every_steps"] = 20_000
+    return base
+
+
+def _lab3d_methods() -> tuple[Method, ...]:
+    from explab.experiments.presets import LAB3D_METHODS
+
+    labels = {**_DOOM_LABELS, "a2c": "LSTM-A2C"}
+    return tuple(Method(k, labels[k], copy.deepcopy(LAB3D_METHODS[k]))
+                 for k in ("a2c", "icm", "ec", "rnd", "sgem"))
+
+
+_LAB3D_NOTES = (
+    ("DeepMind Lab cannot be installed here, so both levels are explab's rebuilds on ViZDoom "
+     "(`lab3d:`, `src/explab/envs/lab3d.py`): labmaze's mazes as DeepMind Lab draws them, "
+     "128 map units a cell, the goal a lamp; the stairway from the level's description. Same "
+     "frames, actions and action repeat as the ViZDoom study; numbers compare in shape, not "
+     "value."),
+    ("Ours: LSTM-A2C (16 envs × 20-step rollouts, RMSprop 7e-4) in place of LSTM-A3C, the "
+     "ViZDoom study's settings; SGEM with δ = 3 as the paper uses for DeepMind Lab, the "
+     "version issue 26 fixed; EC pre-trains its R-network on random-policy steps, 0.6/1.7 of "
+     "the budget, counted in its steps (the paper shifts EC's curves by its 0.6M frames)."),
+)
+
+
+@register_study
+def study_lab3d_explore() -> Study:
+    """Seed 000's Figure 6: Explore Goal Locations (small), a fresh maze each episode, 1.7M
+    steps; the training episode reward of LSTM-A2C, ICM, EC, RND and SGEM."""
+    methods = _lab3d_methods()
+    keys = tuple(m.key for m in methods)
+    group = Group("small", "Explore Goal Locations (small)", "lab3d:ExploreGoalLocations-Small")
+    return Study(
+        name="lab3d-explore",
+        title="DeepMind Lab's Explore Goal Locations, rebuilt: episode reward with a fresh maze each episode",
+        paper="seed 000 (SGEM), Figure 6",
+        base=_lab3d_base(),
+        groups=(group,),
+        methods=methods,
+        budgets={"reduced": 500_000, "full": 1_700_000},
+        metric="return",
+        figures=(
+            Figure("fig6", "Figure 6: training episode reward (+10 a goal reached)", ("small",), keys,
+                   column="train/episode_return", ylabel="episode reward (training, 20k-step means)"),
+            Figure("fig6_eval", "Evaluation episode reward", ("small",), keys,
+                   ylabel="episode reward (10 evaluation episodes)"),
+            Figure("fig6_goals", "Goals reached per episode (training)", ("small",), keys,
+                   column="train/goals", ylabel="goals reached per episode"),
+        ),
+        anchors={("small", "sgem"): "above 20 (within 1.3M)", ("small", "a2c"): "levels off around 10",
+                 ("small", "icm"): "below SGEM", ("small", "rnd"): "below SGEM",
+                 ("small", "ec"): "below SGEM (0.6M of pre-training)"},
+        milestones=(
+            Milestone("Training episode reward above 20", "train/episode_return", 20.0,
+                      {("small", "sgem"): "within 1.3M", ("small", "a2c"): "never (about 10)"}),
+            Milestone("Training episode reward above 10", "train/episode_return", 10.0,
+                      {("small", "a2c"): "reaches about 10 and stays"}),
+        ),
+        final_columns=(("eval/return", "return"), ("eval/success", "goal reached"),
+                       ("eval/goals", "goals per episode")),
+        heatmap_group="small",
+        notes=(("The paper: SGEM scores above 20 within 1.3M steps and well above ICM and RND; "
+                "LSTM-A3C converges to about 10; EC spends 0.6M frames pre-training. It gives "
+                "curves, not a table; its words are the 'paper' column."),
+               ("The goal is drawn once per episode and stays put; each time it is reached the "
+                "agent gets +10 and respawns at a random spawn cell (DeepMind Lab's level "
+                "script, which the paper ran; its text says 'the next random goal')."),
+               *_LAB3D_NOTES),
+    )
+
+
+@register_study
+def study_lab3d_stairway() -> Study:
+    """Seed 000's Figure 7: Stairway to Melon; the cumulative episode reward and the success
+    ratio (the melon reached) of LSTM-A2C, ICM, EC, RND and SGEM."""
+    methods = _lab3d_methods()
+    keys = tuple(m.key for m in methods)
+    group = Group("stairway", "Stairway to Melon", "lab3d:StairwayToMelon")
+    return Study(
+        name="lab3d-stairway",
+        title="DeepMind Lab's Stairway to Melon, rebuilt: reward and melon success with apple distractions",
+        paper="seed 000 (SGEM), Figure 7",
+        base=_lab3d_base(),
+        groups=(group,),
+        methods=methods,
+        budgets={"reduced": 500_000, "full": 1_000_000},
+        metric="return",
+        figures=(
+            Figure("fig7_reward", "Figure 7 (top): cumulative episode reward (training)", ("stairway",),
+                   keys, column="train/episode_return", ylabel="episode reward (training, 20k-step means)"),
+            Figure("fig7_success", "Figure 7 (bottom): navigation success ratio (training)", ("stairway",),
+                   keys, column="train/success", ylabel="share of episodes that reach the melon"),
+            Figure("fig7_apples", "Apples eaten per episode (training)", ("stairway",), keys,
+                   column="train/apples", ylabel="apples per episode (of 14)"),
+        ),
+        anchors={("stairway", "sgem"): "above 80 % success within 0.2M",
+                 ("stairway", "a2c"): "success below 50 %",
+                 ("stairway", "icm"): "progresses slowly", ("stairway", "rnd"): "progresses slowly",
+                 ("stairway", "ec"): "progresses slowly"},
+        milestones=(
+            Milestone("Melon success ratio above 80 % (training)", "train/success", 0.8,
+                      {("stairway", "sgem"): "within 0.2M, at least 3× faster than the others",
+                       ("stairway", "a2c"): "never (below 50 %)"}),
+            Milestone("Melon success ratio above 50 % (training)", "train/success", 0.5,
+                      {("stairway", "a2c"): "never"}),
+        ),
+        final_columns=(("eval/return", "return"), ("eval/success", "melon reached"),
+                       ("eval/apples", "apples")),
+        heatmap_group="stairway",
+        notes=(("The paper: LSTM-A3C converges to a success ratio below 50 %; SGEM passes 80 % "
+                "within 0.2M steps, at least 3× as fast as the baselines. The text does not give "
+                "Figure 7's x-axis; 1M steps ('full') covers the claim and 3× it."),
+               ("Apples +1 each (14, on the dead-end corridor), the lemon -1 (on the way to the "
+                "stairs), the melon +20, which ends the episode; 525 agent steps."),
+               *_LAB3D_NOTES),
+    )
