@@ -33,6 +33,11 @@ run it on an otherwise idle one for numbers to quote.
 all cores (``split``), then LSTM-A2C alone and with each bonus, trained as the presets train
 (``split``).
 
+``--suite lab3d`` measures the same for DeepMind Lab's levels rebuilt on ViZDoom (the
+``lab3d-*`` presets on ``lab3d:ExploreGoalLocations-Small``), with Stairway to Melon's
+and MyWayHome's env-only speeds in one process beside it (``--env-only``: those alone;
+``--set env.num_envs=1``: one env).
+
 ``--suite arm`` measures seed 002's 7-DOF arm (``arm:MultiBall``) the same way: env-only in
 one process (one env, random accelerations), then the ``arm-*`` presets' learners: Gaussian
 PPO, ICM-PPO and DDPG (whose warm-up of random steps is cut to one batch, so that its
@@ -108,8 +113,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="extra config overrides for every run, e.g. model.encoder=mlp")
     p.add_argument("--json", type=Path, default=None, help="also write the results here as JSON")
-    p.add_argument("--suite", choices=("minigrid", "vizdoom", "arm"), default="minigrid")
-    p.add_argument("--rounds", type=int, default=3, help="alternating rounds (--suite vizdoom, arm)")
+    p.add_argument("--suite", choices=("minigrid", "vizdoom", "lab3d", "arm"), default="minigrid")
+    p.add_argument("--rounds", type=int, default=3, help="alternating rounds (--suite vizdoom, lab3d, arm)")
+    p.add_argument("--env-only", action="store_true", help="--suite vizdoom, lab3d: no training cases")
     args = p.parse_args(argv)
     if args.pixel_steps is None:
         args.pixel_steps = max(1, args.steps // 2)
@@ -233,17 +239,19 @@ DOOM_TRAIN = (("LSTM-A2C", "vizdoom-a2c"), ("+ ICM", "vizdoom-icm"), ("+ RND", "
               ("+ SGEM", "vizdoom-sgem"), ("+ EC", "vizdoom-ec"))
 
 
-def bench_doom_env(steps: int, vectorization: str, extra: Sequence[str]) -> dict[str, Any]:
+def bench_doom_env(steps: int, vectorization: str, extra: Sequence[str],
+                   preset: str = "vizdoom-a2c") -> dict[str, Any]:
     from explab.experiments.presets import get_preset
 
-    cfg = build_config(get_preset("vizdoom-a2c"), overrides=[f"env.vectorization={vectorization}", *extra])
+    cfg = build_config(get_preset(preset), overrides=[f"env.vectorization={vectorization}", *extra])
     return random_steps(cfg, steps, warmup=8)
 
 
 def bench_doom_train(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
     """Whole updates of the preset's Trainer after its warm-up and one untimed update."""
+    # EC's pre-training as a fraction of the budget would be a fraction of the never-reached one
     return timed_preset(preset, steps, threads, ["intrinsic.warmup_steps=20", "intrinsic.ec.pretrain_steps=320",
-                                                 *extra])
+                                                 "intrinsic.ec.pretrain_fraction=none", *extra])
 
 
 def timed_preset(preset: str, steps: int, threads: int, extra: Sequence[str]) -> dict[str, Any]:
@@ -273,15 +281,32 @@ def _unpinned(fn: Callable[[], dict[str, Any]]) -> Callable[[], dict[str, Any]]:
     return run
 
 
+#: --suite: (the table's title, the presets' prefix, env-only cases in one process beyond the
+#: presets' own env, as (label, preset, overrides): lab3d's other task, and MyWayHome beside
+#: it, so that a loaded machine still gives their ratio)
+DOOM_SUITES: dict[str, tuple[str, str, tuple[tuple[str, str, tuple[str, ...]], ...]]] = {
+    "vizdoom": ("ViZDoom MyWayHome (vizdoom-* presets)", "vizdoom", ()),
+    "lab3d": ("lab3d: ExploreGoalLocations-Small (lab3d-* presets)", "lab3d",
+              (("env-only, one process, StairwayToMelon (sync)", "lab3d-a2c",
+                ("env.id=lab3d:StairwayToMelon",)),
+               ("env-only, one process, MyWayHome-Sparse (sync)", "vizdoom-a2c", ()))),
+}
+
+
 def main_vizdoom(args: argparse.Namespace) -> int:
     from explab.experiments.presets import PRESETS
 
-    train = [(what, preset) for what, preset in DOOM_TRAIN if preset in PRESETS]
+    title, prefix, others = DOOM_SUITES[args.suite]
+    base = f"{prefix}-a2c"
+    train = [(what, preset.replace("vizdoom-", f"{prefix}-")) for what, preset in DOOM_TRAIN]
+    train = [(what, preset) for what, preset in train if preset in PRESETS]
     cases: list[tuple[str, Any]] = [
-        ("env-only, one process (sync)", lambda: bench_doom_env(args.steps, "sync", args.set)),
-        ("env-only, all cores (split)", lambda: bench_doom_env(args.steps, "split", args.set)),
+        ("env-only, one process (sync)", lambda: bench_doom_env(args.steps, "sync", args.set, base)),
+        *((what, (lambda p=preset, o=extra: bench_doom_env(args.steps, "sync", [*o, *args.set], p)))
+          for what, preset, extra in others),
+        ("env-only, all cores (split)", lambda: bench_doom_env(args.steps, "split", args.set, base)),
     ] + [(what, (lambda p=preset: bench_doom_train(p, args.steps, args.threads, args.set)))
-         for what, preset in train]
+         for what, preset in train if not args.env_only]
     cores = usable_cores()  # before the pinned envs pin this process to one of them
     # Each case starts unpinned: a trainer's torch threads made while an earlier case's
     # pin held would all share one core (--threads 2 ran at 26 steps/s).
@@ -290,7 +315,7 @@ def main_vizdoom(args: argparse.Namespace) -> int:
     one = med["env-only, one process (sync)"]
     icm = med.get("+ ICM")
     print()
-    print(f"ViZDoom MyWayHome (vizdoom-* presets), {args.rounds} alternating rounds of "
+    print(f"{title}, {args.rounds} alternating rounds of "
           f"~{args.steps:,} agent steps each, medians; {cores} usable cores, "
           f"torch {torch.__version__}, {args.threads} torch thread(s)"
           + (f", overrides {' '.join(args.set)}" if args.set else ""))
@@ -348,7 +373,7 @@ def main_arm(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    if args.suite == "vizdoom":
+    if args.suite in DOOM_SUITES:
         return main_vizdoom(args)
     if args.suite == "arm":
         return main_arm(args)
