@@ -290,8 +290,8 @@ def test_explab_list_shows_the_tasks(capsys):
 def test_a2c_learns_to_eat_apples_where_a_frozen_one_would_not(tmp_path):
     """Stairway to Melon cut to 30 steps from the start, 8k steps of feed-forward A2C: the
     first apples lie a few steps away. Measured here: a random policy 0.03 a 30-step episode
-    (100 episodes; a frozen, lr-0 A2C about 0.1 over its last 2k steps), A2C 2.0-2.9 over its
-    last 2k steps (seeds 0-2) from about 1.1 at 7k."""
+    (100 episodes), a frozen (lr 0) A2C -0.02 over its last 2k steps, A2C 1.5-2.2 (seeds 1-3;
+    seed 0 passes too)."""
     import math
 
     from explab.training import Trainer

@@ -21,9 +21,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-WALL_TEXTURE = "BIGBRIK1"  # textures of freedoom2.wad, which ViZDoom plays on
-STEP_TEXTURE = "SILVER2"
-FLOOR_FLAT, CEILING_FLAT = "FLOOR1_6", "CEIL4_2"
+# Textures of freedoom2.wad, which ViZDoom plays on, chosen for three clearly different grays
+# (light walls, a mid floor, a dark ceiling; 42 x 42 frames average about 52 +- 35, MyWayHome's
+# 44 +- 30), fully lit as DeepMind Lab's levels are; darker risers show the steps.
+WALL_TEXTURE = "SILVER2"
+STEP_TEXTURE = "BIGBRIK1"
+FLOOR_FLAT, CEILING_FLAT = "FLAT1_1", "CEIL4_2"
 GOAL_FLAT = "TLITE6_1"
 PLAYER_START = 1
 #: Doom thing types: what stands for DeepMind Lab's objects
@@ -38,7 +41,7 @@ class Sector:
     ceiling: int = 128
     floor_flat: str = FLOOR_FLAT
     ceiling_flat: str = CEILING_FLAT
-    light: int = 192
+    light: int = 255
 
 
 @dataclass(frozen=True)
@@ -231,7 +234,7 @@ def maze_layout(size: int, rooms: int, room_min: int, room_max: int, seed: int,
         raise RuntimeError(f"labmaze seed {seed} gave a maze without spawns or goals:\n{text}")
     gx, gy = goals[int(rng.integers(len(goals)))]
     cells[gx, gy] = 1
-    grid = GridMap(cells, MAZE_UNIT, [Sector(), Sector(floor_flat=GOAL_FLAT, light=255)])
+    grid = GridMap(cells, MAZE_UNIT, [Sector(), Sector(floor_flat=GOAL_FLAT)])
     sx, sy = spawns[int(rng.integers(len(spawns)))]
     goal = grid.centre(gx, gy)
     grid.things = [Thing(*grid.centre(sx, sy), PLAYER_START, int(rng.integers(360))),
@@ -302,7 +305,7 @@ def stairway_layout() -> Layout:
             elif ch == "s":
                 start = centre
     sectors = [Sector(floor=k * STEP_RISE, ceiling=k * STEP_RISE + 128) for k in range(STEPS + 1)]
-    sectors.append(Sector(floor=STEPS * STEP_RISE, ceiling=STEPS * STEP_RISE + 128, light=224))
+    sectors.append(Sector(floor=STEPS * STEP_RISE, ceiling=STEPS * STEP_RISE + 128))
     grid = GridMap(cells, STAIR_UNIT, sectors, [Thing(*start, PLAYER_START, 90), *things])
     return Layout(grid, np.asarray([start]), None, STAIRWAY.strip("\n"))
 
