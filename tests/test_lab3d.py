@@ -151,19 +151,48 @@ def test_the_stairs_climb_256_units_to_the_melon_which_ends_the_episode_as_a_suc
     assert np.linalg.norm(info["position"] - (melon.x, melon.y)) < 40
 
 
-def test_a_64_unit_wall_of_the_map_blocks_where_a_16_unit_step_does_not():
-    """The stairway's steps are the engine's climbable kind: its map writer makes a raised
-    sector a step, and the walls around the platform stay walls."""
-    lay = L.stairway()
-    floors = {s.floor for s in lay.grid.sectors}
-    assert floors == {16 * k for k in range(17)}
-    text = M.udmf_text(lay.grid)
+def test_the_stairway_map_has_its_steps_and_the_engine_climbs_24_units_but_not_64(tmp_path):
+    """The writer makes a raised sector a step (two-sided lines) that ViZDoom's player climbs
+    up to 24 units high, while a 64-unit rise blocks, as the stairs' 16-unit steps rely on."""
+    import vizdoom
+
     from explab.envs.vizdoom import parse_udmf
 
-    udmf = parse_udmf(text)
+    lay = L.stairway()
+    assert {s.floor for s in lay.grid.sectors} == {16 * k for k in range(17)}
+    udmf = parse_udmf(M.udmf_text(lay.grid))
     assert len(udmf["sector"]) == 18 and len(udmf["thing"]) == 17
     two_sided = [ld for ld in udmf["linedef"] if "sideback" in ld]
     assert all(ld.get("twosided") for ld in two_sided) and len(two_sided) == 17
+
+    cells = np.full((3, 12), -1)
+    cells[:, :4], cells[:, 4:7], cells[:, 7:] = 0, 1, 2  # floors 0, 24, then 24 + 64
+    grid = M.GridMap(cells, 32.0, [M.Sector(), M.Sector(floor=24, ceiling=200), M.Sector(floor=88, ceiling=200)],
+                     [M.Thing(48.0, 48.0, M.PLAYER_START, 90)])
+    wad = tmp_path / "steps.wad"
+    wad.write_bytes(M.wad_bytes({"MAP01": M.udmf_text(grid)}))
+    game = vizdoom.DoomGame()
+    game.set_doom_scenario_path(str(wad))
+    game.set_doom_map("MAP01")
+    game.set_doom_config_path(str(tmp_path / "vizdoom.ini"))
+    game.set_screen_resolution(vizdoom.ScreenResolution.RES_160X120)
+    game.set_available_buttons([vizdoom.Button.MOVE_FORWARD])
+    game.set_available_game_variables([vizdoom.GameVariable.POSITION_Y, vizdoom.GameVariable.POSITION_Z])
+    game.set_window_visible(False)
+    game.set_sound_enabled(False)
+    game.init()
+    try:
+        game.new_episode()
+        ys, zs = [], []
+        for _ in range(30):
+            game.make_action([1.0], 4)
+            y, z = game.get_state().game_variables
+            ys.append(y)
+            zs.append(z)
+    finally:
+        game.close()
+    assert max(zs) == 24.0  # up the 24-unit step
+    assert max(ys) <= 7 * 32 - 16 + 0.5  # stopped by the 64-unit one, touching it
 
 
 def test_headless_frames_are_not_blank_and_the_colour_render_matches_them():
