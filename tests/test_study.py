@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import torch
 
 from explab.analysis.report import steps_to_full_success, success_curve, write_report
 from explab.errors import ConfigError
@@ -629,9 +630,9 @@ def test_an_archived_sweep_survives_the_loss_of_its_runs(tmp_path: Path) -> None
 
 
 def test_a_sweep_archives_each_runs_progress_at_its_checkpoints(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A machine lost mid-run keeps the run's curve up to its last checkpoint; the run started
-    again from scratch on the next machine does not replace that longer curve until it has
-    passed it, and its finished run replaces it at the end."""
+    """A machine lost mid-run keeps the run's curve and checkpoint up to its last checkpoint;
+    the sweep on the next (fresh) machine resumes from that checkpoint, and the curve it ends
+    with is the unbroken run's, row for row."""
     import shutil
 
     from explab.experiments import archive as arch
@@ -642,34 +643,59 @@ def test_a_sweep_archives_each_runs_progress_at_its_checkpoints(tmp_path: Path, 
     kept, run = study.run_dir(cell, tmp_path / "kept"), study.run_dir(cell, tmp_path / "runs")
     real, calls = arch.archive_progress, []
 
-    def machine_lost_at(step_lost: int) -> None:
+    def machine_lost_at(step_lost: int) -> list[str]:
         def spy(run_dir: Path, dest: Path, step: int, **kw: Any) -> bool:
             calls.append((step, real(run_dir, dest, step, **kw)))
             if step >= step_lost:
                 raise KeyboardInterrupt  # the session ends here
             return calls[-1][1]
         monkeypatch.setattr(arch, "archive_progress", spy)
+        log: list[str] = []
         with pytest.raises(KeyboardInterrupt):
             sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
-                  overrides=over, log=lambda s: None, progress_every=0)
-        shutil.rmtree(tmp_path / "runs")
+                  overrides=over, log=log.append, progress_every=0)
+        shutil.rmtree(tmp_path / "runs")  # the next session's machine is fresh
+        return log
 
     machine_lost_at(64)
     assert calls == [(32, True), (64, True)]
-    assert arch.archived(kept)["step"] == 64
+    assert arch.archived(kept)["step"] == 64 and arch.archived(kept)["checkpoint"]
+    assert (kept / arch.CHECKPOINT).is_file()
     assert (kept / "metrics.csv").read_text().splitlines()[-1].split(",")[0] == "64"
     calls.clear()
-    machine_lost_at(32)  # the next machine starts again and is lost sooner
-    assert calls == [(32, False)]
-    assert arch.archived(kept)["step"] == 64
+    log = machine_lost_at(96)  # the next machine resumes at 64 (not 0) and is lost at 96
+    assert any("restored short/a2c seed 0" in line and "64 steps" in line for line in log), log
+    assert calls == [(96, True)] and arch.archived(kept)["step"] == 96
     calls.clear()
     monkeypatch.setattr(arch, "archive_progress", lambda *a, **kw: calls.append(a[2]) or real(*a, **kw))
     sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
           overrides=over, log=lambda s: None, progress_every=0)
-    assert calls == [32, 64, 96, 128] and arch.archived(kept)["step"] == 128 == cell_status(run)
-    log: list[str] = []
-    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept", log=log.append)
-    assert any("archived in" in line for line in log)  # done: nothing runs again
+    assert calls == [128] and arch.archived(kept)["step"] == 128 == cell_status(run)
+    log2: list[str] = []
+    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept", log=log2.append)
+    assert any("archived in" in line for line in log2)  # done: nothing runs again
+    # the same curve as a run that was never broken off
+    sweep(study, "reduced", only=only, root=tmp_path / "whole", overrides=over, log=lambda s: None,
+          progress_every=0)
+    whole = study.run_dir(cell, tmp_path / "whole")
+    def curve(d: Path, cols: tuple[str, ...], after: int = -1) -> list[tuple[str | None, ...]]:
+        with open(d / "metrics.csv", newline="") as fh:
+            return [tuple(r.get(c) for c in cols) for r in csv.DictReader(fh) if int(r["step"]) > after]
+
+    assert curve(run, ("step", "train/success", "train/episodes")) == \
+        curve(whole, ("step", "train/success", "train/episodes"))
+    # past the last restore every column is there, and the same (the archive keeps fewer)
+    full = ("step", "train/episode_return", "loss/pg", "train/success_reported")
+    assert curve(run, full, after=96) == curve(whole, full, after=96) != []
+    assert (run / "eval.csv").read_text() == (whole / "eval.csv").read_text()
+    # and the archive's finished checkpoint is the run's last: explab eval works from it
+
+    ck = torch.load(kept / arch.CHECKPOINT, weights_only=False, map_location="cpu")
+    assert ck["global_step"] == 128
+    from explab.training.loading import evaluate_checkpoint, load
+
+    assert load(kept).step == 128  # the archived run directory, as a clone has it
+    assert "eval/return" in evaluate_checkpoint(kept, episodes=2)
 
 
 def test_a_return_study_archive_thins_the_training_log(tmp_path: Path) -> None:

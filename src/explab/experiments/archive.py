@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from explab.core.atomic import atomic_write, atomic_write_text
+from explab.training.checkpoint import ARCHIVED_NAME
 
 #: files a report reads, copied as they are
 KEPT = ("config.yaml", "eval.csv", "log.txt", Path("exploration") / "visits.npz")
@@ -38,7 +39,14 @@ def diagnostic_columns(header: list[str]) -> list[str]:
     load_components()  # the built-in methods, and the plugins' entry points
     prefixes = (*DIAGNOSTIC_PREFIXES, *(f"{name}/" for name in METHODS))
     return [c for c in header if c.startswith(prefixes)]
+
+
 MARK = "archive.json"
+#: the run's latest checkpoint beside its curve, replaced at each archiving (one file a run,
+#: so that history gains one copy per commit, not one per checkpoint): an unfinished run's
+#: for a fresh machine to resume from (:func:`restore_run`), a finished run's for
+#: ``explab eval`` and ``explab render`` from a clone
+CHECKPOINT = ARCHIVED_NAME
 
 
 def training_time(run_dir: Path) -> float:
@@ -58,10 +66,11 @@ def training_time(run_dir: Path) -> float:
 
 
 def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = None,
-                columns: tuple[str, ...] = ()) -> Path:
+                columns: tuple[str, ...] = (), checkpoint: bool = True) -> Path:
     """Copy what a report reads of ``run_dir`` to ``dest``: the training log's
     :data:`COLUMNS`, its diagnostics (:func:`diagnostic_columns`) and ``columns`` (a study's
-    figures'). ``max_rows`` thins the training log
+    figures'), and with ``checkpoint`` its latest checkpoint (:data:`CHECKPOINT`).
+    ``max_rows`` thins the training log
     (evenly, the last row kept) where the report reads no per-update episode counts from it;
     the success ratio needs every row."""
     dest.mkdir(parents=True, exist_ok=True)
@@ -85,10 +94,39 @@ def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = Non
             w.writerows({c: _short(r.get(c, "")) for c in cols} for r in rows)
 
     atomic_write(dest / "metrics.csv", write)
+    latest = run_dir / "checkpoints" / "latest.pt"
+    kept_checkpoint = checkpoint and latest.is_file()
+    if kept_checkpoint:
+        atomic_write(dest / CHECKPOINT, lambda tmp: shutil.copyfile(latest, tmp))
     atomic_write_text(dest / MARK, json.dumps({
         "step": int(step), "training_s": training_time(run_dir),
-        "archived": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1) + "\n")
+        "archived": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "checkpoint": kept_checkpoint}, indent=1) + "\n")
     return dest
+
+
+def restore_run(dest: Path, run_dir: Path) -> int | None:
+    """Lay an archived run's checkpoint and logs out as ``run_dir``, so that a sweep on a
+    fresh machine resumes it from its archived step instead of step 0. Returns that step,
+    or None where the archive keeps no checkpoint. Whatever ``run_dir`` held is replaced:
+    call it only where the archive got further."""
+    from explab.training.checkpoint import step_path
+
+    mark = archived(dest)
+    if mark is None or not mark.get("checkpoint") or not (dest / CHECKPOINT).is_file():
+        return None
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    (run_dir / "checkpoints").mkdir(parents=True)
+    for name in (*KEPT, "metrics.csv"):
+        src = dest / name
+        if src.is_file():
+            (run_dir / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, run_dir / name)
+    step = int(mark["step"])
+    shutil.copyfile(dest / CHECKPOINT, step_path(run_dir / "checkpoints", step))
+    shutil.copyfile(dest / CHECKPOINT, run_dir / "checkpoints" / "latest.pt")
+    return step
 
 
 def archive_progress(run_dir: Path, dest: Path, step: int, max_rows: int | None = None,

@@ -106,8 +106,11 @@ class Study:
     #: (method, baseline) pairs whose speed-up to a 100 % success ratio the report gives,
     #: with the paper's figure for each
     speedups: dict[tuple[str, str], float] = field(default_factory=dict)
-    #: the group whose first-visit maps (the lowest seed of each method) the report shows
+    #: the group whose first-visit maps (the lowest seed of each method) the report shows,
+    #: with each bonus's diagnostics (:mod:`explab.analysis.diagnostics`)
     heatmap_group: str | None = None
+    #: fractions of the budget at which the diagnostics table reads each run
+    diagnostic_steps: tuple[float, ...] = ()
     #: what the report reads: "success", the training success ratio (ViZDoom), or "return",
     #: the evaluation's mean extrinsic return (the thesis)
     metric: str = "success"
@@ -313,6 +316,9 @@ def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
                                    f"torch_threads={torch_threads}",
                                    f"env.vectorization={data.get('env', {}).get('vectorization', 'sync')}"])
     else:
+        from explab.core.runlock import refuse_if_locked
+
+        refuse_if_locked(path)  # never clear a run that another process is training
         if (path / "config.yaml").is_file():  # started, killed before its first checkpoint
             import shutil
 
@@ -458,6 +464,14 @@ def sweep(
                 log(f"  done     {cell.key} seed {cell.seed} ({mark['step']:,} steps, archived in {archive})")
                 continue
         done = cell_status(run_dir)
+        if archive is not None and mark is not None and mark["step"] > (done or 0):
+            from explab.core.runlock import refuse_if_locked
+            from explab.experiments.archive import restore_run
+
+            refuse_if_locked(run_dir)  # never replace a run that another process is training
+            if (back := restore_run(kept, run_dir)) is not None:  # a fresh machine: go on from it
+                log(f"  restored {cell.key} seed {cell.seed} from {archive} ({back:,} steps)")
+                done = back
         if done and (line := _changed(run_dir, data)) is not None:
             stale.append(line)
             continue
@@ -679,7 +693,11 @@ def _init_worker(slots: Any, stop: Any) -> None:
         if _RUNNING:  # a run's training loop installs its own handler; this is before it
             raise KeyboardInterrupt
 
-    signal.signal(signal.SIGINT, on_sigint)
+    from explab.core.stopping import guard_pool_worker
+
+    # a terminal's SIGHUP as Ctrl-C; `stop` set by the parent (a SIGTERM), or its death, too
+    for signum in guard_pool_worker(stop, lambda: _RUNNING):
+        signal.signal(signum, on_sigint)
     with slots.get_lock():
         slot = slots.value
         slots.value += 1

@@ -36,6 +36,8 @@ from explab.errors import CheckpointError
 #: 2: arrays stored tagged and read with weights_only (1 held pickled numpy objects).
 FORMAT_VERSION = 2
 LATEST_NAME = "latest.pt"
+#: an archived run's one checkpoint (``explab sweep --archive``), beside its config and logs
+ARCHIVED_NAME = "checkpoint.pt"
 BEST_NAME = "best.pt"
 _STEP_RE = re.compile(r"^step_(\d{12,})\.pt$")
 

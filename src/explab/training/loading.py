@@ -17,7 +17,7 @@ import torch
 from explab.config import Config, validate
 from explab.errors import CheckpointError, ExplabError
 from explab.registry import LEARNERS
-from explab.training.checkpoint import BEST_NAME, LATEST_NAME, load_checkpoint
+from explab.training.checkpoint import ARCHIVED_NAME, BEST_NAME, LATEST_NAME, load_checkpoint
 from explab.training.evaluation import Evaluator
 
 #: the checkpoints of a run directory that ``which`` can pick
@@ -36,6 +36,9 @@ def resolve_checkpoint(path: str | Path, which: str = "latest") -> Path:
                               "pass its run directory with --checkpoint best")
         return path
     chosen = path / "checkpoints" / f"{which}.pt"
+    archived = path / ARCHIVED_NAME  # a run as a sweep's archive keeps it, in a clone
+    if which == "latest" and not chosen.is_file() and archived.is_file():
+        return archived
     if which == "best" and not chosen.is_file() and (path / "checkpoints" / LATEST_NAME).is_file():
         raise ExplabError(f"'{path}' has no checkpoints/{BEST_NAME}: it is written when an "
                           "evaluation beats the best so far, and this run has not evaluated yet "

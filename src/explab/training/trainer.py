@@ -12,8 +12,6 @@ exploration maps) goes into one checkpoint.
 from __future__ import annotations
 
 import math
-import signal
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -25,7 +23,9 @@ import torch
 from explab.config import Config, save_config
 from explab.core.normalize import DiscountedReturnNormalizer
 from explab.core.rollout import RolloutBuffer
+from explab.core.runlock import RunLock
 from explab.core.seeding import rng_state, seed_everything, set_rng_state
+from explab.core.stopping import GracefulStop, shielded
 from explab.envs import get_suite
 from explab.errors import DivergenceError, ExplabError
 from explab.intrinsic import make_intrinsic
@@ -63,6 +63,7 @@ class Trainer:
     def __init__(self, cfg: Config, run_dir: str | Path | None = None, resume: bool = False) -> None:
         self.cfg = cfg
         self.run_dir = Path(run_dir) if run_dir is not None else default_run_dir(cfg)
+        self.lock = RunLock(self.run_dir).acquire()  # a second process is refused, naming this one
         ckpt_path = self.run_dir / CHECKPOINT
         if not resume and ckpt_path.exists():
             raise ExplabError(
@@ -73,11 +74,13 @@ class Trainer:
         torch.set_num_threads(cfg.torch_threads)
         seed_everything(cfg.seed)
         self.suite = get_suite(cfg)
-        self.envs = self.suite.make_vector_env(cfg, cfg.env.num_envs)
+        with shielded():  # env processes stay out of a process group's signals; close() ends them
+            self.envs = self.suite.make_vector_env(cfg, cfg.env.num_envs)
         self.evaluator: Evaluator | None = None
         try:
             self._setup(resume)
         except BaseException:
+            self.lock.release()
             self.envs.close()
             if self.evaluator is not None:
                 self.evaluator.close()
@@ -93,10 +96,13 @@ class Trainer:
             cfg.intrinsic.method, self.obs_space, self.action_space, N, cfg.intrinsic,
             pixels=pixels, device=cfg.device,
         )
+        # An episodic bonus (EC's) has an episodic return: its GAE and its normaliser's
+        # discounted return both restart at episode ends; RND's, ICM's and SGEM's run on.
+        self.int_episodic = bool(self.intrinsic is not None and (
+            self.intrinsic.episodic if cfg.intrinsic.episodic is None else cfg.intrinsic.episodic))
         self.learner = LEARNERS.get_or_raise(cfg.algo)(
             self.obs_space, self.action_space, cfg, pixels, use_intrinsic=self.intrinsic is not None,
-            int_episodic=bool(self.intrinsic is not None and (
-                self.intrinsic.episodic if cfg.intrinsic.episodic is None else cfg.intrinsic.episodic)),
+            int_episodic=self.int_episodic,
         )
         self.policy = getattr(self.learner, "policy", None)
         self.int_norm = DiscountedReturnNormalizer(N, cfg.intrinsic.gamma)
@@ -274,7 +280,8 @@ class Trainer:
                 metrics["intrinsic/raw_mean"] = float(raw.mean() if valid is None else raw[valid.bool()].mean())
             buf.int_valid = torch.ones_like(raw) if valid is None else valid.to(raw.dtype)
             if cfg.intrinsic.normalize:
-                buf.int_rewards = self.int_norm(raw, valid)
+                buf.int_rewards = self.int_norm(raw, valid,
+                                                dones=buf.dones if self.int_episodic else None)
             else:
                 buf.int_rewards = raw if valid is None else raw * valid
                 if self.ext_norm is not None:
@@ -311,9 +318,9 @@ class Trainer:
         checkpoint, when the run directory is consistent with it (a sweep archives the run's
         progress there, so a machine that is not kept loses no curve).
 
-        Ctrl-C finishes the current update, saves a checkpoint there and raises
-        KeyboardInterrupt, so the resumed run is the same as an unbroken one; a second Ctrl-C
-        stops at once, without a checkpoint.
+        Ctrl-C (or SIGTERM, SIGHUP) finishes the current update, saves a checkpoint there and
+        raises KeyboardInterrupt (``core.stopping.Stopped``), so the resumed run is the same as
+        an unbroken one; a second one stops at once, without a checkpoint.
         """
         cfg = self.cfg
         if self.intrinsic is not None and self.intrinsic.needs_warmup and not self.warmed_up:
@@ -326,22 +333,13 @@ class Trainer:
                        initial=self.global_step,
                        unit="step", unit_scale=True, desc=cfg.name, dynamic_ncols=True,
                        position=bar_position)
-        interrupted = False
         sps = math.nan  # steps/s of the last logged row, for the progress bar
-
-        def on_sigint(signum: int, frame: Any) -> None:
-            nonlocal interrupted
-            if interrupted:
-                raise KeyboardInterrupt
-            interrupted = True
-
-        in_main = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGINT, on_sigint) if in_main else None
+        stop = GracefulStop().install()
         try:
             while self.update_idx < self.num_updates:
-                if interrupted:
+                if stop.requested:
                     self._checkpoint(on_checkpoint)
-                    raise KeyboardInterrupt
+                    raise stop.stopped()
                 if stop_at_step is not None and self.global_step >= stop_at_step:
                     self._checkpoint(on_checkpoint)
                     return self.last_eval
@@ -370,8 +368,7 @@ class Trainer:
                             post["success"] = f"{self.last_eval['eval/success']:.2f}"
                     bar.set_postfix(post, refresh=False)
         finally:
-            if in_main:
-                signal.signal(signal.SIGINT, previous)
+            stop.restore()
             if bar is not None:
                 bar.close()
         return self.last_eval
@@ -390,6 +387,7 @@ class Trainer:
         row["train/steps_per_s"] = (self.global_step - from_step) / (time.perf_counter() - from_time)
         if self.visits is not None:
             row["explore/coverage"] = self.visits.coverage
+            row.update(self.visits.stats())
         self.logger.log("train", self.global_step, row)
         self.pending_episodes, self.pending_metrics = [], []
         return row
@@ -501,6 +499,7 @@ class Trainer:
         self.envs.close()
         if self.evaluator is not None:
             self.evaluator.close()
+        self.lock.release()
 
 
 def episode_row(finished: list[Episode], success_seen: bool = False) -> dict[str, float]:
