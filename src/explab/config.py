@@ -91,10 +91,9 @@ class ModelConfig:
                 f"the actor's {len(self.hidden)} hidden layers (model.hidden={self.hidden})"
             )
         if self.separate_critic or self.freeze_actor_layers:
-            from explab.agents.base import ActorCriticLearner
             from explab.registry import LEARNERS
 
-            if not issubclass(LEARNERS.get_or_raise(cfg.algo), ActorCriticLearner):
+            if not getattr(LEARNERS.get_or_raise(cfg.algo), "actor_critic", False):
                 key = "separate_critic" if self.separate_critic else "freeze_actor_layers"
                 raise ConfigError(
                     f"config key 'model.{key}' is for actor-critic learners (ppo, a2c); "
@@ -644,14 +643,11 @@ def validate(cfg: Config) -> Config:
     suite = SUITES.get_or_raise(cfg.suite)
     learner = LEARNERS.get_or_raise(cfg.algo)
     method = None if cfg.intrinsic.method == "none" else METHODS.get_or_raise(cfg.intrinsic.method)
-    if cfg.normalize_reward:
-        from explab.agents.base import ActorCriticLearner
-
-        if not issubclass(learner, ActorCriticLearner):
-            raise ConfigError(
-                f"config key 'normalize_reward' is for on-policy learners (ppo, a2c); algo={cfg.algo} "
-                "learns from replayed rewards. Set normalize_reward=false"
-            )
+    if cfg.normalize_reward and not getattr(learner, "actor_critic", False):
+        raise ConfigError(
+            f"config key 'normalize_reward' is for on-policy learners (ppo, a2c); algo={cfg.algo} "
+            "learns from replayed rewards. Set normalize_reward=false"
+        )
     ic = cfg.intrinsic
     if ic.ext_coef is None:
         ic.ext_coef = 1.0 if method is None else 2.0

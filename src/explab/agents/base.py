@@ -37,6 +37,10 @@ class Learner(ABC):
     #: copies into a new run; optimisers, RNGs and counters stay fresh. None: undeclared, and
     #: a warm start refuses this learner rather than guess.
     warm_keys: ClassVar[tuple[str, ...] | None] = None
+    #: An on-policy actor-critic with the :class:`ActorCritic` policy (what
+    #: :class:`ActorCriticLearner` is): ``model.separate_critic``, ``model.freeze_actor_layers``
+    #: and ``normalize_reward`` apply to it. ``config.py`` reads this, importing no learner.
+    actor_critic: ClassVar[bool] = False
 
     def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Config, pixels: bool,
                  use_intrinsic: bool, int_episodic: bool = False) -> None:
@@ -132,6 +136,7 @@ class ActorCriticLearner(Learner):
     """The :class:`ActorCritic` policy, its acting, bootstrapping and advantages."""
 
     warm_keys = ("policy",)
+    actor_critic = True
 
     def __init__(self, obs_space: gym.Space, action_space: gym.Space, cfg: Config, pixels: bool,
                  use_intrinsic: bool, int_episodic: bool = False) -> None:
