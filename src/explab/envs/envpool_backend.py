@@ -67,7 +67,6 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from functools import lru_cache
-from types import SimpleNamespace
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -116,12 +115,10 @@ def _layout(state: Any, tile_size: int) -> dict[str, Any]:
     """The Gymnasium backend's ``layout`` dict, computed by its own code from a debug state."""
     from minigrid.core.grid import Grid
 
-    from explab.envs.minigrid import MiniGridAdapter
+    from explab.envs.grid_layout import grid_layout
 
     grid, _ = Grid.decode(_grid(state))
-    base = SimpleNamespace(grid=grid, agent_pos=tuple(state.agent_pos))
-    shim = SimpleNamespace(env=SimpleNamespace(unwrapped=base))
-    return MiniGridAdapter.layout(shim, tile_size=tile_size)  # type: ignore[arg-type]
+    return grid_layout(grid, tuple(state.agent_pos), tile_size)
 
 
 class EnvpoolMiniGrid(VectorEnv):

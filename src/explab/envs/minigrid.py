@@ -81,39 +81,10 @@ class MiniGridAdapter(gym.Wrapper):
 
     def layout(self, tile_size: int = 16) -> dict[str, Any]:
         """The current layout: walls, start, goal and a top-down picture, for exploration maps."""
-        from collections import deque
-
-        from minigrid.core.world_object import Goal, Lava, Wall
+        from explab.envs.grid_layout import grid_layout
 
         base = self.env.unwrapped
-        grid = base.grid
-        blocked = np.zeros((grid.width, grid.height), dtype=bool)
-        goals = []
-        for x in range(grid.width):
-            for y in range(grid.height):
-                cell = grid.get(x, y)
-                blocked[x, y] = isinstance(cell, (Wall, Lava))
-                if isinstance(cell, Goal):
-                    goals.append((x, y))
-        # Cells reachable from the start when doors open and objects can be picked up.
-        start = tuple(int(v) for v in base.agent_pos)
-        reachable = np.zeros_like(blocked)
-        reachable[start] = True
-        frontier = deque([start])
-        while frontier:
-            x, y = frontier.popleft()
-            for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
-                if 0 <= nx < grid.width and 0 <= ny < grid.height and not blocked[nx, ny] and not reachable[nx, ny]:
-                    reachable[nx, ny] = True
-                    frontier.append((nx, ny))
-        image = grid.render(tile_size, agent_pos=(-1, -1), agent_dir=None)
-        return {
-            "reachable": reachable,
-            "start": start,
-            "goals": goals,
-            "image": image,
-            "tile_size": tile_size,
-        }
+        return grid_layout(base.grid, base.agent_pos, tile_size)
 
 
 def make_minigrid(
