@@ -199,8 +199,8 @@ def _steps(n: float) -> str:
 def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                         budget: str | int, budget_scale: float = 1.0,
                         archive: str | Path | None = None) -> Path:
+    from explab.analysis.pages import finish_page, provenance, report_command, run_sources
     from explab.analysis.plots import plot_first_visits_averaged, plot_heatmap
-    from explab.analysis.report import finish_page, provenance, report_command, run_sources
 
     command = report_command(study, budget, budget_scale, root, archive, out)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
