@@ -96,7 +96,7 @@ def collect_runs(study: Study, root: str | Path, archive: str | Path | None = No
 
 def _last_step(run_dir: Path) -> int:
     from explab.experiments.archive import archived
-    from explab.experiments.study import run_progress
+    from explab.experiments.progress import run_progress
 
     mark = archived(run_dir)
     return int(mark["step"]) if mark is not None else run_progress(run_dir)

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from explab.core.atomic import atomic_write, atomic_write_text
+from explab.experiments.progress import run_progress
 from explab.training.checkpoint import ARCHIVED_NAME
 
 #: files a report reads, copied as they are
@@ -162,8 +163,6 @@ def seed_dirs(base: Path, roots: list[Path]) -> list[tuple[int, Path]]:
     """``(seed, directory)`` for every seed of one cell found under any of ``roots`` (each
     holding ``<base>/seed_<k>``): per seed, the copy that got furthest, a live run before an
     archived one of as many steps."""
-    from explab.experiments.study import run_progress
-
     best: dict[int, tuple[int, int, Path]] = {}
     for rank, root in enumerate(roots):
         for d in (root / base).glob("seed_*"):

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from explab.errors import ConfigError, ExplabError
+from explab.experiments.progress import run_progress
 
 
 @dataclass(frozen=True)
@@ -228,9 +229,8 @@ def register_study(fn: Callable[[], Study]) -> Callable[[], Study]:
 
 
 def studies() -> dict[str, Callable[[], Study]]:
-    """The registered studies (the shipped ones are defined in explab.experiments.studies)."""
-    import explab.experiments.studies  # noqa: F401  (registers them)
-
+    """The registered studies: the shipped ones (:mod:`explab.experiments.studies`, which
+    importing :mod:`explab.experiments` registers) and any registered since."""
     return STUDIES
 
 
@@ -603,25 +603,6 @@ def _sweep_pool(todo: list[Job], jobs: int, log: Callable[[str], None],
     if stopped:
         raise KeyboardInterrupt(f"sweep stopped; {len(stopped)} runs to resume")
     return ordered
-
-
-def run_progress(run_dir: Path) -> int:
-    """The last step a run has logged (its metrics.csv's last row), 0 before any: cheap
-    enough to poll, as only the file's tail is read."""
-    path = run_dir / "metrics.csv"
-    try:
-        with open(path, "rb") as fh:
-            header = fh.readline().decode("utf-8", "replace").strip().split(",")
-            fh.seek(0, 2)
-            size = fh.tell()
-            fh.seek(max(0, size - 4096))
-            lines = fh.read().decode("utf-8", "replace").strip().splitlines()
-        if not lines:
-            return 0
-        col = header.index("step")
-        return int(float(lines[-1].split(",")[col]))
-    except (OSError, ValueError, IndexError):
-        return 0
 
 
 class _Progress:
