@@ -1,0 +1,199 @@
+"""The layers of docs/architecture.md, checked on the source: every import of an explab module
+by another, at module level or inside a function, read with ``ast``; no import cycles, and no
+module importing from a layer above its own.
+
+* An import under ``if TYPE_CHECKING:`` never runs, so it makes no cycle; it still names the
+  other module's types, so it counts for the layers.
+* A submodule's import of its own package (``from explab.envs import usable_cores`` in
+  ``explab.envs.workers``) is left out: Python runs a package's ``__init__`` before any of its
+  submodules, so that edge is there whatever the submodule writes, and a package whose
+  ``__init__`` imports its submodules (to register them) would otherwise always be a cycle.
+* ``registry.load_components`` imports the built-in components by name, through
+  ``importlib.import_module`` strings: the registries reach up by design, at run time and not
+  by an ``import`` statement, so that is no edge here.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+PACKAGE = SRC / "explab"
+
+# the table of docs/architecture.md: the first part of a module's name below explab -> its layer
+LAYERS = {
+    "cli": 5,
+    "experiments": 4, "analysis": 4,
+    "training": 3,
+    "agents": 2, "intrinsic": 2,
+    "envs": 1, "nets": 1, "core": 1, "config": 1, "registry": 1, "errors": 1,
+}
+# top-level entry points (``explab.load``, ``python -m explab``): above every layer
+ENTRY_POINTS = {"explab", "explab.__main__"}
+# edges that break the layer rule on purpose, each with why (keep this short)
+KNOWN_EXCEPTIONS: dict[tuple[str, str], str] = {}
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(SRC).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def modules() -> dict[str, Path]:
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _type_checking_nodes(tree: ast.AST) -> set[int]:
+    """The ids of the import nodes inside ``if TYPE_CHECKING:`` blocks."""
+    ids = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and ast.unparse(node.test).endswith("TYPE_CHECKING"):
+            for stmt in node.body:
+                ids.update(id(n) for n in ast.walk(stmt))
+    return ids
+
+
+def imports_of(name: str, path: Path, known: set[str]) -> dict[str, bool]:
+    """The explab modules ``name`` imports anywhere in its source, each with whether it is
+    imported only for type checking."""
+    is_package = path.name == "__init__.py"
+    tree = ast.parse(path.read_text(), str(path))
+    typing_only = _type_checking_nodes(tree)
+    found: dict[str, bool] = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: from the module's package, up level - 1 more
+                base = name.split(".")
+                base = base[:len(base) - node.level + (1 if is_package else 0)]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            # ``from explab.x import y``: the submodule explab.x.y where y is one, else explab.x
+            targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in known else mod for a in node.names]
+        else:
+            continue
+        for target in targets:
+            # ``import explab.x.y`` names the deepest explab module it reaches
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if not target or target.split(".")[0] != "explab" or name.startswith(target + ".") \
+                    or target == name:
+                continue  # not explab's, the module itself or its own package (see above)
+            found[target] = found.get(target, True) and id(node) in typing_only
+    return found
+
+
+def import_graph(type_checking: bool = True) -> dict[str, set[str]]:
+    """Module -> the explab modules it imports; ``type_checking=False``: those that run."""
+    mods = modules()
+    known = set(mods)
+    graph = {}
+    for name, path in mods.items():
+        edges = imports_of(name, path, known)
+        graph[name] = {m for m, typing_only in edges.items() if type_checking or not typing_only}
+    return graph
+
+
+def layer(name: str) -> int | None:
+    if name in ENTRY_POINTS:
+        return None
+    return LAYERS[name.split(".")[1]]
+
+
+def cycles(graph: dict[str, set[str]]) -> list[tuple[list[str], list[str]]]:
+    """Every strongly connected component of more than one module (Tarjan): a shortest cycle
+    through its first module, and all its modules."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    components: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                components.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return [(cycle_through(graph, comp), comp) for comp in components]
+
+
+def cycle_through(graph: dict[str, set[str]], comp: list[str]) -> list[str]:
+    """A shortest cycle from the component's first module back to itself."""
+    members, start = set(comp), comp[0]
+    paths = {start: [start]}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for v in frontier:
+            for w in sorted(graph[v] & members):
+                if w == start:
+                    return paths[v] + [start]
+                if w not in paths:
+                    paths[w] = paths[v] + [w]
+                    nxt.append(w)
+        frontier = nxt
+    raise AssertionError(comp)  # pragma: no cover - a component always has a cycle
+
+
+def test_every_module_has_a_layer():
+    missing = [m for m in modules() if m not in ENTRY_POINTS and m.split(".")[1] not in LAYERS]
+    assert not missing, f"modules outside the layer table of docs/architecture.md: {missing}"
+
+
+def test_the_graph_sees_lazy_and_from_imports():
+    graph = import_graph()
+    assert "explab.registry" in graph["explab.config"]  # module level
+    assert "explab.training.loading" in graph["explab"]  # inside a function
+    assert "explab.envs.minigrid" in graph["explab.envs"]  # ``from explab.envs import minigrid``
+    assert "explab.config" in graph["explab.envs.suite"]  # under TYPE_CHECKING: a layer edge,
+    assert "explab.config" not in import_graph(type_checking=False)["explab.envs.suite"]  # no cycle
+    assert "explab.envs" not in graph["explab.envs.workers"]  # its own package
+
+
+def test_no_import_cycles():
+    found = cycles(import_graph(type_checking=False))
+    assert not found, "import cycles:\n" + "\n".join(
+        " -> ".join(cycle) + (f"  (in a circle of {', '.join(comp)})" if len(comp) + 1 > len(cycle) else "")
+        for cycle, comp in found)
+
+
+def test_layers_hold():
+    bad = []
+    for src, targets in import_graph().items():
+        if layer(src) is None:
+            continue
+        for dst in sorted(targets):
+            if layer(dst) is not None and layer(dst) > layer(src) \
+                    and (src, dst) not in KNOWN_EXCEPTIONS:
+                bad.append(f"{src} (layer {layer(src)}) imports {dst} (layer {layer(dst)})")
+    assert not bad, "imports from a higher layer:\n" + "\n".join(bad)
+
+
+def test_known_exceptions_are_still_needed():
+    graph = import_graph()
+    stale = [edge for edge in KNOWN_EXCEPTIONS if edge[1] not in graph.get(edge[0], set())]
+    assert not stale, f"known layer exceptions that no longer exist: {stale}"
