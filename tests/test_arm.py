@@ -495,9 +495,20 @@ def _training_returns(tmp_path, name: str, *extra: str) -> list[float]:
 
 
 @pytest.mark.slow
-def test_ppo_improves_on_reach_within_a_small_budget(tmp_path):
+def test_ppo_improves_on_reach_within_a_small_budget(tmp_path, monkeypatch):
     learned = _training_returns(tmp_path, "ok")
     first, last = np.mean(learned[:4]), np.mean(learned[-4:])
     assert last > first + 300, (first, last)
-    flipped = _training_returns(tmp_path, "flipped", "intrinsic.ext_coef=-1")
+    # The sign-flipped control: the env pays the negated reward (a negative ext_coef is a
+    # config error now), in this process (sync envs), so its logged returns are negated too.
+    from explab.envs.arm import ArmEnv
+
+    step = ArmEnv.step
+
+    def negated(self, action):
+        obs, reward, terminated, truncated, info = step(self, action)
+        return obs, -reward, terminated, truncated, info
+
+    monkeypatch.setattr(ArmEnv, "step", negated)
+    flipped = [-r for r in _training_returns(tmp_path, "flipped", "env.vectorization=sync")]
     assert np.mean(flipped[-4:]) < min(np.mean(flipped[:4]), last - 2000), (flipped[:4], flipped[-4:])

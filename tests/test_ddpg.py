@@ -465,7 +465,7 @@ def test_bad_ddpg_settings_are_one_clear_error(override, needle):
 # Pendulum in 8k steps (45-70 s on one shared core). A random or untrained policy scores about
 # -1200 to -1500. Over seeds 0-2 the evaluations at 2k/4k/6k/8k steps were -1461/-923/-148/-166,
 # -1405/-640/-268/-216 and -1452/-1224/-152/-171; with the actor frozen (ddpg.actor_lr=0) the
-# best of 10k steps was -1145, with the reward's sign flipped (intrinsic.ext_coef=-1) -1427.
+# best of 10k steps was -1145, with the reward's sign flipped (then intrinsic.ext_coef=-1, now a config error) -1427.
 LEARN = [
     "algo=ddpg", "env.id=gym:Pendulum-v1", "env.num_envs=1", "ddpg.hidden=[64,64]",
     "ddpg.optimizer=adam", "ddpg.actor_lr=1e-3", "ddpg.critic_lr=1e-3", "ddpg.tau=0.005",

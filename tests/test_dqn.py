@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -250,11 +251,20 @@ def test_dqn_learns_cartpole(tmp_path):
     assert max(returns) > 150 and returns[-1] > 100, returns
 
 
+def _negated_cartpole() -> gym.Env:
+    return gym.wrappers.TransformReward(gym.make("CartPole-v1"), lambda r: -r)
+
+
+gym.register("ExplabTest-NegatedCartPole-v1", entry_point=_negated_cartpole)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("broken", ["intrinsic.ext_coef=-1.0", "dqn.lr=0.0"])
+@pytest.mark.parametrize("broken", ["env.id=gym:ExplabTest-NegatedCartPole-v1", "dqn.lr=0.0"])
 def test_broken_dqn_does_not(tmp_path, broken):
-    # A sign error (the reward negated: it learns to fall as fast as it can) or no learning.
-    returns = _eval_returns(tmp_path, "broken", broken)
+    # A sign error (the reward negated: it learns to fall as fast as it can; a negative
+    # ext_coef is now a config error) or no learning. The evaluation's return is the env's
+    # own, negated too: its size is what says how long the pole stayed up.
+    returns = [abs(r) for r in _eval_returns(tmp_path, "broken", broken)]
     assert max(returns) < 50, returns
 
 

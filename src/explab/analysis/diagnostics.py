@@ -93,11 +93,16 @@ def diagnostics_table(runs: dict[str, tuple[str, Path]], steps: Sequence[int],
     return lines
 
 
+def _steps_label(x: float, _pos: int) -> str:
+    return f"{x / 1e6:g}M" if x >= 1e6 or x == 0 else f"{x / 1e3:g}k"
+
+
 def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) -> Path | None:
     """One row of panels per run: the raw bonus, then each of its method's own columns
     (losses, KL), against training steps."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     from explab.analysis.plots import curve_marker, save_figure
 
@@ -119,6 +124,8 @@ def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) 
                 ax.plot(s[k - 1:], np.convolve(v, np.ones(k) / k, mode="valid"), linewidth=1.4)
             ax.set_title(f"{label}: {col}", fontsize=8)
             ax.tick_params(labelsize=7)
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
             if (col == RAW or col.endswith(("loss", "recon", "kl"))) and (v > 0).all():
                 ax.set_yscale("log")
     return save_figure(fig, out, title)

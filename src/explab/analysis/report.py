@@ -238,17 +238,21 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
              f"read at {_steps(budget)} steps (`--budget`). The success ratio is that of the "
              f"last {window} training episodes (sampled actions, as the papers measure it "
              "during training); mean ± std over seeds, the number of seeds in brackets."), ""]
-    methods = [m.key for m in study.methods]
+    # the grid's methods, then an ablation's where it has a result (its other cells: "–")
+    cells = {(c.group.key, c.method.key) for c in study.cells(seeds=[study.seeds[0]])}
+    methods = [m.key for m in study.methods] + [
+        k for k in study.method_keys() if k not in {m.key for m in study.methods}
+        and any(f"{g.key}/{k}" in results for g in study.groups)]
     # ---- the table beside the paper's
     head = "| method | " + " | ".join(f"{g.label}: ours | paper" for g in study.groups) + " |"
     lines += [(f"## Success ratio at {_steps(budget)} steps (the paper: at "
-              f"{_steps(study.budgets['full'])})"), "", head,
+              f"{_steps(study.paper_steps or study.budgets['full'])})"), "", head,
               "|---|" + "---:|---:|" * len(study.groups)]
     for mkey in methods:
         row = [study.method(mkey).label]
         for g in study.groups:
             res = results.get(f"{g.key}/{mkey}")
-            ours = "not run"
+            ours = "not run" if (g.key, mkey) in cells else "–"
             if res is not None:
                 mean, std = res.at(budget)
                 ours = f"{_pct(mean, std)} ({len(res.curves)})"

@@ -102,6 +102,7 @@ def study_vizdoom_pilot() -> Study:
         figures=(Figure("success", "Success ratio during training", ("very_sparse",),
                         tuple(m.key for m in methods)),),
         anchors={("very_sparse", "sgem"): 1.0, ("very_sparse", "rnd"): 1.0},
+        paper_steps=10_000_000,
         heatmap_group="very_sparse",
         diagnostic_steps=(0.25, 0.5, 1.0),
         notes=(("The paper gives no 1M numbers: its very sparse column is at 10M steps (100 % for "

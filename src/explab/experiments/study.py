@@ -112,6 +112,9 @@ class Study:
     heatmap_group: str | None = None
     #: fractions of the budget at which the diagnostics table reads each run
     diagnostic_steps: tuple[float, ...] = ()
+    #: the steps the paper's numbers (``anchors``) are read at, where not the full budget
+    #: (a pilot shorter than the paper's runs)
+    paper_steps: int | None = None
     #: what the report reads: "success", the training success ratio (ViZDoom), or "return",
     #: the evaluation's mean extrinsic return (the thesis)
     metric: str = "success"
