@@ -471,10 +471,14 @@ def sweep(
             from explab.core.runlock import refuse_if_locked
             from explab.experiments.archive import restore_run
 
-            refuse_if_locked(run_dir)  # never replace a run that another process is training
-            if (back := restore_run(kept, run_dir)) is not None:  # a fresh machine: go on from it
-                log(f"  restored {cell.key} seed {cell.seed} from {archive} ({back:,} steps)")
-                done = back
+            if dry_run:  # lists, touches nothing
+                if mark.get("checkpoint"):
+                    log(f"  would restore {cell.key} seed {cell.seed} from {archive} ({mark['step']:,} steps)")
+            else:
+                refuse_if_locked(run_dir)  # never replace a run that another process is training
+                if (back := restore_run(kept, run_dir)) is not None:  # a fresh machine: go on from it
+                    log(f"  restored {cell.key} seed {cell.seed} from {archive} ({back:,} steps)")
+                    done = back
         if done and (line := _changed(run_dir, data)) is not None:
             stale.append(line)
             continue
