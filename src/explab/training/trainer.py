@@ -63,27 +63,34 @@ class Trainer:
     def __init__(self, cfg: Config, run_dir: str | Path | None = None, resume: bool = False) -> None:
         self.cfg = cfg
         self.run_dir = Path(run_dir) if run_dir is not None else default_run_dir(cfg)
+        created = not self.run_dir.exists()
         self.lock = RunLock(self.run_dir).acquire()  # a second process is refused, naming this one
-        ckpt_path = self.run_dir / CHECKPOINT
-        if not resume and ckpt_path.exists():
-            raise ExplabError(
-                f"run directory '{self.run_dir}' already holds a run. Resume it with "
-                f"`explab train --resume {self.run_dir}`, or pick another name= or seed="
-            )
-        load_components(cfg.imports)
-        torch.set_num_threads(cfg.torch_threads)
-        seed_everything(cfg.seed)
-        self.suite = get_suite(cfg)
-        with shielded():  # env processes stay out of a process group's signals; close() ends them
-            self.envs = self.suite.make_vector_env(cfg, cfg.env.num_envs)
+        self.envs: Any = None
         self.evaluator: Evaluator | None = None
         try:
+            ckpt_path = self.run_dir / CHECKPOINT
+            if not resume and ckpt_path.exists():
+                raise ExplabError(
+                    f"run directory '{self.run_dir}' already holds a run. Resume it with "
+                    f"`explab train --resume {self.run_dir}`, or pick another name= or seed="
+                )
+            load_components(cfg.imports)
+            torch.set_num_threads(cfg.torch_threads)
+            seed_everything(cfg.seed)
+            self.suite = get_suite(cfg)
+            with shielded():  # env processes stay out of a process group's signals; close() ends them
+                self.envs = self.suite.make_vector_env(cfg, cfg.env.num_envs)
             self._setup(resume)
         except BaseException:
             self.lock.release()
-            self.envs.close()
+            if self.envs is not None:
+                self.envs.close()
             if self.evaluator is not None:
                 self.evaluator.close()
+            if created:  # a run that never started leaves no directory behind (only its lock)
+                import shutil
+
+                shutil.rmtree(self.run_dir, ignore_errors=True)
             raise
 
     def _setup(self, resume: bool) -> None:
