@@ -230,13 +230,8 @@ class Lab3DEnv(VizDoomEnv):
             self.layout = self._layouts[self._next]
             game.set_doom_map(_map_name(self._next))
             self._next += 1
-        game.set_seed(int(self.np_random.integers(2**31 - 1)))
-        game.new_episode()
-        self._steps, self._return = 0, 0.0
         self._goals, self._apples, self._lemon = 0, 0, False
-        self._observe()
-        self._frames[...] = self._frames[..., -1:]
-        return self._frames.copy(), {"position": self._position.copy()}
+        return self._start_episode(game)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self.game is None:

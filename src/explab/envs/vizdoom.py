@@ -633,8 +633,11 @@ class VizDoomEnv(gym.Env):
     # --------------------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        game = self._ensure_game()
-        # Seeded from the env's generator, so one reset seed fixes the whole run of episodes.
+        return self._start_episode(self._ensure_game())
+
+    def _start_episode(self, game: Any) -> tuple[np.ndarray, dict]:
+        """A new episode of ``game``, seeded from the env's generator (so one reset seed fixes
+        the whole run of episodes), its first frame filling the stack."""
         game.set_seed(int(self.np_random.integers(2**31 - 1)))
         game.new_episode()
         self._steps = 0
