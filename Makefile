@@ -11,7 +11,7 @@ EXTRAS := dev,bench,vizdoom,mujoco,cluster
 # Debian packages for headless OpenGL (MuJoCo's offscreen rendering of the arm through EGL)
 SYSDEPS := libegl1 libegl-mesa0 libgl1-mesa-dri
 
-.PHONY: demo test bench bench-peers lint clean lock
+.PHONY: demo test bench bench-peers bench-sf lint clean lock
 
 $(STAMP): pyproject.toml $(LOCK)
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "explab needs Python 3.11 or newer"'
@@ -60,3 +60,6 @@ clean:
 
 bench-peers: $(STAMP)
 	$(PY) benchmarks/peers.py --install
+
+bench-sf: $(STAMP)
+	$(PY) benchmarks/sample_factory_peer.py --install

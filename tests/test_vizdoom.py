@@ -370,7 +370,7 @@ def test_every_preset_trains_on_the_maze(preset, extra, tmp_path):
     from explab.training.metrics import read_csv
 
     cfg = build_config(get_preset(preset), overrides=[
-        "env.num_envs=2", "env.vectorization=sync", "vizdoom.pin_cores=false", "total_steps=120",
+        "env.num_envs=2", "env.vectorization=worker", "env.num_workers=1", "vizdoom.pin_cores=false", "total_steps=120",
         "eval.every_steps=0", "eval.episodes=1", "eval.num_envs=1", "checkpoint_every_steps=0",
         "progress=false", "tensorboard=false", "intrinsic.warmup_steps=4",
         "intrinsic.ec.pretrain_steps=60", f"run_root={tmp_path}", *extra])

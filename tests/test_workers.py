@@ -29,10 +29,13 @@ def _same(a, b, path="info"):
         np.testing.assert_array_equal(a, b, err_msg=path)
 
 
-@pytest.mark.parametrize("obs", ["symbolic", "rgb"])
-def test_split_steps_exactly_like_sync(obs):
-    sync, split = make_vector_env(_cfg("sync", obs=obs)), make_vector_env(_cfg("split", obs=obs))
+@pytest.mark.parametrize("obs, mode", [("symbolic", "split"), ("rgb", "split"), ("symbolic", "worker")])
+def test_split_steps_exactly_like_sync(obs, mode):
+    """split: a block here and one in the worker; worker: every env in the worker (overlap)."""
+    sync, split = make_vector_env(_cfg("sync", obs=obs)), make_vector_env(_cfg(mode, obs=obs))
     try:
+        if mode == "worker":
+            assert split.local is None and len(split.procs) == 1
         o1, i1 = sync.reset(seed=3)
         o2, i2 = split.reset(seed=3)
         np.testing.assert_array_equal(o1, o2)

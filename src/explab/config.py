@@ -35,10 +35,12 @@ class EnvConfig:
     # Envs stepped side by side for training.
     num_envs: int = 8
     # "split": a block of envs in this process and one in each of num_workers worker
-    # processes, stepped at the same time (explab.envs.workers); "async": Gymnasium's
-    # AsyncVectorEnv, a process per env.
-    vectorization: Literal["sync", "async", "split"] = "sync"
-    # Worker processes for vectorization=split; None: one per usable core beyond the first.
+    # processes, stepped at the same time (explab.envs.workers); "worker": every block in a
+    # worker, none here (this process's threads act and learn: overlap=true); "async":
+    # Gymnasium's AsyncVectorEnv, a process per env.
+    vectorization: Literal["sync", "async", "split", "worker"] = "sync"
+    # Worker processes for vectorization=split or worker; None: one per usable core beyond
+    # the first.
     num_workers: int | None = None
     # Steps after which an episode is cut (a truncation). Unset: the env's own limit.
     max_episode_steps: int | None = None
@@ -216,6 +218,11 @@ class Config(_Sectioned):
     # logged returns stay in the env's own units. A bonus left unnormalised
     # (intrinsic.normalize=false) is divided by the same std, as if the env paid it.
     normalize_reward: bool = False
+    # On-policy actor-critic learners (ppo, a2c): learn on each rollout in a background
+    # thread while the next one is collected with the weights from before that update (a
+    # policy lag of one update, as Sample Factory's double-buffered sampling). On 2 cores the
+    # envs and the learner then run at once (explab/training/overlap.py, docs/performance.md).
+    overlap: bool = False
     # Checkpoints kept besides latest.pt, so that one damaged file does not end a run.
     keep_checkpoints: int = 3
     # TensorBoard events in the run's tb/.
@@ -648,6 +655,19 @@ def validate(cfg: Config) -> Config:
             f"config key 'normalize_reward' is for on-policy learners (ppo, a2c); algo={cfg.algo} "
             "learns from replayed rewards. Set normalize_reward=false"
         )
+    if cfg.overlap and not getattr(learner, "actor_critic", False):
+        raise ConfigError(
+            f"config key 'overlap' is for on-policy actor-critic learners (ppo, a2c); algo={cfg.algo} "
+            "has no rollout to collect while it learns. Set overlap=false"
+        )
+    if cfg.overlap and (cfg.env.vectorization != "worker"
+                        or getattr(cfg.sections.get("minigrid"), "backend", None) == "envpool"):
+        raise ConfigError(
+            "config key 'overlap' needs every env in a worker process, which the collector and the "
+            "learner both reach: set env.vectorization=worker, or overlap=false (got "
+            + ("minigrid.backend=envpool)" if cfg.env.vectorization == "worker"
+               else f"env.vectorization={cfg.env.vectorization})")
+        )
     ic = cfg.intrinsic
     if ic.ext_coef is None:
         ic.ext_coef = 1.0 if method is None else 2.0
@@ -686,9 +706,10 @@ def check_device(device: str) -> None:
 
 
 #: Keys a resume may change: they leave what is computed alone (total_steps extends the run;
-#: every vectorization steps the same envs to the same observations, tests/test_workers.py).
+#: every vectorization steps the same envs to the same observations, tests/test_workers.py),
+#: except overlap, whose policy lag a sweep turns off where it runs a run per core.
 RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps", "env.vectorization",
-               "env.num_workers", "log_every_steps")
+               "env.num_workers", "log_every_steps", "overlap")
 
 
 def flatten(node: dict[str, Any], prefix: str = "") -> dict[str, Any]:

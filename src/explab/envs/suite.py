@@ -122,8 +122,8 @@ def vectorize(fns: list[Any], mode: str, num_workers: int | None = None) -> gym.
 
     if mode == "async":
         return AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
-    if mode == "split":
+    if mode in ("split", "worker"):
         from explab.envs.workers import SplitVectorEnv
 
-        return SplitVectorEnv(fns, num_workers=num_workers)
+        return SplitVectorEnv(fns, num_workers=num_workers, local=mode == "split")
     return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)

@@ -683,10 +683,13 @@ def process_index(num_envs: int, mode: str, num_workers: int | None) -> list[int
     :class:`~explab.envs.workers.SplitVectorEnv` cuts them) or one per async env."""
     if mode == "async":
         return list(range(1, num_envs + 1))
-    if mode == "split":
+    if mode in ("split", "worker"):
         from explab.envs.workers import _blocks, default_num_workers
 
         workers = default_num_workers() if num_workers is None else num_workers
+        if mode == "worker":  # no block here: worker k steps block k - 1
+            workers = max(1, min(int(workers), num_envs))
+            return [k + 1 for k, (a, b) in enumerate(_blocks(num_envs, workers)) for _ in range(a, b)]
         workers = max(0, min(int(workers), num_envs - 1))
         return [k for k, (a, b) in enumerate(_blocks(num_envs, workers + 1)) for _ in range(a, b)]
     return [0] * num_envs

@@ -32,7 +32,7 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from functools import partial
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -65,6 +65,15 @@ def _blocks(n: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
 
+class _Spaces(NamedTuple):
+    """What a worker tells this process of its envs (all there are, with vectorization=worker)."""
+
+    single_observation_space: gym.Space
+    single_action_space: gym.Space
+    metadata: dict[str, Any]
+    render_mode: str | None
+
+
 def _on_stop_signal(parent_pid: int, signum: int, frame: Any) -> None:
     # While the parent lives it decides when to stop (it got the signal too), then closes us;
     # after its death (the signal PR_SET_PDEATHSIG sends) this ends us, closing the envs.
@@ -72,7 +81,7 @@ def _on_stop_signal(parent_pid: int, signum: int, frame: Any) -> None:
         raise SystemExit(0)
 
 
-def _worker(conn: Any, fns: list[Callable[[], gym.Env]], parent_pid: int) -> None:
+def _worker(conn: Any, fns: list[Callable[[], gym.Env]], parent_pid: int, spin_s: float = SPIN_S) -> None:
     # Ctrl-C reaches the whole process group; the trainer decides when to stop, then closes us.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for signum in (signal.SIGTERM, signal.SIGHUP):
@@ -82,9 +91,10 @@ def _worker(conn: Any, fns: list[Callable[[], gym.Env]], parent_pid: int) -> Non
     envs = None
     try:
         envs = SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
-        conn.send(("ok", None))
+        conn.send(("ok", _Spaces(envs.single_observation_space, envs.single_action_space,
+                                 dict(envs.metadata), envs.render_mode)))
         while True:
-            _spin(conn, SPIN_S)
+            _spin(conn, spin_s)
             while not conn.poll(PARENT_POLL_S):
                 if orphaned(parent_pid):  # where no signal came (not Linux)
                     return
@@ -151,48 +161,61 @@ class SplitVectorEnv(gym.vector.VectorEnv):
 
     def __init__(
         self, env_fns: Sequence[Callable[[], gym.Env]], num_workers: int | None = None,
-        context: str | None = None,
+        context: str | None = None, local: bool = True,
     ) -> None:
         n = len(env_fns)
         if num_workers is None:
             num_workers = default_num_workers()
-        num_workers = max(0, min(int(num_workers), n - 1))
+        if local:
+            num_workers = max(0, min(int(num_workers), n - 1))
+            self.blocks = _blocks(n, num_workers + 1)
+            remote = self.blocks[1:]
+        else:  # vectorization=worker: every block in a worker, none here
+            num_workers = max(1, min(int(num_workers), n))
+            self.blocks = remote = _blocks(n, num_workers)
         self.num_envs = n
-        self.blocks = _blocks(n, num_workers + 1)
         self.sizes = [b - a for a, b in self.blocks]
-        a, b = self.blocks[0]
-        self.local = SyncVectorEnv(list(env_fns[a:b]), autoreset_mode=AutoresetMode.SAME_STEP)
-        self.single_observation_space = self.local.single_observation_space
-        self.single_action_space = self.local.single_action_space
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
-        self.metadata = {**self.local.metadata, "autoreset_mode": AutoresetMode.SAME_STEP}
-        self.render_mode = self.local.render_mode
+        self.local: SyncVectorEnv | None = None
+        if local:
+            a, b = self.blocks[0]
+            self.local = SyncVectorEnv(list(env_fns[a:b]), autoreset_mode=AutoresetMode.SAME_STEP)
         if context is None:
             context = "fork" if sys.platform.startswith("linux") else "spawn"
         ctx = mp.get_context(context)
         self.conns: list[Any] = []
         self.procs: list[Any] = []
+        self.remote = remote
+        # Polling before blocking pays where each side has a core of its own (split). With
+        # vectorization=worker this process's collector shares the workers' core (overlap),
+        # where a poll would take the core from the side it waits for.
+        self.spin_s, self.reply_spin_s = (SPIN_S, REPLY_SPIN_S) if local else (0.0, 0.0)
         self.closed = False
         try:
-            for a, b in self.blocks[1:]:
+            for a, b in remote:
                 parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, list(env_fns[a:b]), os.getpid()), daemon=True)
+                proc = ctx.Process(target=_worker, args=(child, list(env_fns[a:b]), os.getpid(), self.spin_s),
+                                   daemon=True)
                 with shielded():
                     proc.start()
                 child.close()
                 self.conns.append(parent)
                 self.procs.append(proc)
-            for conn in self.conns:
-                self._receive(conn)
+            first = [self._receive(conn) for conn in self.conns]
         except BaseException:
             self.close()
             raise
+        spaces = self.local if self.local is not None else first[0]
+        self.single_observation_space = spaces.single_observation_space
+        self.single_action_space = spaces.single_action_space
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, n)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, n)
+        self.metadata = {**spaces.metadata, "autoreset_mode": AutoresetMode.SAME_STEP}
+        self.render_mode = spaces.render_mode
 
     # ------------------------------------------------------------------------------ wire
     def _receive(self, conn: Any) -> Any:
         try:
-            _spin(conn, REPLY_SPIN_S)
+            _spin(conn, self.reply_spin_s)
             status, out = conn.recv()
         except EOFError:
             raise RuntimeError("an environment worker process died; see its output above") from None
@@ -202,34 +225,36 @@ class SplitVectorEnv(gym.vector.VectorEnv):
 
     # ------------------------------------------------------------------------------- API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        args = [{"seed": None if seed is None else seed + a, "options": options} for a, _ in self.blocks[1:]]
+        args = [{"seed": None if seed is None else seed + a, "options": options} for a, _ in self.remote]
         for conn, arg in zip(self.conns, args):
             conn.send(("reset", arg))
-        local = self.local.reset(seed=seed, options=options)
-        results = [local, *(self._receive(conn) for conn in self.conns)]
+        local = [] if self.local is None else [self.local.reset(seed=seed, options=options)]
+        results = [*local, *(self._receive(conn) for conn in self.conns)]
         obs = np.concatenate([r[0] for r in results])
         return obs, merge_infos([r[1] for r in results], self.sizes)
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         actions = np.asarray(actions)
-        for conn, (a, b) in zip(self.conns, self.blocks[1:]):
+        for conn, (a, b) in zip(self.conns, self.remote):
             conn.send(("step", actions[a:b]))
-        a, b = self.blocks[0]
-        local = self.local.step(actions[a:b])
-        results = [local, *(self._receive(conn) for conn in self.conns)]
+        local = []
+        if self.local is not None:
+            a, b = self.blocks[0]
+            local = [self.local.step(actions[a:b])]
+        results = [*local, *(self._receive(conn) for conn in self.conns)]
         obs, rew, term, trunc = (np.concatenate([r[i] for r in results]) for i in range(4))
         return obs, rew, term, trunc, merge_infos([r[4] for r in results], self.sizes)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         for conn in self.conns:
             conn.send(("call", (name, args, kwargs)))
-        local = self.local.call(name, *args, **kwargs)
+        local = () if self.local is None else self.local.call(name, *args, **kwargs)
         return tuple(local) + tuple(x for conn in self.conns for x in self._receive(conn))
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         for conn in self.conns:
             conn.send(("get_attr", name))
-        local = self.local.get_attr(name)
+        local = () if self.local is None else self.local.get_attr(name)
         return tuple(local) + tuple(x for conn in self.conns for x in self._receive(conn))
 
     def set_attr(self, name: str, values: Any) -> None:
@@ -238,10 +263,11 @@ class SplitVectorEnv(gym.vector.VectorEnv):
         if len(values) != self.num_envs:
             raise ValueError(f"set_attr needs one value per env ({self.num_envs}), got {len(values)}")
         values = list(values)
-        for conn, (a, b) in zip(self.conns, self.blocks[1:]):
+        for conn, (a, b) in zip(self.conns, self.remote):
             conn.send(("set_attr", (name, values[a:b])))
-        a, b = self.blocks[0]
-        self.local.set_attr(name, values[a:b])
+        if self.local is not None:
+            a, b = self.blocks[0]
+            self.local.set_attr(name, values[a:b])
         for conn in self.conns:
             self._receive(conn)
 
@@ -259,4 +285,5 @@ class SplitVectorEnv(gym.vector.VectorEnv):
                 proc.terminate()
         for conn in self.conns:
             conn.close()
-        self.local.close()
+        if self.local is not None:
+            self.local.close()

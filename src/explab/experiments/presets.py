@@ -189,8 +189,11 @@ _MULTIBALL = {"env": {"id": "arm:MultiBall", "num_envs": 5}, "arm": {"goal_range
 _DOOM: dict[str, Any] = {
     "algo": "a2c",
     "total_steps": 2_000_000,
-    "env": {"id": "vizdoom:MyWayHome-Sparse", "num_envs": 16, "vectorization": "split"},
-    # each stepping process and its games' engines on one core (see vizdoom.pin_cores)
+    "env": {"id": "vizdoom:MyWayHome-Sparse", "num_envs": 16, "vectorization": "worker"},
+    # The envs in a worker process with their games' engines on one core (vizdoom.pin_cores),
+    # the next rollout collected there while the learner trains on the other (a policy lag
+    # of one update): 1.65x the speed of taking turns (docs/performance.md).
+    "overlap": True,
     "vizdoom": {"pin_cores": True},
     "model": {"encoder": "universe", "hidden": [], "core": "lstm", "lstm_hidden": 256},
     "a2c": {"num_steps": 20, "lr": 7e-4, "optimizer": "rmsprop", "ent_coef": 0.01,

@@ -317,7 +317,8 @@ def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
     if resume:
         cfg = resume_config(path, [f"total_steps={data['total_steps']}", "progress=false",
                                    f"torch_threads={torch_threads}",
-                                   f"env.vectorization={data.get('env', {}).get('vectorization', 'sync')}"])
+                                   f"env.vectorization={data.get('env', {}).get('vectorization', 'sync')}",
+                                   f"overlap={str(bool(data.get('overlap', False))).lower()}"])
     else:
         from explab.core.runlock import refuse_if_locked
 
@@ -397,10 +398,12 @@ def _sequential_threads(data: dict[str, Any]) -> int:
     """Torch threads for a run of ``--jobs 1``: every core, or the ``torch_threads=N`` the user
     gave. The override matters when something else shares the machine: with more OpenMP
     threads than free cores, the thesis CNN's convolutions ran 50x slower (5,000 -> 100
-    steps/s) beside one other busy process on this 2-core machine."""
+    steps/s) beside one other busy process on this 2-core machine. An overlap run's learner
+    has one core (its collector and env workers have the rest): one thread, unless given
+    (two trained SGEM at 695 steps/s against 966 with one)."""
     from explab.envs import usable_cores
 
-    return int(data.get("torch_threads", usable_cores()))
+    return int(data.get("torch_threads", 1 if data.get("overlap") else usable_cores()))
 
 
 def sweep(
@@ -445,8 +448,9 @@ def sweep(
         steps = study.budget(budget, cell.group, budget_scale)
         data = _deep_merge(scaled_eval_every(study.config_dict(cell, steps, root), budget_scale),
                            parse_overrides(list(overrides)))
-        if jobs > 1 or ray_address is not None:
+        if jobs > 1 or ray_address is not None:  # a core per run: no workers, no collector
             data.setdefault("env", {})["vectorization"] = "sync"
+            data["overlap"] = False
         if cell.method.init_from is not None:
             src = study.source_cell(cell)
             src_dir = study.run_dir(src, root)

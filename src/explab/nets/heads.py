@@ -17,6 +17,9 @@ _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 
 
 class CategoricalHead(nn.Module):
+    #: where samples are drawn from (None: torch's global generator)
+    generator: torch.Generator | None = None
+
     def __init__(self, feat: int, n: int, start: int = 0) -> None:
         super().__init__()
         self.logits = layer_init(nn.Linear(feat, n), gain=0.01)
@@ -27,7 +30,7 @@ class CategoricalHead(nn.Module):
         if deterministic:
             action = logp_all.argmax(-1)
         else:
-            action = torch.multinomial(logp_all.exp(), 1).squeeze(-1)
+            action = torch.multinomial(logp_all.exp(), 1, generator=self.generator).squeeze(-1)
         return action, logp_all.gather(-1, action.unsqueeze(-1)).squeeze(-1)
 
     def log_prob_entropy(self, feat: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -45,6 +48,8 @@ class GaussianHead(nn.Module):
     the bounds only on its way to the environment; its log-probability, stored and trained on,
     is that of the unclipped sample (as in Stable-Baselines3 and CleanRL)."""
 
+    generator: torch.Generator | None = None
+
     def __init__(self, feat: int, space: gym.spaces.Box, log_std_init: float = 0.0) -> None:
         super().__init__()
         dim = int(np.prod(space.shape))
@@ -60,7 +65,11 @@ class GaussianHead(nn.Module):
 
     def sample(self, feat: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         mean = self.mean(feat)
-        action = mean if deterministic else mean + torch.randn_like(mean) * self.log_std.exp()
+        if deterministic:
+            action = mean
+        else:
+            noise = torch.randn(mean.shape, generator=self.generator, dtype=mean.dtype, device=mean.device)
+            action = mean + noise * self.log_std.exp()
         return action, self._log_prob(mean, action)
 
     def log_prob_entropy(self, feat: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -42,6 +42,7 @@ from explab.training.episodes import (
 from explab.training.evaluation import Evaluator
 from explab.training.exploration import VisitTracker
 from explab.training.metrics import MetricsLogger
+from explab.training.overlap import Collector, Rollout, acting_copy, sync_weights
 
 CHECKPOINT = Path("checkpoints") / "latest.pt"
 #: the checkpoint of the best evaluation so far (:func:`eval_score`); a resume reads latest.pt
@@ -121,6 +122,17 @@ class Trainer:
             torch.from_numpy(np.zeros(0, self.obs_space.dtype)).dtype,
             action_shape=act_shape, action_dtype=act_dtype,
         )
+        # overlap: a second buffer, filled while the learner trains on the first, by a copy of
+        # the policy (explab/training/overlap.py)
+        self.actor = self.learner
+        self.spare_buffer: RolloutBuffer | None = None
+        if cfg.overlap:
+            self.actor = acting_copy(self.learner, cfg.seed + 7_919)
+            self.spare_buffer = RolloutBuffer(
+                self.learner.num_steps, N, self.obs_space.shape,
+                torch.from_numpy(np.zeros(0, self.obs_space.dtype)).dtype,
+                action_shape=act_shape, action_dtype=act_dtype,
+            )
         self.steps_per_update = N * self.learner.num_steps
         self.warmup_per_env = self._warmup_per_env()
         # A warm-up that counts (EC's pre-training) spends part of the run's steps budget.
@@ -143,7 +155,8 @@ class Trainer:
         self.obs = torch.from_numpy(obs)
         self.starts = torch.ones(N)
         self.state = self.learner.initial_state(N)
-        self.global_step = 0
+        self.global_step = 0  # steps collected (overlap: one rollout ahead of those learned)
+        self.in_flight = 0  # steps collected but not yet learned (overlap's next rollout)
         self.update_idx = 0
         self.eval_round = 0
         self.episodes = EpisodeStats(N)
@@ -223,8 +236,11 @@ class Trainer:
         self.episodes.reset()
         self.warmed_up = True
 
-    def collect(self) -> dict[str, float]:
-        buf, learner, N = self.buffer, self.learner, self.num_envs
+    def collect(self, buf: RolloutBuffer | None = None, actor: Any = None) -> dict[str, float]:
+        """Fill ``buf`` (the trainer's buffer) with ``actor``'s actions (the learner's;
+        overlap's acting copy)."""
+        buf = self.buffer if buf is None else buf
+        learner, N = self.learner if actor is None else actor, self.num_envs
         buf.start(self.obs, self.starts)
         finished = []
         # Probe cells go to the visit tracker once per rollout, each with its own step.
@@ -273,8 +289,12 @@ class Trainer:
         self.success_seen = self.success_seen or reports_success(finished)
         return episode_row(finished, self.success_seen)
 
-    def learn(self, state0: Any) -> dict[str, float]:
-        buf, cfg = self.buffer, self.cfg
+    def learn(self, state0: Any, rollout: Rollout | None = None) -> dict[str, float]:
+        """Score and learn the trainer's buffer, just collected (state0: the recurrent state
+        it began with), or ``rollout`` (overlap: collected while the last update ran)."""
+        if rollout is None:
+            rollout = Rollout(self.buffer, state0, self.obs, self.starts, self.state, 0)
+        buf, cfg = rollout.buf, self.cfg
         metrics: dict[str, float] = {}
         if self.ext_norm is not None:
             buf.rewards = self.ext_norm(buf.rewards, dones=buf.dones, clip=10.0)
@@ -296,8 +316,8 @@ class Trainer:
                     # scaled by the reward's own std, so eta keeps its weight against it.
                     buf.int_rewards = (buf.int_rewards / self.ext_norm.scale).to(raw.dtype)
             metrics["intrinsic/norm_mean"] = float(buf.int_rewards.mean())
-        metrics.update(self.learner.learn(buf, self.obs, self.starts, self.state, state0,
-                                          progress=self.update_idx / self.num_updates))
+        metrics.update(self.learner.learn(buf, rollout.obs, rollout.starts, rollout.state,
+                                          rollout.state0, progress=self.update_idx / self.num_updates))
         for key, value in metrics.items():
             if not math.isfinite(value):
                 self._diverged(key, value)
@@ -342,32 +362,54 @@ class Trainer:
                        position=bar_position)
         sps = math.nan  # steps/s of the last logged row, for the progress bar
         stop = GracefulStop().install()
+        # overlap: the next rollout is collected in a forked process while this one learns
+        collector = Collector(self) if cfg.overlap else None
+        self.collector = collector
         try:
+            pending: Rollout | None = None  # overlap: collected, not yet learned
             while self.update_idx < self.num_updates:
-                if stop.requested:
-                    self._checkpoint(on_checkpoint)
-                    raise stop.stopped()
-                if stop_at_step is not None and self.global_step >= stop_at_step:
-                    self._checkpoint(on_checkpoint)
-                    return self.last_eval
-                t0 = time.perf_counter()
-                state0 = None if self.state is None else (self.state[0].clone(), self.state[1].clone())
-                before = self.global_step
+                if pending is None:
+                    if stop.requested:
+                        self._checkpoint(on_checkpoint)
+                        raise stop.stopped()
+                    if stop_at_step is not None and self.global_step >= stop_at_step:
+                        self._checkpoint(on_checkpoint)
+                        return self.last_eval
                 if not self.pending_metrics:
-                    row_from = (before, t0)
-                self.collect()
-                self.pending_metrics.append(self.learn(state0))
-                self.update_idx += 1
-                last = self.update_idx == self.num_updates
+                    row_from = (self.global_step, time.perf_counter())
+                if pending is not None:
+                    rollout = pending
+                elif collector is not None:
+                    sync_weights(self.actor, self.learner)
+                    collector.start(self.buffer)
+                    rollout = collector.finish()
+                else:
+                    rollout = self._collect_rollout(self.buffer)
+                before = rollout.before
+                last = self.update_idx + 1 == self.num_updates
                 checkpoint = last or self._crossed(before, cfg.checkpoint_every_steps)
+                evaluate = last or self._crossed(before, cfg.eval.every_steps)
+                # Nothing is in flight at a checkpoint, an evaluation or a stop.
+                drain = (checkpoint or evaluate or stop.requested or (
+                    stop_at_step is not None and self.global_step + self.steps_per_update >= stop_at_step))
+                if collector is not None and not drain:
+                    sync_weights(self.actor, self.learner)  # before this update changes them
+                    collector.start(self.spare_buffer if rollout.buf is self.buffer else self.buffer)
+                    self.pending_metrics.append(self.learn(rollout.state0, rollout))
+                    pending = collector.finish()
+                else:
+                    pending = None
+                    self.pending_metrics.append(self.learn(rollout.state0, rollout))
+                self.update_idx += 1
+                self.in_flight = 0 if pending is None else self.steps_per_update
                 if cfg.log_every_steps <= 0 or checkpoint or self._crossed(before, cfg.log_every_steps):
                     sps = self._log_row(*row_from)["train/steps_per_s"]
-                if last or self._crossed(before, cfg.eval.every_steps):
+                if evaluate:
                     self.evaluate()
                 if checkpoint:
                     self._checkpoint(on_checkpoint)
                 if bar is not None:
-                    bar.update(self.global_step - before)
+                    bar.update(self.global_step - before - (0 if pending is None else self.steps_per_update))
                     post = {"sps": f"{sps:.0f}"}
                     if self.last_eval:
                         post["eval_return"] = f"{self.last_eval['eval/return']:.3f}"
@@ -375,10 +417,20 @@ class Trainer:
                             post["success"] = f"{self.last_eval['eval/success']:.2f}"
                     bar.set_postfix(post, refresh=False)
         finally:
+            if collector is not None:
+                collector.close()
+                self.collector = None
             stop.restore()
             if bar is not None:
                 bar.close()
         return self.last_eval
+
+    def _collect_rollout(self, buf: RolloutBuffer) -> Rollout:
+        """Collect into ``buf`` here and keep what its update needs of the moment it ended."""
+        before = self.global_step
+        state0 = None if self.state is None else (self.state[0].clone(), self.state[1].clone())
+        self.collect(buf)
+        return Rollout(buf, state0, self.obs, self.starts, self.state, before)
 
     def _log_row(self, from_step: int, from_time: float) -> dict[str, float]:
         """One metrics.csv row for the updates since the last: the episodes that ended in
@@ -391,11 +443,12 @@ class Trainer:
             for key in dict.fromkeys(k for m in metrics for k in m):
                 values = [m[key] for m in metrics if key in m]
                 row[key] = sum(values) / len(values)
-        row["train/steps_per_s"] = (self.global_step - from_step) / (time.perf_counter() - from_time)
+        # the steps learned since the row before (overlap: the rollout in flight is not yet)
+        row["train/steps_per_s"] = len(metrics) * self.steps_per_update / (time.perf_counter() - from_time)
         if self.visits is not None:
             row["explore/coverage"] = self.visits.coverage
             row.update(self.visits.stats())
-        self.logger.log("train", self.global_step, row)
+        self.logger.log("train", self.global_step - self.in_flight, row)
         self.pending_episodes, self.pending_metrics = [], []
         return row
 
@@ -444,6 +497,7 @@ class Trainer:
             "last_eval": dict(self.last_eval),
             "success_seen": self.success_seen,
             "best": self.best,
+            "actor_rng": None if self.actor is self.learner else self.actor.policy.actor.generator.get_state(),
             "config": self.cfg.to_dict(),
         }
 
@@ -500,6 +554,8 @@ class Trainer:
         # a checkpoint from before the flag: an evaluation with a success column had seen it
         self.success_seen = bool(ck.get("success_seen", "eval/success" in self.last_eval))
         self.best = ck.get("best")
+        if self.actor is not self.learner and ck.get("actor_rng") is not None:
+            self.actor.policy.actor.generator.set_state(ck["actor_rng"])
 
     def close(self) -> None:
         self.logger.close()
