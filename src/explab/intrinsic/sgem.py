@@ -132,30 +132,30 @@ class SGEMConfig:
     free_nats: float = 0.0
 
     def check(self, cfg: Any = None) -> None:
-        """One :class:`ConfigError` naming the first bad key."""
-        key = "config key 'intrinsic.sgem."
-        for name in ("delta", "epochs", "lstm_hidden", "z_dim", "target_dim", "feature_dim",
-                     "action_embed", "bonus_samples"):
+        """One :class:`ConfigError` naming the first bad key, through the config's range
+        checks as every section's."""
+        from explab.config import check_positive, check_range
+
+        key = "intrinsic.sgem."
+        ints = ("delta", "epochs", "lstm_hidden", "z_dim", "target_dim", "feature_dim", "action_embed",
+                "bonus_samples")
+        for name in ints:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"{key}{name}' must be an integer >= 1, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f"config key '{key}{name}' must be an integer, got {value!r}")
+        check_positive({key + n: getattr(self, n) for n in ints})
         for name, choices in (("target_input", TARGET_INPUTS), ("bonus", BONUSES)):
             value = getattr(self, name)
             if value not in choices:
-                raise ConfigError(f"{key}{name}' must be one of {', '.join(choices)}, got {value!r}")
-        if not (isinstance(self.obs_clip, (int, float)) and self.obs_clip > 0):
-            raise ConfigError(f"{key}obs_clip' must be a number > 0, got {self.obs_clip!r}")
+                raise ConfigError(f"config key '{key}{name}' must be one of {', '.join(choices)}, got {value!r}")
+        check_positive({key + "obs_clip": self.obs_clip, key + "max_grad_norm": self.max_grad_norm,
+                        **{key + n: list(getattr(self, n)) for n in ("encoder_hidden", "target_hidden",
+                                                                     "decoder_hidden")}})
+        check_range({key + n: getattr(self, n) for n in ("eta", "beta", "lr", "free_nats")}, 0,
+                    hint="0 turns it off")
         for name in ("eta", "beta", "lr", "free_nats"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ConfigError(f"{key}{name}' must be a finite number >= 0, got {value!r}")
-        for name in ("encoder_hidden", "target_hidden", "decoder_hidden"):
-            value = getattr(self, name)
-            if not all(isinstance(h, int) and h >= 1 for h in value):
-                raise ConfigError(f"{key}{name}' must list positive layer sizes, got {value!r}")
-        g = self.max_grad_norm
-        if g is not None and not (isinstance(g, (int, float)) and g > 0):
-            raise ConfigError(f"{key}max_grad_norm' must be positive or null, got {g!r}")
+            if math.isinf(getattr(self, name)):
+                raise ConfigError(f"config key '{key}{name}' must be finite, got {getattr(self, name)}")
 
 
 def kl_standard_normal(mu: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
