@@ -27,7 +27,8 @@ seconds of it (start-up, before the first trained batch or metrics row, is not c
   ``--encoder_conv_mlp_layers`` (default ``[512]``), so that is the one set here.
 - ``explab``: ``explab train vizdoom-a2c env.id=vizdoom:MyWayHome-Dense`` (the same map as
   ``doom_my_way_home``, whose reward is dense), as shipped: 42x42 gray from 160x120 frames,
-  the "universe" 4-conv encoder, LSTM 256, 16 envs (split vectorization), A2C 20-step
+  the "universe" 4-conv encoder, LSTM 256, 16 envs in a worker process, the next rollout
+  collected while the learner trains (overlap, the preset's setting), A2C 20-step
   rollouts, one torch thread. Only its periodic evaluation is switched off
   (``eval.every_steps=0``; Sample Factory's APPO evaluates nothing while it trains) and the
   progress bar (``progress=false``, stdout is a log file here).

@@ -130,8 +130,10 @@ def test_a2c_with_overlap_learns_cartpole(tmp_path):
         tr.close()
 
 
-def test_sigterm_to_an_overlap_run_saves_and_leaves_nothing_behind(tmp_path):
-    """The collector and the env worker end with the trainer, which saves and exits 143."""
+@pytest.mark.parametrize("how", ["sigterm", "sigkill"])
+def test_a_stopped_overlap_run_leaves_nothing_behind(tmp_path, how):
+    """SIGTERM: the trainer saves and exits 143. SIGKILL: nothing is saved. Either way the
+    collector and the env worker end with it."""
     sys.path.insert(0, os.path.dirname(__file__))
     from test_signals import DEADLINE_S, alive, descendants, finish, logged_rows, start, wait_for
 
@@ -144,10 +146,14 @@ def test_sigterm_to_an_overlap_run_saves_and_leaves_nothing_behind(tmp_path):
         wait_for(lambda: logged_rows(run) >= 3, "the run's first rows", proc=main)
         kids = descendants(main.pid)
         assert len(kids) >= 2, "an env worker and a collector"
-        os.kill(main.pid, signal.SIGTERM)
-        rc, out, err = finish(main)
-        assert rc == 128 + signal.SIGTERM and "Traceback" not in err, (out, err)
-        assert (run / "checkpoints" / "latest.pt").is_file()
+        if how == "sigkill":
+            main.kill()
+            finish(main)
+        else:
+            os.kill(main.pid, signal.SIGTERM)
+            rc, out, err = finish(main)
+            assert rc == 128 + signal.SIGTERM and "Traceback" not in err, (out, err)
+            assert (run / "checkpoints" / "latest.pt").is_file()
         wait_for(lambda: not any(alive(p) for p in kids), "the collector and the worker to end",
                  deadline=DEADLINE_S)
     finally:

@@ -116,11 +116,14 @@ def _placement(envs: Any) -> tuple[set[int], set[int]] | None:
     return env_cores, every - env_cores
 
 
-def _serve(trainer: Trainer, conn: Any, parent_pid: int, cores: set[int] | None) -> None:
+def _serve(trainer: Trainer, conn: Any, theirs: Any, parent_pid: int, cores: set[int] | None) -> None:
     """The collector's loop: a rollout per ``collect`` command, reported back."""
+    theirs.close()  # the learner's end, inherited: without it, its death is an EOF here
     for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, signal.SIG_IGN)  # the learner decides when to stop, then closes us
-    die_with_parent(parent_pid)
+    # The learner's death (SIGKILL, the OOM killer) ends the collector: it holds nothing
+    # that a checkpoint needs, and its SIGTERM is ignored above.
+    die_with_parent(parent_pid, signal.SIGKILL)
     # One thread: the acting batch is small, and an OpenMP pool that the learner had started
     # before the fork is not there in this copy (its first parallel region would hang).
     torch.set_num_threads(1)
@@ -169,7 +172,8 @@ class Collector:
         placed = _placement(trainer.envs)
         ctx = mp.get_context("fork")  # the collector is this trainer, copied: nothing is pickled
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_serve, args=(trainer, child, os.getpid(), placed and placed[0]),
+        self.proc = ctx.Process(target=_serve,
+                                args=(trainer, child, self.conn, os.getpid(), placed and placed[0]),
                                 daemon=True, name="explab-collector")
         with shielded():
             self.proc.start()
