@@ -452,12 +452,20 @@ def test_one_batch_score_equals_compute_then_update(pixels: bool, forward_trains
     if pixels:
         kw.update(feature_dim=288)
     a, b = _icm(space, **kw), _icm(space, **kw)
+    before = [p.detach().clone() for p in a.net.parameters()]
     expected = a.compute(batch)
     a.update(batch)
     bonus, metrics = b.score(batch)
     torch.testing.assert_close(bonus.values, expected, rtol=1e-5, atol=1e-6)
+    # One Adam step moves a weight by up to lr (1e-3) whatever its gradient's size, so where
+    # a gradient is near 0 the two paths' rounding (the fused path convolves another batch)
+    # can show as ~2e-6 (seen once in 689 tests): weights agree to 2 % of a step, and the
+    # step itself is far larger than that, so a wrong gradient would not pass.
+    step = 1e-3
     for pa, pb in zip(a.net.parameters(), b.net.parameters()):
-        torch.testing.assert_close(pa, pb, rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(pa, pb, rtol=0, atol=0.02 * step)
+    moved_by = max(float((pa - p0).abs().max()) for pa, p0 in zip(a.net.parameters(), before))
+    assert moved_by > 0.5 * step
     assert set(metrics) == {"icm/inverse_loss", "icm/forward_loss"}
     # the final observation, not the next episode's first, is the successor at (2, 1)
     moved = Transitions(obs=batch.obs, actions=actions, episode_starts=batch.episode_starts,

@@ -136,6 +136,7 @@ class ECConfig:
         check_range({"intrinsic.ec.pretrain_fraction": self.pretrain_fraction}, 0, 1, high_open=True)
         check_range({"intrinsic.ec.similarity_threshold": self.similarity_threshold}, 0, 1,
                     hint="a similarity, the comparator's probability of reaching")
+        check_range({"intrinsic.ec.percentile": self.percentile}, 0, 100)
         if self.pretrain_fraction is not None and cfg is not None:
             self.pretrain_steps = round(self.pretrain_fraction * cfg.total_steps)
             self.pretrain_fraction = None
@@ -148,8 +149,6 @@ class ECConfig:
         def bad(key: str, why: str) -> ConfigError:
             return ConfigError(f"config key 'intrinsic.ec.{key}' {why}")
 
-        if not 0.0 <= self.percentile <= 100.0:
-            raise bad("percentile", f"must lie in [0, 100], got {self.percentile}")
         if self.replacement not in REPLACEMENTS:
             raise bad("replacement", f"must be one of {', '.join(REPLACEMENTS)}, got '{self.replacement}'")
         if not self.comparator_hidden or min(self.comparator_hidden) < 1:
