@@ -159,3 +159,45 @@ def test_a_stopped_overlap_run_leaves_nothing_behind(tmp_path, how):
     finally:
         if main.poll() is None:
             main.kill()
+
+
+def test_a_sweep_resumes_a_cell_the_way_its_command_line_says(tmp_path, monkeypatch):
+    """A sweep's `overlap=false env.vectorization=split` reach a resumed run as the config
+    types them: the string 'false' from the command line turns overlap off (it was read as
+    a true value, and the resume refused split envs with overlap)."""
+    from explab.config import parse_overrides
+    from explab.experiments.study import _run_cell
+    from explab.training import trainer as trainer_module
+
+    seen: list[Config] = []
+
+    class Recording(trainer_module.Trainer):
+        def __init__(self, cfg: Config, *args, **kwargs) -> None:
+            seen.append(cfg)
+            super().__init__(cfg, *args, **kwargs)
+
+    cfg = _cfg(tmp_path, "cell")
+    tr = Trainer(cfg)
+    try:
+        tr.train(stop_at_step=1024)
+    finally:
+        tr.close()
+    data = {**cfg.to_dict(), **parse_overrides(["overlap=false", "total_steps=2048"])}
+    data["env"] = {**data["env"], **parse_overrides(["env.vectorization=split"])["env"]}
+    assert data["overlap"] == "false"  # as the command line gives it
+    monkeypatch.setattr(trainer_module, "Trainer", Recording)
+    result = _run_cell(data, str(tr.run_dir), 1)
+    assert result["step"] == 2048
+    assert seen[-1].overlap is False and seen[-1].env.vectorization == "split"
+
+
+def test_a_sweep_gives_an_overlap_run_one_torch_thread_and_others_every_core(tmp_path):
+    from explab.config import parse_overrides
+    from explab.envs import usable_cores
+    from explab.experiments.study import _sequential_threads
+
+    data = _cfg(tmp_path, "threads").to_dict()
+    data.pop("torch_threads", None)
+    assert _sequential_threads(data) == 1
+    assert _sequential_threads({**data, **parse_overrides(["overlap=false"])}) == usable_cores()
+    assert _sequential_threads({**data, **parse_overrides(["torch_threads=3"])}) == 3

@@ -315,10 +315,14 @@ def _run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
     path = Path(run_dir)
     resume = (path / "checkpoints" / "latest.pt").is_file()
     if resume:
+        # how the cell runs now, typed by the config (a command-line `overlap=false` is the
+        # string 'false' in ``data``), replaces how it ran before: these settings change the
+        # speed, not what is learnt
+        now = build_config(data)
         cfg = resume_config(path, [f"total_steps={data['total_steps']}", "progress=false",
                                    f"torch_threads={torch_threads}",
-                                   f"env.vectorization={data.get('env', {}).get('vectorization', 'sync')}",
-                                   f"overlap={str(bool(data.get('overlap', False))).lower()}"])
+                                   f"env.vectorization={now.env.vectorization}",
+                                   f"overlap={str(now.overlap).lower()}"])
     else:
         from explab.core.runlock import refuse_if_locked
 
@@ -401,9 +405,12 @@ def _sequential_threads(data: dict[str, Any]) -> int:
     steps/s) beside one other busy process on this 2-core machine. An overlap run's learner
     has one core (its collector and env workers have the rest): one thread, unless given
     (two trained SGEM at 695 steps/s against 966 with one)."""
+    from explab.config import build_config
     from explab.envs import usable_cores
 
-    return int(data.get("torch_threads", 1 if data.get("overlap") else usable_cores()))
+    if data.get("torch_threads") is not None:
+        return int(data["torch_threads"])
+    return 1 if build_config(data).overlap else usable_cores()  # typed: 'false' is false
 
 
 def sweep(
