@@ -222,7 +222,7 @@ def test_report_puts_ours_beside_the_paper(tmp_path: Path) -> None:
     # steps to 100 %: a2c seed 0 at 100, seed 1 at 150 -> mean 125; rnd at 50
     assert "| A2C | 125 (2/2) | – |" in text and "| RND | 50 (1/1) | not reached (0/1) |" in text
     # the speed-up RND over A2C on 'short': 125 / 50 = 2.5
-    assert "| RND / A2C | 2.50× (1 groups) | 2.0× |" in text
+    assert "| RND / A2C | 2.50× (short) | 2.0× |" in text
     assert (tmp_path / "page" / "img" / "tiny" / "f.png").is_file()
     assert "img/tiny/f.png" in text
 

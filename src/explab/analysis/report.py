@@ -309,10 +309,11 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
                   "groups where both got there."), "",
                   "| method / baseline | ours | paper |", "|---|---:|---:|"]
         for (mkey, bkey), paper in study.speedups.items():
-            ratios = [to_full[f"{g.key}/{bkey}"] / to_full[f"{g.key}/{mkey}"]
-                      for g in study.groups
-                      if to_full.get(f"{g.key}/{bkey}") and to_full.get(f"{g.key}/{mkey}")]
-            ours = f"{np.mean(ratios):.2f}× ({len(ratios)} groups)" if ratios else "not measurable yet"
+            both = [g for g in study.groups
+                    if to_full.get(f"{g.key}/{bkey}") and to_full.get(f"{g.key}/{mkey}")]
+            ratios = [to_full[f"{g.key}/{bkey}"] / to_full[f"{g.key}/{mkey}"] for g in both]
+            ours = (f"{np.mean(ratios):.2f}× ({', '.join(g.label for g in both)})" if ratios
+                    else "not measurable yet")
             lines.append(f"| {study.method(mkey).label} / {study.method(bkey).label} | {ours} | {paper}× |")
         lines.append("")
     # ---- figures
