@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import copy
 import math
+import shlex
 import subprocess
 import time
 from pathlib import Path
@@ -106,7 +107,7 @@ def _table(world, args, rows) -> str:
                             text=True).stdout.strip()
     cmd = "python benchmarks/bonus_health.py " + f"--world {args.world} --seeds {' '.join(map(str, args.seeds))}"
     if args.methods:
-        cmd += " --methods " + " ".join(f"'{m}'" if " " in m else m for m in args.methods)
+        cmd += " --methods " + shlex.join(args.methods)
     lines = [(f"`{cmd}` at commit {commit or 'unknown'}, {time.strftime('%Y-%m-%d')}; world "
              f"`{world.name}`: {world.num_envs} envs x {world.train.steps} familiar steps, "
              f"{world.passes} passes in rollouts of {world.num_steps}; passes at a drop of "
