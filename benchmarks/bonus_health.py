@@ -39,6 +39,9 @@ SGEM_VARIANTS: dict[str, dict] = {
     "sgem, beta 0.1": {"beta": 0.1},
     "sgem, bonus at the mean": {"bonus": "mean"},
     "sgem, raw target": {"target_input": "raw"},
+    # the paper's shared embedding: LSTM_o reads the policy's encoder (here at its initial
+    # weights: the check trains no policy), gradient stopped
+    "sgem, policy encoder": {"embed": "policy"},
 }
 
 

@@ -3,12 +3,16 @@ training runs of the presets as they are:
 
     python benchmarks/doom_update.py [--presets vizdoom-a2c vizdoom-sgem] [--updates 30]
     python benchmarks/doom_update.py --ab [--steps 40000] [--rounds 1]
+    python benchmarks/doom_update.py --lever intrinsic.sgem.embed=policy --presets vizdoom-sgem
+
+``--set KEY=VALUE ...`` adds overrides to every run of either form.
 
 The first form times the parts of taking turns (overlap off, split envs): the policy's acting,
 the envs' steps, the bonus (``score``) and the learner's update, per update of 320 steps.
 ``--ab`` trains each preset with ``overlap=true env.vectorization=worker`` and with the
 taking-turns setting, alternating, for ``--steps`` each, and reports the median
-``train/steps_per_s`` of each run's metrics rows after its first three.
+``train/steps_per_s`` of each run's metrics rows after its first three. ``--lever`` trains
+each preset overlapped as it is and with the lever's overrides, alternating, the same way.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ TURNS = ["overlap=false", "env.vectorization=split"]
 OVERLAP = ["overlap=true", "env.vectorization=worker"]
 
 
-def profile(preset: str, updates: int) -> dict[str, float]:
+def profile(preset: str, updates: int, extra: list[str]) -> dict[str, float]:
     from explab.config import build_config
     from explab.experiments.presets import get_preset
     from explab.training.trainer import Trainer
@@ -46,7 +50,7 @@ def profile(preset: str, updates: int) -> dict[str, float]:
 
         setattr(obj, name, wrapper)
 
-    cfg = build_config(get_preset(preset), None, [ENV, *TURNS, "progress=false", "tensorboard=false"])
+    cfg = build_config(get_preset(preset), None, [ENV, *TURNS, "progress=false", "tensorboard=false", *extra])
     tr = Trainer(cfg, run_dir=Path(tempfile.mkdtemp()) / "run")
     try:
         if tr.intrinsic is not None and tr.intrinsic.needs_warmup:
@@ -85,11 +89,25 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--ab", action="store_true")
     p.add_argument("--steps", type=int, default=40_000)
     p.add_argument("--rounds", type=int, default=1)
+    p.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", help="overrides for every run")
+    p.add_argument("--lever", nargs="+", metavar="KEY=VALUE",
+                   help="overlapped runs as they are against with these overrides")
     args = p.parse_args(argv)
+    if args.lever:
+        lever = " ".join(args.lever)
+        print(f"| preset | as it is, steps/s | {lever}, steps/s | ratio |\n|---|---:|---:|---:|")
+        for preset in args.presets:
+            base, lev = [], []
+            for _ in range(args.rounds):
+                base.append(train_speed(preset, args.steps, [*OVERLAP, *args.set]))
+                lev.append(train_speed(preset, args.steps, [*OVERLAP, *args.set, *args.lever]))
+            a, b = statistics.median(base), statistics.median(lev)
+            print(f"| {preset} | {a:,.0f} | {b:,.0f} | {b / a:.2f} |", flush=True)
+        return
     if not args.ab:
         print("| preset | agent steps/s | act ms | env ms | bonus ms | update ms |\n|---|---:|---:|---:|---:|---:|")
         for preset in args.presets:
-            r = profile(preset, args.updates)
+            r = profile(preset, args.updates, args.set)
             print(f"| {preset} | {r['steps/s']:,.0f} | {r['act']:.0f} | {r['env']:.0f} | "
                   f"{r.get('bonus', 0):.0f} | {r['update']:.0f} |")
         return
@@ -97,10 +115,10 @@ def main(argv: list[str] | None = None) -> None:
     for preset in args.presets:
         turns, over = [], []
         for _ in range(args.rounds):
-            turns.append(train_speed(preset, args.steps, TURNS))
-            over.append(train_speed(preset, args.steps, OVERLAP))
+            turns.append(train_speed(preset, args.steps, [*TURNS, *args.set]))
+            over.append(train_speed(preset, args.steps, [*OVERLAP, *args.set]))
         a, b = statistics.median(turns), statistics.median(over)
-        print(f"| {preset} | {a:,.0f} | {b:,.0f} | {b / a:.2f} |")
+        print(f"| {preset} | {a:,.0f} | {b:,.0f} | {b / a:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -86,3 +86,12 @@ def test_streams_cut_into_rollouts_as_a_trainer_cuts_them(world):
     # the novel room looks like no familiar one: its purple floor is in its views
     floor = 3  # MiniGrid's OBJECT_TO_IDX["floor"]
     assert (world.novel.obs[..., 0] == floor).any() and not (world.train.obs[..., 0] == floor).any()
+
+
+def test_sgem_reading_a_fresh_policy_encoder_passes_too(world):
+    """embed=policy: LSTM_o reads a policy encoder at its initial weights (the check has no
+    policy to train it), the gradient stopped there; the bonus must still be alive."""
+    method = build_method(world, "sgem", {"sgem": {"embed": "policy"}}, seed=0)
+    assert method.policy_encoder is not None and method.net.obs_embed is None
+    health = check_health(method, world, "sgem, policy encoder")
+    assert health.passed, health.problems

@@ -420,3 +420,65 @@ def test_trains_through_the_trainer(extra, overrides):
         tr.close()
     header = rows.splitlines()[0]
     assert "sgem/loss" in header and "intrinsic/raw_mean" in header
+
+
+# -- embed=policy: the policy's encoder, gradient stopped -------------------------------------
+
+
+def test_embed_policy_reads_the_policy_encoder_and_never_trains_it():
+    from explab.nets import build_encoder
+
+    torch.manual_seed(0)
+    encoder = build_encoder("universe", (42, 42, 1), [], pixels=True)
+    m = _sgem(PIX, num_envs=2, embed="policy")
+    m.share_encoder(encoder)
+    assert m.net.obs_embed is None and m.policy_encoder is encoder
+    assert m.net.lstm_o.lstm.input_size == encoder.out_dim
+    before = _params(encoder)
+    tl = Timeline(24, 2, [(9, 0)], obs_space=PIX)
+    losses = [m.update(tl.rollout(0, 24))["sgem/loss"] for _ in range(3)]
+    assert _same(before, encoder), "SGEM's update moved the policy's encoder"
+    assert all(p.grad is None for p in encoder.parameters())
+    assert losses[-1] < losses[0]
+    # the bonus follows the policy's features: another encoder gives other bonuses
+    m.env_state = m.initial_state()
+    b1 = m.compute(tl.rollout(0, 24)).values
+    with torch.no_grad():
+        for p in encoder.parameters():
+            p.mul_(1.5)
+    b2 = m.compute(tl.rollout(0, 24)).values
+    assert _differs(b1, b2)
+
+
+def test_embed_policy_without_a_policy_encoder_is_one_clear_error():
+    m = _sgem(embed="policy")
+    with pytest.raises(ConfigError, match="intrinsic.sgem.embed=own"):
+        m.share_encoder(None)
+    with pytest.raises(ConfigError, match="intrinsic.sgem.embed"):
+        build_config(overrides=["intrinsic.method=sgem", "intrinsic.sgem.embed=shared"])
+    own = _sgem()
+    own.share_encoder(None)  # embed=own ignores the offer
+    assert own.net.obs_embed is not None and own.policy_encoder is None
+
+
+def test_embed_policy_through_the_trainer_shares_the_live_encoder_and_resumes(overrides, tmp_path):
+    args = overrides("algo=a2c", "a2c.num_steps=16", "model.core=lstm", "intrinsic.method=sgem",
+                     "intrinsic.sgem.delta=3", "intrinsic.sgem.embed=policy", *SMALL_OVERRIDES,
+                     f"run_root={tmp_path}", "name=shared", "checkpoint_every_steps=128")
+    tr = Trainer(build_config(overrides=[*args, "total_steps=128"]))
+    try:
+        assert tr.intrinsic.policy_encoder is tr.policy.encoder
+        tr.train()
+        state = tr.intrinsic.state_dict()
+    finally:
+        tr.close()
+    tr = Trainer(build_config(overrides=[*args, "total_steps=256"]), resume=True)
+    try:
+        assert tr.global_step == 128 and tr.intrinsic.policy_encoder is tr.policy.encoder
+        for k, v in tr.intrinsic.state_dict()["net"].items():
+            assert torch.equal(v, state["net"][k]), k
+        tr.train()
+        header = (tr.run_dir / "metrics.csv").read_text().splitlines()[0]
+    finally:
+        tr.close()
+    assert "sgem/kl" in header

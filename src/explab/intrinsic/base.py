@@ -34,6 +34,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
 import torch
+from torch import nn
 
 from explab.core.rollout import Transitions
 
@@ -79,6 +80,11 @@ class IntrinsicReward(ABC):
         """The lowest bonus the method can give (0 for a prediction error): the bonus-health
         check measures bonuses from it (:mod:`explab.intrinsic.health`)."""
         return 0.0
+
+    def share_encoder(self, encoder: nn.Module | None) -> None:
+        """Offered the policy's observation encoder (None: the agent has none) once, after the
+        agent is built and before anything is trained or loaded. A method whose settings read
+        the policy's features keeps it; the others ignore it."""
 
     def warmup(self, obs: torch.Tensor) -> None:
         """Observe ``[B, ...]`` observations before training (e.g. for normalisers)."""

@@ -107,6 +107,9 @@ class World:
     # per method, the ``intrinsic.`` settings this world's check builds it with (EC's
     # pre-training sized to the warm stream); a method not named gets its defaults
     settings: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # the ``model.`` settings of the policy whose encoder a method may read (SGEM's
+    # embed=policy): the encoder the world's runs use, at its initial weights
+    model: dict[str, Any] = field(default_factory=dict)
 
     @property
     def num_envs(self) -> int:
@@ -221,12 +224,18 @@ def build_method(world: World, method: str, intrinsic: dict[str, Any] | None = N
     from explab.intrinsic import make_intrinsic
 
     section = _deep_update(copy.deepcopy(world.settings.get(method, {})), intrinsic or {})
-    cfg = build_config({"env": {"num_envs": world.num_envs},
+    cfg = build_config({"env": {"num_envs": world.num_envs}, "model": dict(world.model),
                         "intrinsic": {**section, "method": method}})
     torch.manual_seed(seed)
     made = make_intrinsic(method, world.obs_space, world.action_space, world.num_envs,
                           cfg.intrinsic, pixels=world.pixels)
     assert made is not None
+    # a fresh policy's encoder for a method that reads one (SGEM's embed=policy): the check
+    # has no policy, so its features stay those of the agent at its start
+    from explab.nets import build_encoder
+
+    made.share_encoder(build_encoder(cfg.model.encoder, tuple(world.obs_space.shape), cfg.model.hidden,
+                                     world.pixels))
     return made
 
 
@@ -393,4 +402,5 @@ def vizdoom_world(num_envs: int = 16, steps: int = 1000, probe: int = 60, seed: 
     return _world("vizdoom-very-sparse", gym.spaces.Box(0, 255, (42, 42, 1), np.uint8),
                   gym.spaces.Discrete(4), True, stream, warm=warm, train=steps, probe=probe,
                   seed=seed, num_steps=20, passes=passes, min_drop=0.3, min_ratio=2.0,
-                  settings=_deep_update({"ec": ec}, copy.deepcopy(settings or {})))
+                  settings=_deep_update({"ec": ec}, copy.deepcopy(settings or {})),
+                  model={"encoder": "universe", "hidden": []})

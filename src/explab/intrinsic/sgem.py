@@ -48,6 +48,11 @@ Deviations from the paper, and what it leaves open:
   floor the posterior collapsed online (KL 35 → 0.4 nats within 64k steps) and the bonus rose
   toward the predict-the-mean value. The defaults (``beta``, ``free_nats``) are set by the
   bonus-health check (:mod:`explab.intrinsic.health`, ``benchmarks/bonus_health.py``).
+* ``embed=policy`` is the paper's partial sharing of the observation embedding: ``LSTM_o``
+  reads the policy's encoder output, with the gradient stopped there, so the policy's loss
+  alone trains it and SGEM's update skips a conv stack's forward and backward (the ViZDoom
+  speed issue's lever). The default, ``embed=own``, keeps SGEM's own encoder, trained by its
+  loss, with which the experiments were run.
 * Layer sizes, ``lr``, the clip, the σ parameterisation and the decoder's shape are ours (the
   paper gives none); δ = 6 is the paper's ViZDoom setting.
 
@@ -85,6 +90,7 @@ from explab.nets import LSTMCore, layer_init, mlp
 SIGMA_MIN = 1e-3
 TARGET_INPUTS = ("whitened", "raw")
 BONUSES = ("expected", "mean")
+EMBEDS = ("own", "policy")
 #: The first version's settings (before the bonus-health check), for the ablation.
 LEGACY: dict[str, Any] = {"target_input": "raw", "bonus": "mean", "beta": 0.1, "free_nats": 0.0}
 
@@ -130,6 +136,9 @@ class SGEMConfig:
     bonus_samples: int = 4
     # Floor of the KL term in nats: beta * max(KL, free_nats); 0: no floor.
     free_nats: float = 0.0
+    # What LSTM_o reads: "own" (SGEM's conv stack or MLP, trained by its loss) or "policy"
+    # (the policy's encoder, gradient stopped: the paper's shared embedding, cheaper).
+    embed: str = "own"
 
     def check(self, cfg: Any = None) -> None:
         """One :class:`ConfigError` naming the first bad key, through the config's range
@@ -144,7 +153,7 @@ class SGEMConfig:
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ConfigError(f"config key '{key}{name}' must be an integer, got {value!r}")
         check_positive({key + n: getattr(self, n) for n in ints})
-        for name, choices in (("target_input", TARGET_INPUTS), ("bonus", BONUSES)):
+        for name, choices in (("target_input", TARGET_INPUTS), ("bonus", BONUSES), ("embed", EMBEDS)):
             value = getattr(self, name)
             if value not in choices:
                 raise ConfigError(f"config key '{key}{name}' must be one of {', '.join(choices)}, got {value!r}")
@@ -193,14 +202,19 @@ class RandomTarget(nn.Module):
 class SGEMNet(nn.Module):
     """The trained part: embeddings, the two LSTMs, ``f_p`` and the decoder ``g``."""
 
-    def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: SGEMConfig, pixels: bool) -> None:
+    def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: SGEMConfig, pixels: bool,
+                 embed_dim: int | None = None) -> None:
+        """``embed_dim``: the size of the policy's features that ``LSTM_o`` reads instead of an
+        encoder of its own (``embed=policy``)."""
         super().__init__()
-        self.obs_embed: nn.Module = (
-            PixelEncoder(shape) if pixels else VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim)
-        )
+        self.obs_embed: nn.Module | None = None
+        if embed_dim is None:
+            self.obs_embed = (PixelEncoder(shape) if pixels
+                              else VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim))
+            embed_dim = self.obs_embed.out_dim
         self.act_embed = nn.Sequential(layer_init(nn.Linear(act_dim, cfg.action_embed)), nn.ELU())
         l = cfg.lstm_hidden
-        self.lstm_o = LSTMCore(self.obs_embed.out_dim, l)
+        self.lstm_o = LSTMCore(embed_dim, l)
         self.lstm_a = nn.LSTM(cfg.action_embed, l)
         self.posterior = layer_init(nn.Linear(3 * l, 2 * cfg.z_dim), gain=1.0)
         self.decoder = mlp(cfg.z_dim, cfg.decoder_hidden, cfg.target_dim, act=nn.ELU)
@@ -255,6 +269,8 @@ class SGEM(IntrinsicReward):
         shape = tuple(obs_space.shape)
         self.obs_shape = shape
         self.obs_dtype = torch.from_numpy(np.zeros(0, obs_space.dtype)).dtype
+        # embed=policy: a stand-in until share_encoder gives the policy's encoder (its size)
+        self.policy_encoder: nn.Module | None = None
         self.net = SGEMNet(shape, self.actions.dim, cfg, pixels).to(self.device)
         self.target = RandomTarget(shape, cfg, pixels).to(self.device)
         self.obs_rms = RunningMeanStd(shape)  # f*'s whitening (target_input=whitened)
@@ -273,6 +289,31 @@ class SGEM(IntrinsicReward):
             ctx_start=torch.ones(K, N, device=dev),
             ep_step=torch.zeros(N, dtype=torch.long, device=dev),
         )
+
+    def share_encoder(self, encoder: nn.Module | None) -> None:
+        """``embed=policy``: read ``encoder`` (the policy's) from now on; the model is rebuilt
+        for its feature size, which is why this comes before any training or loading."""
+        if self.cfg.embed != "policy":
+            return
+        dim = getattr(encoder, "out_dim", None)
+        if encoder is None or not isinstance(dim, int):
+            raise ConfigError(
+                "intrinsic.sgem.embed=policy reads the policy's observation encoder, but this agent "
+                "has none with an out_dim; use intrinsic.sgem.embed=own"
+            )
+        self.policy_encoder = encoder
+        self.net = SGEMNet(self.obs_shape, self.actions.dim, self.cfg, self.pixels, embed_dim=dim).to(self.device)
+        self.optimizer = adam(self.net.parameters(), lr=self.cfg.lr)
+
+    def _embed(self, obs: torch.Tensor) -> torch.Tensor:
+        """``LSTM_o``'s input: SGEM's own encoder, or the policy's with the gradient stopped."""
+        if self.cfg.embed == "own":
+            assert self.net.obs_embed is not None
+            return self.net.obs_embed(obs)
+        if self.policy_encoder is None:
+            raise RuntimeError("SGEM with embed=policy needs share_encoder(the policy's encoder) first")
+        with torch.no_grad():
+            return self.policy_encoder(obs)
 
     @property
     def needs_warmup(self) -> bool:  # type: ignore[override]
@@ -322,7 +363,7 @@ class SGEM(IntrinsicReward):
         seq_act = torch.cat([st.ctx_act, self.actions.read(batch.actions)])
         seq_start = torch.cat([st.ctx_start, starts])
         j = self._episode_index(starts, st.ep_step)
-        emb = self.net.obs_embed(seq_obs[:T].reshape(T * N, *self.obs_shape)).view(T, N, -1)
+        emb = self._embed(seq_obs[:T].reshape(T * N, *self.obs_shape)).view(T, N, -1)
         h_o, (h, c) = self.net.lstm_o(emb, seq_start[:T], (st.h, st.c))
         new_state = EnvState(
             h=h.detach(), c=c.detach(), ctx_obs=seq_obs[T:], ctx_act=seq_act[T:],

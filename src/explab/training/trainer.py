@@ -113,6 +113,8 @@ class Trainer:
             int_episodic=self.int_episodic,
         )
         self.policy = getattr(self.learner, "policy", None)
+        if self.intrinsic is not None:  # SGEM's embed=policy reads the policy's features
+            self.intrinsic.share_encoder(getattr(self.policy, "encoder", None))
         self.int_norm = DiscountedReturnNormalizer(N, cfg.intrinsic.gamma)
         self.ext_norm = (DiscountedReturnNormalizer(N, self.learner.section.gamma)
                          if cfg.normalize_reward else None)
