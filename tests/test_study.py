@@ -866,3 +866,27 @@ def test_cli_sweep_says_it_stopped_and_how_to_resume(
     assert stop.value.code == 130
     assert capsys.readouterr().out.splitlines()[-1] == (
         f"{said}: the same command resumes them from their checkpoints")
+
+
+def test_a_windowed_milestone_weighs_rows_by_their_episodes_and_waits_for_a_full_window(tmp_path: Path) -> None:
+    """A checkpoint's short row of one successful episode is not an 80 % success ratio; over
+    the last N episodes, each row weighted by its episodes, it is what the episodes say."""
+    import math
+
+    from explab.analysis.return_report import column_curve, episode_window_curve, first_reached
+
+    rows = [(20_000, 0.25, 40), (20_320, 1.0, 1), (40_000, 0.5, 40), (60_000, 0.9, 40),
+            (80_000, 0.95, 40), (80_320, "", 0), (100_000, 0.9, 20)]
+    (tmp_path / "metrics.csv").write_text("step,train/success,train/episodes\n" + "".join(
+        f"{s},{v},{n}\n" for s, v, n in rows))
+    assert first_reached(tmp_path, "train/success", 0.8) == 20_320  # the one-episode row
+    steps, values, full = episode_window_curve(tmp_path, "train/success", 50)
+    assert steps.tolist() == [20_000, 20_320, 40_000, 60_000, 80_000, 100_000]
+    assert full.tolist() == [False, False, True, True, True, True]
+    assert values[1] == pytest.approx((10 + 1) / 41)
+    assert values[2] == pytest.approx((10 + 1 + 20) / 81)  # the newest 41 are short of 50
+    assert values[3] == pytest.approx((20 + 36) / 80)  # rows 40k and 60k: 80 episodes cover 50
+    assert values[5] == pytest.approx((38 + 18) / 60)  # 80k and 100k
+    assert first_reached(tmp_path, "train/success", 0.8, window=50) == 80_000
+    assert math.isnan(first_reached(tmp_path, "train/success", 0.95, window=50))
+    assert column_curve(tmp_path, "train/success", 50)[1].tolist() == values.tolist()

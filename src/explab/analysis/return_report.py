@@ -39,9 +39,13 @@ class EvalCurve:
         return float(self.returns[idx[-1]]), float(self.success[idx[-1]])
 
 
-def column_curve(run_dir: Path, column: str) -> tuple[np.ndarray, np.ndarray]:
+def column_curve(run_dir: Path, column: str, window: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(steps, values) of one logged column, rows without it left out: ``eval/...`` from
-    eval.csv, anything else from metrics.csv."""
+    eval.csv, anything else from metrics.csv. ``window`` > 0: a per-episode training mean
+    (``train/success``) over the last ``window`` episodes (:func:`episode_window_curve`)."""
+    if window > 0:
+        steps, values, _ = episode_window_curve(run_dir, column, window)
+        return steps, values
     rows = read_csv(run_dir / ("eval.csv" if column.startswith("eval/") else "metrics.csv"))
     pairs = [(r["step"], r[column]) for r in rows
              if math.isfinite(r.get("step", math.nan)) and math.isfinite(r.get(column, math.nan))]
@@ -51,9 +55,38 @@ def column_curve(run_dir: Path, column: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(steps, np.float64), np.asarray(values, np.float64)
 
 
-def first_reached(run_dir: Path, column: str, threshold: float) -> float:
-    """The first logged step at which ``column`` is at least ``threshold`` (nan: never)."""
-    steps, values = column_curve(run_dir, column)
+def episode_window_curve(run_dir: Path, column: str, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(steps, values, full): ``column``, a mean over the episodes each training row logs
+    (``train/episodes`` of them), averaged over the rows that hold the last ``window``
+    episodes at each row, each row weighted by its episodes; ``full`` where ``window``
+    episodes had ended. A row's value alone can rest on one episode (the short row a
+    checkpoint closes), which is noise, not a success ratio."""
+    rows = read_csv(run_dir / "metrics.csv")
+    steps, values, full = [], [], []
+    kept: list[tuple[float, float]] = []  # (value * episodes, episodes), oldest first
+    for r in rows:
+        step, v, n = r.get("step", math.nan), r.get(column, math.nan), r.get("train/episodes", math.nan)
+        if not (math.isfinite(step) and math.isfinite(v) and math.isfinite(n) and n > 0):
+            continue
+        kept.append((v * n, n))
+        while len(kept) > 1 and sum(e for _, e in kept[1:]) >= window:
+            kept.pop(0)
+        total = sum(e for _, e in kept)
+        steps.append(step)
+        values.append(sum(w for w, _ in kept) / total)
+        full.append(total >= window)
+    return np.asarray(steps, np.float64), np.asarray(values, np.float64), np.asarray(full, bool)
+
+
+def first_reached(run_dir: Path, column: str, threshold: float, window: int = 0) -> float:
+    """The first logged step at which ``column`` is at least ``threshold`` (nan: never);
+    with ``window``, its mean over the last ``window`` training episodes, once that many
+    have ended."""
+    if window > 0:
+        steps, values, full = episode_window_curve(run_dir, column, window)
+        values = np.where(full, values, -np.inf)
+    else:
+        steps, values = column_curve(run_dir, column)
     hit = np.flatnonzero(values >= threshold - 1e-9)
     return float(steps[hit[0]]) if len(hit) else math.nan
 
@@ -116,7 +149,7 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
     from explab.analysis.plots import curve_grid, curve_marker, ratio_panel, save_figure
 
     spec = next(f for f in study.figures if f.key == fig_key)
-    data = {k: [c for c in (column_curve(d, spec.column) for d in runs[k].dirs) if len(c[0])]
+    data = {k: [c for c in (column_curve(d, spec.column, spec.window) for d in runs[k].dirs) if len(c[0])]
             for g in spec.groups for m in spec.methods if (k := f"{g}/{m}") in runs}
     groups = [g for g in spec.groups if any(data.get(f"{g}/{m}") for m in spec.methods)]
     if not groups:
@@ -259,7 +292,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                 continue
             if not any(len(column_curve(d, ms.column)[0]) for d in res.dirs):
                 continue
-            firsts = [first_reached(d, ms.column, ms.threshold) for d in res.dirs]
+            firsts = [first_reached(d, ms.column, ms.threshold, ms.window) for d in res.dirs]
             each = ", ".join("never" if not math.isfinite(f) else _steps(f) for f in firsts)
             hit = [f for f in firsts if math.isfinite(f)]
             mid = _steps(float(np.median(hit))) if len(hit) == len(firsts) else "–"
@@ -268,7 +301,8 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
         if rows:
             lines += [f"## {ms.label}", "",
                       (f"The first logged step at which `{ms.column}` reached {ms.threshold:g}, "
-                       "per seed, within each run's budget."), "",
+                       + (f"averaged over the last {ms.window} training episodes (once that many had "
+                          "ended), " if ms.window else "") + "per seed, within each run's budget."), "",
                       "| environment | agent | per seed | runs that did | paper |",
                       "|---|---|---|---|---|", *rows, ""]
     if study.final_columns:

@@ -367,6 +367,15 @@ def study_arm() -> Study:
 
 
 # ------------------------------------------------- lab3d: DeepMind Lab's levels (issue 28)
+#: Stairway to Melon's training curves and milestones: the mean over the last 100 episodes
+#: (about 50k steps of 16 envs), so that a checkpoint's short row of one or two episodes
+#: (the first seed's LSTM-A2C "reached" 80 % at 60k on a one-episode row) is not a success ratio
+STAIRWAY_WINDOW = 100
+#: Explore Goal Locations' episodes all last 1,350 steps, so 16 envs end theirs together: 32
+#: episodes are the last two batches (about 43k steps)
+EXPLORE_WINDOW = 32
+
+
 def _lab3d_base() -> dict:
     """The lab3d-* presets' LSTM-A2C; evaluation every 100k steps (10 episodes on 4 envs), a
     metrics row per 20k steps (each averages some 200 training episodes of Stairway, 20 of
@@ -419,20 +428,23 @@ def study_lab3d_explore() -> Study:
         metric="return",
         figures=(
             Figure("fig6", "Figure 6: training episode reward (+10 a goal reached)", ("small",), keys,
-                   column="train/episode_return", ylabel="episode reward (training, 20k-step means)"),
+                   column="train/episode_return", window=EXPLORE_WINDOW,
+                   ylabel=f"episode reward (training, last {EXPLORE_WINDOW} episodes)"),
             Figure("fig6_eval", "Evaluation episode reward", ("small",), keys,
                    ylabel="episode reward (10 evaluation episodes)"),
             Figure("fig6_goals", "Goals reached per episode (training)", ("small",), keys,
-                   column="train/goals", ylabel="goals reached per episode"),
+                   column="train/goals", window=EXPLORE_WINDOW,
+                   ylabel=f"goals reached per episode (last {EXPLORE_WINDOW})"),
         ),
         anchors={("small", "sgem"): "above 20 (within 1.3M)", ("small", "a2c"): "levels off around 10",
                  ("small", "icm"): "below SGEM", ("small", "rnd"): "below SGEM",
                  ("small", "ec"): "below SGEM (0.6M of pre-training)"},
         milestones=(
             Milestone("Training episode reward above 20", "train/episode_return", 20.0,
-                      {("small", "sgem"): "within 1.3M", ("small", "a2c"): "never (about 10)"}),
+                      {("small", "sgem"): "within 1.3M", ("small", "a2c"): "never (about 10)"},
+                      window=EXPLORE_WINDOW),
             Milestone("Training episode reward above 10", "train/episode_return", 10.0,
-                      {("small", "a2c"): "reaches about 10 and stays"}),
+                      {("small", "a2c"): "reaches about 10 and stays"}, window=EXPLORE_WINDOW),
         ),
         final_columns=(("eval/return", "return"), ("eval/success", "goal reached"),
                        ("eval/goals", "goals per episode")),
@@ -465,11 +477,14 @@ def study_lab3d_stairway() -> Study:
         metric="return",
         figures=(
             Figure("fig7_reward", "Figure 7 (top): cumulative episode reward (training)", ("stairway",),
-                   keys, column="train/episode_return", ylabel="episode reward (training, 20k-step means)"),
+                   keys, column="train/episode_return", window=STAIRWAY_WINDOW,
+                   ylabel=f"episode reward (training, last {STAIRWAY_WINDOW} episodes)"),
             Figure("fig7_success", "Figure 7 (bottom): navigation success ratio (training)", ("stairway",),
-                   keys, column="train/success", ylabel="share of episodes that reach the melon"),
+                   keys, column="train/success", window=STAIRWAY_WINDOW,
+                   ylabel=f"melon reached (last {STAIRWAY_WINDOW} training episodes)"),
             Figure("fig7_apples", "Apples eaten per episode (training)", ("stairway",), keys,
-                   column="train/apples", ylabel="apples per episode (of 14)"),
+                   column="train/apples", window=STAIRWAY_WINDOW,
+                   ylabel=f"apples per episode, of 14 (last {STAIRWAY_WINDOW} episodes)"),
         ),
         anchors={("stairway", "sgem"): "above 80 % success within 0.2M",
                  ("stairway", "a2c"): "success below 50 %",
@@ -478,9 +493,9 @@ def study_lab3d_stairway() -> Study:
         milestones=(
             Milestone("Melon success ratio above 80 % (training)", "train/success", 0.8,
                       {("stairway", "sgem"): "within 0.2M, at least 3× faster than the others",
-                       ("stairway", "a2c"): "never (below 50 %)"}),
+                       ("stairway", "a2c"): "never (below 50 %)"}, window=STAIRWAY_WINDOW),
             Milestone("Melon success ratio above 50 % (training)", "train/success", 0.5,
-                      {("stairway", "a2c"): "never"}),
+                      {("stairway", "a2c"): "never"}, window=STAIRWAY_WINDOW),
         ),
         final_columns=(("eval/return", "return"), ("eval/success", "melon reached"),
                        ("eval/apples", "apples")),

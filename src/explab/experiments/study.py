@@ -70,6 +70,9 @@ class Figure:
     column: str = "eval/return"
     scale: float = 1.0
     ylabel: str | None = None
+    #: > 0: a training column's mean over the last ``window`` episodes (the rows weighted by
+    #: their episodes), not each row's own, which a short row bases on one or two episodes
+    window: int = 0
 
 
 @dataclass
@@ -84,6 +87,8 @@ class Milestone:
     paper: dict[tuple[str, str], str] = field(default_factory=dict)
     #: the groups it is about (empty: every group with the column)
     groups: tuple[str, ...] = ()
+    #: > 0: over the last ``window`` training episodes, as :attr:`Figure.window`
+    window: int = 0
 
 
 @dataclass
