@@ -890,3 +890,33 @@ def test_a_windowed_milestone_weighs_rows_by_their_episodes_and_waits_for_a_full
     assert first_reached(tmp_path, "train/success", 0.8, window=50) == 80_000
     assert math.isnan(first_reached(tmp_path, "train/success", 0.95, window=50))
     assert column_curve(tmp_path, "train/success", 50)[1].tolist() == values.tolist()
+
+
+def test_a_study_without_final_checkpoints_keeps_the_part_way_one_and_drops_it_at_the_end(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """lab3d's studies archive curves only: a run part-way keeps its checkpoint (to resume on
+    a fresh machine), and its finished archive has none, nor a stale one."""
+    import dataclasses
+
+    from explab.experiments import archive as arch
+
+    study = dataclasses.replace(tiny_study(), final_checkpoint=False)
+    assert not get_study("lab3d-stairway").final_checkpoint and not get_study("lab3d-explore").final_checkpoint
+    assert get_study("vizdoom").final_checkpoint
+    only, over = ["short/a2c"], ["checkpoint_every_steps=32"]
+    kept = study.run_dir(study.cells(only=only)[0], tmp_path / "kept")
+    seen: list[tuple[int, bool]] = []
+    real = arch.archive_progress
+
+    def spy(run_dir: Path, dest: Path, step: int, **kw: Any) -> bool:
+        done = real(run_dir, dest, step, **kw)
+        seen.append((step, (dest / arch.CHECKPOINT).is_file()))
+        return done
+
+    monkeypatch.setattr(arch, "archive_progress", spy)
+    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
+          overrides=over, log=lambda s: None, progress_every=0)
+    assert seen and all(has for _, has in seen if _ < 128), seen
+    assert arch.archived(kept)["step"] == 128 and not arch.archived(kept)["checkpoint"]
+    assert not (kept / arch.CHECKPOINT).exists()
+    assert (kept / "metrics.csv").is_file()

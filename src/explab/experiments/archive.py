@@ -103,6 +103,8 @@ def archive_run(run_dir: Path, dest: Path, step: int, max_rows: int | None = Non
         "step": int(step), "training_s": training_time(run_dir),
         "archived": time.strftime("%Y-%m-%d %H:%M:%S"),
         "checkpoint": kept_checkpoint}, indent=1) + "\n")
+    if not kept_checkpoint:  # the part-way one archived before, now stale (after the mark says so)
+        (dest / CHECKPOINT).unlink(missing_ok=True)
     return dest
 
 

@@ -449,6 +449,7 @@ def study_lab3d_explore() -> Study:
         final_columns=(("eval/return", "return"), ("eval/success", "goal reached"),
                        ("eval/goals", "goals per episode")),
         heatmap_group="small",
+        final_checkpoint=False,  # curves only: 20 short runs' agents are not worth their MB
         notes=(("The paper: SGEM scores above 20 within 1.3M steps and well above ICM and RND; "
                 "LSTM-A3C converges to about 10; EC spends 0.6M frames pre-training. It gives "
                 "curves, not a table; its words are the 'paper' column."),
@@ -500,6 +501,7 @@ def study_lab3d_stairway() -> Study:
         final_columns=(("eval/return", "return"), ("eval/success", "melon reached"),
                        ("eval/apples", "apples")),
         heatmap_group="stairway",
+        final_checkpoint=False,  # curves only: 20 short runs' agents are not worth their MB
         notes=(("The paper: LSTM-A3C converges to a success ratio below 50 %; SGEM passes 80 % "
                 "within 0.2M steps, at least 3× as fast as the baselines. The text does not give "
                 "Figure 7's x-axis; 1M steps ('full') covers the claim and 3× it."),

@@ -127,6 +127,11 @@ class Study:
     per_run_maps: tuple[str, ...] = ()
     #: "return" studies: when each run first reached what the paper claims
     milestones: tuple[Milestone, ...] = ()
+    #: whether the archive keeps a finished run's final checkpoint (trained agents for
+    #: ``explab eval``). A run part-way always keeps its latest, to resume from. The lab3d
+    #: studies' twenty 1M-step runs would add 5-18 MB each to the repository for agents no
+    #: page reads, so they keep curves only
+    final_checkpoint: bool = True
     #: "return" studies: (column, its heading) of the last evaluation shown per cell
     final_columns: tuple[tuple[str, str], ...] = ()
 
@@ -384,11 +389,13 @@ class _Keep:
     dest: Path
     max_rows: int | None
     columns: tuple[str, ...]
+    final_checkpoint: bool = True
 
     def finished(self, run_dir: Path, step: int) -> None:
         from explab.experiments.archive import archive_run
 
-        archive_run(run_dir, self.dest, step, max_rows=self.max_rows, columns=self.columns)
+        archive_run(run_dir, self.dest, step, max_rows=self.max_rows, columns=self.columns,
+                    checkpoint=self.final_checkpoint)
 
     def progress(self, run_dir: Path, step: int) -> None:
         from explab.experiments.archive import archive_progress
@@ -400,7 +407,7 @@ def _keep(study: Study, cell: Cell, archive: str | Path | None) -> _Keep | None:
     if archive is None:
         return None
     return _Keep(study.run_dir(cell, archive), 500 if study.metric == "return" else None,
-                 tuple(study.train_columns()))
+                 tuple(study.train_columns()), study.final_checkpoint)
 
 
 def _sequential_threads(data: dict[str, Any]) -> int:
