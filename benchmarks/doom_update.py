@@ -82,6 +82,19 @@ def train_speed(preset: str, steps: int, extra: list[str]) -> float:
     return statistics.median(r["train/steps_per_s"] for r in rows[3:])
 
 
+def compare(args: argparse.Namespace, header: str, a: list[str], b: list[str]) -> None:
+    """Each preset trained with overrides ``a`` then ``b``, ``--rounds`` times, alternating:
+    the median steps/s of each and their ratio, a row per preset."""
+    print(f"| preset | {header} | ratio |\n|---|---:|---:|---:|")
+    for preset in args.presets:
+        runs: tuple[list[float], list[float]] = ([], [])
+        for _ in range(args.rounds):
+            runs[0].append(train_speed(preset, args.steps, a))
+            runs[1].append(train_speed(preset, args.steps, b))
+        x, y = statistics.median(runs[0]), statistics.median(runs[1])
+        print(f"| {preset} | {x:,.0f} | {y:,.0f} | {y / x:.2f} |", flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--presets", nargs="+", default=["vizdoom-a2c", "vizdoom-rnd", "vizdoom-sgem"])
@@ -94,15 +107,8 @@ def main(argv: list[str] | None = None) -> None:
                    help="overlapped runs as they are against with these overrides")
     args = p.parse_args(argv)
     if args.lever:
-        lever = " ".join(args.lever)
-        print(f"| preset | as it is, steps/s | {lever}, steps/s | ratio |\n|---|---:|---:|---:|")
-        for preset in args.presets:
-            base, lev = [], []
-            for _ in range(args.rounds):
-                base.append(train_speed(preset, args.steps, [*OVERLAP, *args.set]))
-                lev.append(train_speed(preset, args.steps, [*OVERLAP, *args.set, *args.lever]))
-            a, b = statistics.median(base), statistics.median(lev)
-            print(f"| {preset} | {a:,.0f} | {b:,.0f} | {b / a:.2f} |", flush=True)
+        compare(args, f"as it is, steps/s | {' '.join(args.lever)}, steps/s",
+                [*OVERLAP, *args.set], [*OVERLAP, *args.set, *args.lever])
         return
     if not args.ab:
         print("| preset | agent steps/s | act ms | env ms | bonus ms | update ms |\n|---|---:|---:|---:|---:|---:|")
@@ -111,14 +117,7 @@ def main(argv: list[str] | None = None) -> None:
             print(f"| {preset} | {r['steps/s']:,.0f} | {r['act']:.0f} | {r['env']:.0f} | "
                   f"{r.get('bonus', 0):.0f} | {r['update']:.0f} |")
         return
-    print("| preset | taking turns steps/s | overlap steps/s | ratio |\n|---|---:|---:|---:|")
-    for preset in args.presets:
-        turns, over = [], []
-        for _ in range(args.rounds):
-            turns.append(train_speed(preset, args.steps, [*TURNS, *args.set]))
-            over.append(train_speed(preset, args.steps, [*OVERLAP, *args.set]))
-        a, b = statistics.median(turns), statistics.median(over)
-        print(f"| {preset} | {a:,.0f} | {b:,.0f} | {b / a:.2f} |", flush=True)
+    compare(args, "taking turns steps/s | overlap steps/s", [*TURNS, *args.set], [*OVERLAP, *args.set])
 
 
 if __name__ == "__main__":

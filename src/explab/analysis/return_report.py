@@ -61,20 +61,23 @@ def episode_window_curve(run_dir: Path, column: str, window: int) -> tuple[np.nd
     episodes at each row, each row weighted by its episodes; ``full`` where ``window``
     episodes had ended. A row's value alone can rest on one episode (the short row a
     checkpoint closes), which is noise, not a success ratio."""
-    rows = read_csv(run_dir / "metrics.csv")
+    from collections import deque
+
     steps, values, full = [], [], []
-    kept: list[tuple[float, float]] = []  # (value * episodes, episodes), oldest first
-    for r in rows:
+    kept: deque[tuple[float, float]] = deque()  # (value * episodes, episodes), oldest first
+    weighted = episodes = 0.0  # their sums
+    for r in read_csv(run_dir / "metrics.csv"):
         step, v, n = r.get("step", math.nan), r.get(column, math.nan), r.get("train/episodes", math.nan)
         if not (math.isfinite(step) and math.isfinite(v) and math.isfinite(n) and n > 0):
             continue
         kept.append((v * n, n))
-        while len(kept) > 1 and sum(e for _, e in kept[1:]) >= window:
-            kept.pop(0)
-        total = sum(e for _, e in kept)
+        weighted, episodes = weighted + v * n, episodes + n
+        while len(kept) > 1 and episodes - kept[0][1] >= window:  # the newer rows still cover it
+            w, e = kept.popleft()
+            weighted, episodes = weighted - w, episodes - e
         steps.append(step)
-        values.append(sum(w for w, _ in kept) / total)
-        full.append(total >= window)
+        values.append(weighted / episodes)
+        full.append(episodes >= window)
     return np.asarray(steps, np.float64), np.asarray(values, np.float64), np.asarray(full, bool)
 
 
