@@ -65,18 +65,18 @@ def episode_window_curve(run_dir: Path, column: str, window: int) -> tuple[np.nd
 
     steps, values, full = [], [], []
     kept: deque[tuple[float, float]] = deque()  # (value * episodes, episodes), oldest first
-    weighted = episodes = 0.0  # their sums
+    episodes = 0.0  # theirs: whole numbers, so the running sum is exact
     for r in read_csv(run_dir / "metrics.csv"):
         step, v, n = r.get("step", math.nan), r.get(column, math.nan), r.get("train/episodes", math.nan)
         if not (math.isfinite(step) and math.isfinite(v) and math.isfinite(n) and n > 0):
             continue
         kept.append((v * n, n))
-        weighted, episodes = weighted + v * n, episodes + n
+        episodes += n
         while len(kept) > 1 and episodes - kept[0][1] >= window:  # the newer rows still cover it
-            w, e = kept.popleft()
-            weighted, episodes = weighted - w, episodes - e
+            episodes -= kept.popleft()[1]
         steps.append(step)
-        values.append(weighted / episodes)
+        # summed afresh, not kept running: subtracting old rows leaves a -1e-16 where all are 0
+        values.append(math.fsum(w for w, _ in kept) / episodes)
         full.append(episodes >= window)
     return np.asarray(steps, np.float64), np.asarray(values, np.float64), np.asarray(full, bool)
 
