@@ -614,6 +614,11 @@ def test_an_archived_sweep_survives_the_loss_of_its_runs(tmp_path: Path) -> None
         assert archived(kept)["step"] == 128 and archived(kept)["training_s"] > 0
         assert not (kept / "checkpoints").exists()
         assert sum(f.stat().st_size for f in kept.rglob("*") if f.is_file()) < 200_000
+        header = (kept / "metrics.csv").read_text().splitlines()[0].split(",")
+        # the diagnostics that say why a run did what it did: the policy's entropy, and the
+        # bonus's own columns where it has one
+        assert "loss/ent" in header and "loss/pg" not in header
+        assert cell.method.key != "rnd" or {"rnd/loss", "intrinsic/raw_mean"} <= set(header)
     page = write_report(study, root=tmp_path / "runs", out=tmp_path / "a" / "r.md", budget=128, window=4)
     shutil.rmtree(tmp_path / "runs")  # a new machine
     log: list[str] = []

@@ -30,16 +30,19 @@ COLUMNS = ("step", "train/success", "train/episodes", "train/steps_per_s", "expl
 #: and every column under these prefixes, with each registered bonus's own (``sgem/kl``,
 #: ``rnd/loss``): the diagnostics that say why a bonus did or did not drive exploration
 DIAGNOSTIC_PREFIXES = ("intrinsic/", "explore/")
+#: and the policy's entropy: a run whose reward fell to 0 and stayed there had usually
+#: collapsed onto one action, which neither the bonus nor the returns show
+DIAGNOSTIC_COLUMNS = ("loss/ent",)
 
 
 def diagnostic_columns(header: list[str]) -> list[str]:
     """The columns of ``header`` that :data:`DIAGNOSTIC_PREFIXES` or a registered method's
-    name (``<method>/``) open."""
+    name (``<method>/``) open, and :data:`DIAGNOSTIC_COLUMNS`."""
     from explab.registry import METHODS, load_components
 
     load_components()  # the built-in methods, and the plugins' entry points
     prefixes = (*DIAGNOSTIC_PREFIXES, *(f"{name}/" for name in METHODS))
-    return [c for c in header if c.startswith(prefixes)]
+    return [c for c in header if c.startswith(prefixes) or c in DIAGNOSTIC_COLUMNS]
 
 
 MARK = "archive.json"

@@ -410,6 +410,13 @@ _LAB3D_NOTES = (
 )
 
 
+def _entropy_figure(key: str, group: str, methods: tuple[str, ...]) -> Figure:
+    """The policy's entropy per update: a run whose reward falls to 0 and stays there has
+    usually collapsed onto one action, which the bonus and the returns alone do not show."""
+    return Figure(key, "Policy entropy (training, per update)", (group,), methods,
+                  column="loss/ent", ylabel="policy entropy (nats; 4 actions, uniform 1.39)")
+
+
 @register_study
 def study_lab3d_explore() -> Study:
     """Seed 000's Figure 6: Explore Goal Locations (small), a fresh maze each episode, 1.7M
@@ -435,6 +442,7 @@ def study_lab3d_explore() -> Study:
             Figure("fig6_goals", "Goals reached per episode (training)", ("small",), keys,
                    column="train/goals", window=EXPLORE_WINDOW,
                    ylabel=f"goals reached per episode (last {EXPLORE_WINDOW})"),
+            _entropy_figure("fig6_entropy", "small", keys),
         ),
         anchors={("small", "sgem"): "above 20 (within 1.3M)", ("small", "a2c"): "levels off around 10",
                  ("small", "icm"): "below SGEM", ("small", "rnd"): "below SGEM",
@@ -486,6 +494,7 @@ def study_lab3d_stairway() -> Study:
             Figure("fig7_apples", "Apples eaten per episode (training)", ("stairway",), keys,
                    column="train/apples", window=STAIRWAY_WINDOW,
                    ylabel=f"apples per episode, of 14 (last {STAIRWAY_WINDOW} episodes)"),
+            _entropy_figure("fig7_entropy", "stairway", keys),
         ),
         anchors={("stairway", "sgem"): "above 80 % success within 0.2M",
                  ("stairway", "a2c"): "success below 50 %",
