@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from explab.analysis.report import steps_to_full_success, success_curve, write_report
-from explab.errors import ConfigError
+from explab.errors import ConfigError, ExplabError
 from explab.experiments.study import (
     Figure,
     Group,
@@ -225,6 +225,26 @@ def test_report_puts_ours_beside_the_paper(tmp_path: Path) -> None:
     assert "| RND / A2C | 2.50× (short) | 2.0× |" in text
     assert (tmp_path / "page" / "img" / "tiny" / "f.png").is_file()
     assert "img/tiny/f.png" in text
+
+
+def test_report_keeps_the_pages_findings_when_it_writes_it_again(tmp_path: Path) -> None:
+    from explab.analysis.pages import FINDINGS_CLOSE, FINDINGS_OPEN
+
+    study = tiny_study()
+    root, out = tmp_path / "runs", tmp_path / "tiny.md"
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_0", [(50, 0.0, 4), (100, 1.0, 4)])
+    first = write_report(study, root=root, out=out, budget=100, window=4).read_text().splitlines()
+    assert FINDINGS_OPEN not in first  # a new page has none
+    found = [FINDINGS_OPEN, "**A2C got there at 100 steps**, measured by hand.", FINDINGS_CLOSE]
+    out.write_text("\n".join(first[:4] + found + ["", "an edit outside the block"] + first[4:]))
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 1.0, 4), (100, 1.0, 4)])
+    again = write_report(study, root=root, out=out, budget=100, window=4).read_text()
+    assert again.splitlines()[4:7] == found  # kept, under the header
+    assert "an edit outside the block" not in again  # the rest is the report's
+    assert "| A2C | 100 % (2) |" in again  # and read from the new runs
+    out.write_text(again.replace(FINDINGS_CLOSE, ""))  # a block left open: said, not dropped
+    with pytest.raises(ExplabError, match="has no '<!-- /findings -->'"):
+        write_report(study, root=root, out=out, budget=100, window=4)
 
 
 def test_the_vizdoom_study_has_the_papers_grid() -> None:
