@@ -220,11 +220,26 @@ def test_report_puts_ours_beside_the_paper(tmp_path: Path) -> None:
     assert "| A2C | 100 % (2) | 100 % | not run | – |" in text
     assert "| RND | 100 % (1), at 100 | – | 100 % (1) ‡, at 50 | 50 % |" in text
     # steps to 100 %: a2c seed 0 at 100, seed 1 at 150 -> mean 125; rnd at 50
-    assert "| A2C | 125 (2/2) | – |" in text and "| RND | 50 (1/1) | not reached (0/1) |" in text
+    # acro/rnd, short of the budget, has not got there yet: under way, not a miss
+    assert "| A2C | 125 (2/2) | – |" in text and "| RND | 50 (1/1) | not yet (0/0; 1 under way) |" in text
     # the speed-up RND over A2C on 'short': 125 / 50 = 2.5
     assert "| RND / A2C | 2.50× (short) | 2.0× |" in text
     assert (tmp_path / "page" / "img" / "tiny" / "f.png").is_file()
     assert "img/tiny/f.png" in text
+
+
+def test_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: Path) -> None:
+    study = tiny_study()
+    root = tmp_path / "runs"
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_0", [(50, 0.0, 4), (100, 1.0, 4), (150, 1.0, 4)])
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 0.0, 4), (100, 0.0, 4)])
+    text = write_report(study, root=root, out=tmp_path / "t.md", budget=150, window=4).read_text()
+    # seed 0's 100 % at 150, not averaged with seed 1's 0 % at 100
+    assert "| A2C | 100 % (1), 1 more under way (at 100) | 100 % |" in text
+    assert "| A2C | 100 (1/1; 1 under way) |" in text
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 0.0, 4), (100, 0.0, 4), (150, 0.0, 4)])
+    text = write_report(study, root=root, out=tmp_path / "t.md", budget=150, window=4).read_text()
+    assert "| A2C | 50 % ± 50 (2) | 100 % |" in text and "| A2C | 100 (1/2) |" in text
 
 
 def test_report_keeps_the_pages_findings_when_it_writes_it_again(tmp_path: Path) -> None:
@@ -245,6 +260,31 @@ def test_report_keeps_the_pages_findings_when_it_writes_it_again(tmp_path: Path)
     out.write_text(again.replace(FINDINGS_CLOSE, ""))  # a block left open: said, not dropped
     with pytest.raises(ExplabError, match="has no '<!-- /findings -->'"):
         write_report(study, root=root, out=out, budget=100, window=4)
+
+
+def test_report_diagnostics_table_has_every_seed_and_the_figure_the_lowest(tmp_path: Path) -> None:
+    import dataclasses
+
+    study = dataclasses.replace(tiny_study(), heatmap_group="short", diagnostic_steps=(0.5, 1.0))
+    root = tmp_path / "runs"
+    for seed, bonus in ((0, 2.0), (1, 8.0)):  # seed 1's bonus four times seed 0's
+        run = root / "tiny" / "short" / "rnd" / f"seed_{seed}"
+        run.mkdir(parents=True)
+        (run / "config.yaml").write_text("intrinsic:\n  method: rnd\n")
+        with open(run / "metrics.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["step", "train/success", "train/episodes", "train/steps_per_s",
+                        "intrinsic/raw_mean", "rnd/loss"])
+            for step in range(10, 101, 10):  # the bonus halves after step 50
+                w.writerow([step, 0.0, 1, 100.0, bonus if step <= 50 else bonus / 2, 0.1])
+    text = write_report(study, root=root, out=tmp_path / "t.md", budget=100, window=4).read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| RND, seed")]
+    # each seed at half and all of the budget, the raw bonus averaged over the 2 % before it
+    assert rows == ["| RND, seed 0 | 50 | – | – | – | 2 | 0.1 |",
+                    "| RND, seed 0 | 100 | – | – | – | 1 | 0.1 |",
+                    "| RND, seed 1 | 50 | – | – | – | 8 | 0.1 |",
+                    "| RND, seed 1 | 100 | – | – | – | 4 | 0.1 |"], rows
+    assert (tmp_path / "img" / "tiny" / "short_bonus_diagnostics.png").stat().st_size > 0
 
 
 def test_the_vizdoom_study_has_the_papers_grid() -> None:

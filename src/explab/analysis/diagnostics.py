@@ -133,21 +133,28 @@ def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) 
 
 def study_section(study: Study, results: dict[str, CellResult], budget: int, img_dir: Path,
                   page_dir: Path) -> list[str]:
-    """A results page's diagnostics for the study's ``heatmap_group``: the lowest seed of
-    each method with a bonus, its curves (a figure) and, at ``study.diagnostic_steps`` (as
-    fractions of the budget), the table."""
+    """A results page's diagnostics for the study's ``heatmap_group``: the curves of each
+    bonus method's lowest seed (a figure) and, at ``study.diagnostic_steps`` (as fractions
+    of the budget), the table of every seed."""
     group = study.heatmap_group
     if group is None:
         return []
+    # the figure draws each method's lowest seed (one curve a method stays readable); the
+    # table has every seed, since seeds of one method can explore very differently
     runs: dict[str, tuple[str, Path]] = {}
+    every: dict[str, tuple[str, Path]] = {}
     for mkey in study.method_keys():
         res = results.get(f"{group}/{mkey}")
         if res is None:
             continue
-        seed, run = res.lowest_seed()
-        method = _method_name(run)
-        if method != "none":
-            runs[f"{study.method(mkey).label}, seed {seed}"] = (method, run)
+        lowest, _ = res.lowest_seed()
+        for seed, run in sorted(zip(res.seeds, res.dirs)):
+            method = _method_name(run)
+            if method == "none":
+                continue
+            every[f"{study.method(mkey).label}, seed {seed}"] = (method, run)
+            if seed == lowest:
+                runs[f"{study.method(mkey).label}, seed {seed}"] = (method, run)
     if not runs:
         return []
     label = study.group(group).label
@@ -157,14 +164,15 @@ def study_section(study: Study, results: dict[str, CellResult], budget: int, img
               "steps, how far and how evenly training had explored: the share of the map "
               "visited, the share of all visits that fell in the 10 most visited cells, and the "
               "entropy of the visit counts (nats), each the mean of the log rows over the "
-              f"last {DIAG_WIDTH:.0%} of the budget before the step."), ""]
+              f"last {DIAG_WIDTH:.0%} of the budget before the step. The figure shows each "
+              "method's lowest seed, the table every seed."), ""]
     fig = plot_bonus_curves(runs, img_dir / f"{group}_bonus_diagnostics.png",
                             f"Bonus diagnostics, {label}")
     if fig is not None:
         lines += [f"![]({fig.relative_to(page_dir).as_posix()})", ""]
     steps = [round(f * budget) for f in study.diagnostic_steps]
     if steps:
-        lines += diagnostics_table(runs, steps, DIAG_WIDTH * budget) + [""]
+        lines += diagnostics_table(every, steps, DIAG_WIDTH * budget) + [""]
     return lines
 
 

@@ -136,6 +136,13 @@ class CellResult:
                 return False
         return True
 
+    def split(self, step: int) -> tuple[list[Curve], list[Curve]]:
+        """The seeds' curves that trained to ``step``, and those still short of it: a page
+        written while a sweep runs must not average a finished seed's end with another's
+        middle."""
+        return ([c for c in self.curves if c.covers(step)],
+                [c for c in self.curves if not c.covers(step)])
+
     @property
     def reached(self) -> int:
         return min(c.last_step for c in self.curves) if self.curves else 0
@@ -254,11 +261,17 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             res = results.get(f"{g.key}/{mkey}")
             ours = "not run" if (g.key, mkey) in cells else "–"
             if res is not None:
+                done, going = res.split(budget)
+                if done and going:  # a sweep under way: the finished seeds, the rest named
+                    res = CellResult(done, [])
                 mean, std = res.at(budget)
                 ours = f"{_pct(mean, std)} ({len(res.curves)})"
                 if not res.window_full(budget):
                     ours += " ‡"
-                if not all(c.covers(budget) for c in res.curves):
+                if done and going:
+                    ours += (f", {len(going)} more under way (at "
+                             f"{_steps(min(c.last_step for c in going))})")
+                elif going:
                     ours += f", at {_steps(res.reached)}"
             paper = study.anchors.get((g.key, mkey))
             row += [ours, _pct(paper) if paper is not None else "–"]
@@ -284,7 +297,8 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
     # ---- steps to 100 %
     lines += ["## Steps to a 100 % success ratio", "",
               (f"The first step at which {window} training episodes in a row were successes; the "
-              "mean over the seeds that got there within the budget (how many, of how many)."), "",
+              "mean over the seeds that got there within the budget (how many, of how many; a "
+              "seed short of the budget that has not got there yet is counted as under way)."), "",
               "| method | " + " | ".join(g.label for g in study.groups) + " |",
               "|---|" + "---:|" * len(study.groups)]
     to_full: dict[str, float | None] = {}
@@ -299,7 +313,11 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             any_cell = True
             mean, hits = _mean_steps_to(res, budget)
             to_full[f"{g.key}/{mkey}"] = mean
-            row.append(f"{_steps(mean)} ({hits}/{len(res.curves)})")
+            # a short seed that has not got there has not failed yet: counted apart
+            going = sum(steps_to_full_success(c) is None for c in res.split(budget)[1])
+            row.append(f"{_steps(mean) if hits or not going else 'not yet'} "
+                       f"({hits}/{len(res.curves) - going}"
+                       + (f"; {going} under way)" if going else ")"))
         if any_cell:
             lines.append("| " + " | ".join(row) + " |")
     lines.append("")
