@@ -497,6 +497,20 @@ def test_return_report_has_the_table_curves_and_averaged_maps(tmp_path: Path) ->
     assert "## Detachment" not in text  # no spirals in this env
 
 
+def test_return_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: Path) -> None:
+    study = _return_study(tmp_path)
+    root = tmp_path / "runs"
+    for seed, evals in ((0, [(256, 0.2), (512, 0.8)]), (1, [(256, 0.0)])):  # seed 1 half-way
+        run = root / "ret" / "empty" / "random" / f"seed_{seed}"
+        run.mkdir(parents=True)
+        (run / "metrics.csv").write_text("step\n" + "".join(f"{s}\n" for s, _ in evals))
+        (run / "eval.csv").write_text("step,eval/return,eval/success\n"
+                                      + "".join(f"{s},{r},{r}\n" for s, r in evals))
+    text = write_report(study, root=root, out=tmp_path / "r.md").read_text()
+    # seed 0's 0.8 at the budget, not averaged with seed 1's 0.0 at half of it
+    assert "| empty 5x5 | Random | 0.80 ± 0.00 (1), 1 more under way (at 256) | 0/1 |" in text, text
+
+
 def test_averaged_first_visits_count_unreached_cells_as_the_end(tmp_path: Path) -> None:
     import numpy as np
 

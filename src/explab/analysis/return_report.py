@@ -266,15 +266,21 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
             if anchor is not None:
                 table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | not run | – | {paper} |")
             continue
-        vals = [c.at(step) for c in res.curves if len(c.steps)]
+        ends = [_last_step(d) for d in res.dirs]
+        done = [reached(e, step) for e in ends]
+        # a sweep under way: the finished seeds' returns, not averaged with another's middle
+        mixed = any(done) and not all(done)
+        vals = [c.at(step) for c, ok in zip(res.curves, done) if len(c.steps) and (ok or not mixed)]
         if not vals:
             continue  # a group without evaluation (no reward): its own section below
         rets = np.array([v[0] for v in vals])
         solved = sum(1 for v in vals if math.isfinite(v[1]) and v[1] >= SOLVED)
-        short = not all(reached(_last_step(d), step) for d in res.dirs)
         ours = f"{_num(float(np.nanmean(rets)))} ± {_num(float(np.nanstd(rets)))} ({len(vals)})"
-        if short:
-            ours += f", some at {_steps(min(_last_step(d) for d in res.dirs))}"
+        if mixed:
+            going = [e for e, ok in zip(ends, done) if not ok]
+            ours += f", {len(going)} more under way (at {_steps(min(going))})"
+        elif not all(done):
+            ours += f", some at {_steps(min(ends))}"
         table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {ours} | "
                      f"{solved}/{len(vals)} | {paper} |")
     if table:
