@@ -4,6 +4,8 @@ learning check."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -355,8 +357,13 @@ def test_every_cell_of_both_studies_is_a_valid_run_with_the_papers_lab_settings(
             cfg = validate(Config.from_dict(study.config_dict(cell, budget, "/tmp/unused")))
             assert (cfg.env.id, cfg.algo, cfg.model.core, cfg.env.num_envs) == (env_id, "a2c", "lstm", 16)
             seen[cell.method.key] = cfg
-        assert sorted(seen) == ["a2c", "ec", "icm", "rnd", "sgem"]
+        assert sorted(set(seen) - {"sgem-norm"}) == ["a2c", "ec", "icm", "rnd", "sgem"]
         assert seen["sgem"].intrinsic.sgem.delta == 3  # the paper's for DeepMind Lab (6 on ViZDoom)
+        assert not seen["sgem"].normalize_reward
         assert seen["ec"].intrinsic.ec.pretrain_steps == round(budget * 0.6 / 1.7)
+    # Stairway's guard against the collapse (the loop's last study): SGEM, its reward normalised
+    guard, sgem = seen["sgem-norm"], seen["sgem"]
+    assert guard.normalize_reward
+    assert dataclasses.replace(guard, normalize_reward=False, name="sgem") == sgem
     explore = get_study("lab3d-explore")
     assert {f.column for f in explore.figures} >= {"train/episode_return", "train/goals"}

@@ -475,6 +475,13 @@ def study_lab3d_stairway() -> Study:
     methods = _lab3d_methods()
     keys = tuple(m.key for m in methods)
     group = Group("stairway", "Stairway to Melon", "lab3d:StairwayToMelon")
+    # The guard against the collapse docs/results.md diagnoses (the melon's +40 in one step
+    # moved a saturating policy update): SGEM with the extrinsic reward scaled by its return's
+    # running std. Not clipping, as Pathak's A3C does: at +-1 the melon would be worth one apple.
+    normed = next(copy.deepcopy(m.preset) for m in methods if m.key == "sgem")
+    normed["normalize_reward"] = True
+    guard = Method("sgem-norm", "SGEM, reward normalised", normed)
+    shown = (*keys, guard.key)
     return Study(
         name="lab3d-stairway",
         title="DeepMind Lab's Stairway to Melon, rebuilt: reward and melon success with apple distractions",
@@ -489,13 +496,14 @@ def study_lab3d_stairway() -> Study:
                    keys, column="train/episode_return", window=STAIRWAY_WINDOW,
                    ylabel=f"episode reward (training, last {STAIRWAY_WINDOW} episodes)"),
             Figure("fig7_success", "Figure 7 (bottom): navigation success ratio (training)", ("stairway",),
-                   keys, column="train/success", window=STAIRWAY_WINDOW,
+                   shown, column="train/success", window=STAIRWAY_WINDOW,
                    ylabel=f"melon reached (last {STAIRWAY_WINDOW} training episodes)"),
             Figure("fig7_apples", "Apples eaten per episode (training)", ("stairway",), keys,
                    column="train/apples", window=STAIRWAY_WINDOW,
                    ylabel=f"apples per episode, of 14 (last {STAIRWAY_WINDOW} episodes)"),
-            _entropy_figure("fig7_entropy", "stairway", keys),
+            _entropy_figure("fig7_entropy", "stairway", shown),
         ),
+        extra=(("stairway", guard),),
         anchors={("stairway", "sgem"): "above 80 % success within 0.2M",
                  ("stairway", "a2c"): "success below 50 %",
                  ("stairway", "icm"): "progresses slowly", ("stairway", "rnd"): "progresses slowly",
