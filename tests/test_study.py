@@ -240,6 +240,10 @@ def test_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: Path) -
     _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 0.0, 4), (100, 0.0, 4), (150, 0.0, 4)])
     text = write_report(study, root=root, out=tmp_path / "t.md", budget=150, window=4).read_text()
     assert "| A2C | 50 % ± 50 (2) | 100 % |" in text and "| A2C | 100 (1/2) |" in text
+    # less than one update short (an older trainer rounded down): finished, marked short
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 0.0, 4), (100, 0.0, 4), (140, 0.0, 4)])
+    text = write_report(study, root=root, out=tmp_path / "t.md", budget=150, window=4).read_text()
+    assert "| A2C | 50 % ± 50 (2), at 140 | 100 % |" in text and "| A2C | 100 (1/2) |" in text
 
 
 def test_report_keeps_the_pages_findings_when_it_writes_it_again(tmp_path: Path) -> None:

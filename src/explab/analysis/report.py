@@ -38,6 +38,13 @@ class Curve:
     def last_step(self) -> int:
         return int(self.steps[-1]) if len(self.steps) else 0
 
+    def under_way(self, step: int) -> bool:
+        """Short of ``step`` by a whole update or more (:func:`explab.experiments.study.under_way`)."""
+        from explab.experiments.study import under_way
+
+        gap = int(self.steps[-1] - self.steps[-2]) if len(self.steps) > 1 else 0
+        return under_way(self.last_step, gap, step)
+
     def covers(self, step: int) -> bool:
         """Whether the run trained up to ``step`` (the trainer rounds its updates up, so a
         finished run does; an older one, rounded down, is short of it)."""
@@ -137,11 +144,11 @@ class CellResult:
         return True
 
     def split(self, step: int) -> tuple[list[Curve], list[Curve]]:
-        """The seeds' curves that trained to ``step``, and those still short of it: a page
+        """The seeds' curves that trained to ``step``, and those still under way: a page
         written while a sweep runs must not average a finished seed's end with another's
         middle."""
-        return ([c for c in self.curves if c.covers(step)],
-                [c for c in self.curves if not c.covers(step)])
+        return ([c for c in self.curves if not c.under_way(step)],
+                [c for c in self.curves if c.under_way(step)])
 
     @property
     def reached(self) -> int:
@@ -271,7 +278,7 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
                 if done and going:
                     ours += (f", {len(going)} more under way (at "
                              f"{_steps(min(c.last_step for c in going))})")
-                elif going:
+                elif not all(c.covers(budget) for c in res.curves):
                     ours += f", at {_steps(res.reached)}"
             paper = study.anchors.get((g.key, mkey))
             row += [ours, _pct(paper) if paper is not None else "–"]

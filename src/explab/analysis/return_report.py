@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.experiments.study import Study, reached
+from explab.experiments.study import Study, reached, under_way
 from explab.training.metrics import read_csv
 
 #: a run solved its task when this share of its last evaluation's episodes reached the goal
@@ -136,6 +136,12 @@ def _last_step(run_dir: Path) -> int:
 
     mark = archived(run_dir)
     return int(mark["step"]) if mark is not None else run_progress(run_dir)
+
+
+def _row_gap(run_dir: Path) -> int:
+    """Steps between the training log's last two rows: one update (or a thinned log's row)."""
+    steps = column_curve(run_dir, "step")[0]
+    return int(steps[-1] - steps[-2]) if len(steps) > 1 else 0
 
 
 def _training_s(run_dir: Path) -> float:
@@ -267,7 +273,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                 table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | not run | – | {paper} |")
             continue
         ends = [_last_step(d) for d in res.dirs]
-        done = [reached(e, step) for e in ends]
+        done = [not under_way(e, _row_gap(d), step) for e, d in zip(ends, res.dirs)]
         # a sweep under way: the finished seeds' returns, not averaged with another's middle
         mixed = any(done) and not all(done)
         vals = [c.at(step) for c, ok in zip(res.curves, done) if len(c.steps) and (ok or not mixed)]
@@ -279,7 +285,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
         if mixed:
             going = [e for e, ok in zip(ends, done) if not ok]
             ours += f", {len(going)} more under way (at {_steps(min(going))})"
-        elif not all(done):
+        elif not all(reached(e, step) for e in ends):
             ours += f", some at {_steps(min(ends))}"
         table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {ours} | "
                      f"{solved}/{len(vals)} | {paper} |")

@@ -273,6 +273,13 @@ def reached(step: int | None, target: int) -> bool:
     return step is not None and step >= target
 
 
+def under_way(last: int, update: int, target: int) -> bool:
+    """Whether a run that has logged up to ``last``, in steps of ``update`` between log rows,
+    is still short of ``target``: by a whole row or more. An older trainer rounded its updates
+    down, so a run it finished can be up to one update short; that one is done, not under way."""
+    return target - last >= max(update, 1)
+
+
 def scaled_eval_every(data: dict[str, Any], scale: float) -> dict[str, Any]:
     """``data`` with its evaluation cadence times ``scale`` (``--budget-scale``), so that a
     quick version of a study gets as many evaluation points as the full one."""
