@@ -365,5 +365,7 @@ def test_every_cell_of_both_studies_is_a_valid_run_with_the_papers_lab_settings(
     guard, sgem = seen["sgem-norm"], seen["sgem"]
     assert guard.normalize_reward
     assert dataclasses.replace(guard, normalize_reward=False, name="sgem") == sgem
+    stairway = get_study("lab3d-stairway")
+    assert all("sgem-norm" in f.methods for f in stairway.figures)  # every Figure 7 panel draws it
     explore = get_study("lab3d-explore")
     assert {f.column for f in explore.figures} >= {"train/episode_return", "train/goals"}

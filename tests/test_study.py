@@ -180,13 +180,13 @@ def test_ray_sweep_on_a_local_instance(tmp_path: Path) -> None:
         assert r["step"] == 128 and cell_status(Path(r["run_dir"])) == 128
 
 
-def _write_metrics(path: Path, rows: list[tuple[int, float, float]]) -> None:
+def _write_metrics(path: Path, rows: list[tuple[int, float, float]], speed: float = 100.0) -> None:
     path.mkdir(parents=True, exist_ok=True)
     with open(path / "metrics.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["step", "train/success", "train/episodes", "train/steps_per_s"])
         for step, success, episodes in rows:
-            w.writerow([step, "" if episodes == 0 else success, "" if episodes == 0 else episodes, 100.0])
+            w.writerow([step, "" if episodes == 0 else success, "" if episodes == 0 else episodes, speed])
 
 
 def test_success_ratio_is_over_the_last_window_of_episodes(tmp_path: Path) -> None:
@@ -231,12 +231,15 @@ def test_report_puts_ours_beside_the_paper(tmp_path: Path) -> None:
 def test_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: Path) -> None:
     study = tiny_study()
     root = tmp_path / "runs"
-    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_0", [(50, 0.0, 4), (100, 1.0, 4), (150, 1.0, 4)])
-    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 0.0, 4), (100, 0.0, 4)])
+    # 0.1 steps/s: seed 0 trained 1,500 s (0.42 h), seed 1 1,000 s so far
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_0", [(50, 0.0, 4), (100, 1.0, 4), (150, 1.0, 4)], 0.1)
+    _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 0.0, 4), (100, 0.0, 4)], 0.1)
     text = write_report(study, root=root, out=tmp_path / "t.md", budget=150, window=4).read_text()
     # seed 0's 100 % at 150, not averaged with seed 1's 0 % at 100
     assert "| A2C | 100 % (1), 1 more under way (at 100) | 100 % |" in text
     assert "| A2C | 100 (1/1; 1 under way) |" in text
+    # nor its training time (the mean of both would be 0.35 h)
+    assert "| short/a2c | 0, 1 | 100 | 0.42 h; seed 1 under way (0.28 h to 100) |" in text
     _write_metrics(root / "tiny" / "short" / "a2c" / "seed_1", [(50, 0.0, 4), (100, 0.0, 4), (150, 0.0, 4)])
     text = write_report(study, root=root, out=tmp_path / "t.md", budget=150, window=4).read_text()
     assert "| A2C | 50 % ± 50 (2) | 100 % |" in text and "| A2C | 100 (1/2) |" in text
@@ -507,12 +510,16 @@ def test_return_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: 
     for seed, evals in ((0, [(256, 0.2), (512, 0.8)]), (1, [(256, 0.0)])):  # seed 1 half-way
         run = root / "ret" / "empty" / "random" / f"seed_{seed}"
         run.mkdir(parents=True)
-        (run / "metrics.csv").write_text("step\n" + "".join(f"{s}\n" for s, _ in evals))
+        # 1 step/s: seed 0 trained 512 s (8.5 min), seed 1 256 s so far
+        (run / "metrics.csv").write_text("step,train/steps_per_s\n" + "".join(f"{s},1\n" for s, _ in evals))
         (run / "eval.csv").write_text("step,eval/return,eval/success\n"
                                       + "".join(f"{s},{r},{r}\n" for s, r in evals))
     text = write_report(study, root=root, out=tmp_path / "r.md").read_text()
     # seed 0's 0.8 at the budget, not averaged with seed 1's 0.0 at half of it
     assert "| empty 5x5 | Random | 0.80 ± 0.00 (1), 1 more under way (at 256) | 0/1 |" in text, text
+    # nor its training time (the mean of both would be 6.4 min)
+    row = next(line for line in text.splitlines() if line.startswith("| empty/random |"))
+    assert row.endswith("| 512 | 8.5 min; seed 1 under way (4.3 min to 256) |"), row
 
 
 def test_averaged_first_visits_count_unreached_cells_as_the_end(tmp_path: Path) -> None:

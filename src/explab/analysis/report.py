@@ -191,6 +191,16 @@ def _steps(n: float | None) -> str:
     return f"{n / 1e3:.0f}k" if n >= 1e4 else f"{n:,.0f}"
 
 
+def _time_per_seed(res: CellResult, budget: int) -> str:
+    """The finished seeds' mean training time: a seed under way would pull it down."""
+    pairs = list(zip(res.seeds, res.curves))
+    done = [c.wall_s for _, c in pairs if not c.under_way(budget)]
+    going = [f"seed {s} under way ({c.wall_s / 3600:.2f} h to {_steps(c.last_step)})"
+             for s, c in pairs if c.under_way(budget)]
+    parts = [f"{np.mean(done) / 3600:.2f} h"] if done else []
+    return "; ".join(parts + going)
+
+
 def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:
     """Mean steps to 100 % over the seeds that got there within the budget, and their count."""
     hits = [s for s in (steps_to_full_success(c) for c in res.curves) if s is not None and s <= budget]
@@ -375,11 +385,12 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
 
     lines += study_section(study, results, budget, img_dir, out.parent)
     # ---- what ran
-    lines += ["## Runs", "", "| cell | seeds | steps (least) | training time per seed |", "|---|---|---:|---:|"]
+    lines += ["## Runs", "", ("Training time per seed: the mean over the seeds that finished "
+                              "the budget; a seed under way is named with its steps so far."), "",
+              "| cell | seeds | steps (least) | training time per seed |", "|---|---|---:|---:|"]
     for key, res in sorted(results.items()):
-        wall = np.mean([c.wall_s for c in res.curves])
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {res.reached:,} | "
-                     f"{wall / 3600:.2f} h |")
+                     f"{_time_per_seed(res, budget)} |")
     lines.append("")
     return finish_page(out, lines, study, "Published numbers", [
         f"explab sweep {study.name} --budget reduced        # this machine, resumable",

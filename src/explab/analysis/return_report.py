@@ -151,6 +151,18 @@ def _training_s(run_dir: Path) -> float:
     return float(mark["training_s"]) if mark is not None else training_time(run_dir)
 
 
+def _time_per_seed(res: Runs, budget: int) -> str:
+    """The finished seeds' mean training time: a seed under way would pull it down."""
+    done, going = [], []
+    for seed, d in zip(res.seeds, res.dirs):
+        last = _last_step(d)
+        if under_way(last, _row_gap(d), budget):
+            going.append(f"seed {seed} under way ({_training_s(d) / 60:.1f} min to {last:,})")
+        else:
+            done.append(_training_s(d))
+    return "; ".join(([f"{np.mean(done) / 60:.1f} min"] if done else []) + going)
+
+
 def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: dict[str, int],
                  out: Path) -> Path | None:
     """One panel per group: each method's mean of the figure's column (the evaluation
@@ -407,14 +419,16 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                   *spiral_rows, ""]
     # ---- what ran
     lines += ["## Runs", "", ("Training time per seed: the steps over the logged speed, one run "
-                              "per core of this 2-core machine (evaluations not included: they run between updates)."), "",
+                              "per core of this 2-core machine (evaluations not included: they run "
+                              "between updates), the mean over the seeds that finished the budget; a "
+                              "seed under way is named with its steps so far."), "",
               "| cell | seeds | steps (least) | budget | training time per seed |",
               "|---|---|---:|---:|---:|"]
     for key, res in runs.items():
         least = min(_last_step(d) for d in res.dirs)
-        wall = np.mean([_training_s(d) for d in res.dirs])
+        budget_steps = steps_of[key.split('/')[0]]
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {least:,} | "
-                     f"{steps_of[key.split('/')[0]]:,} | {wall / 60:.1f} min |")
+                     f"{budget_steps:,} | {_time_per_seed(res, budget_steps)} |")
     lines.append("")
     return finish_page(out, lines, study, "Notes", [
         f"explab sweep {study.name} --jobs 2                    # the full experiment: every agent, all seeds",
