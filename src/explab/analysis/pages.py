@@ -27,6 +27,17 @@ def run_sources(runs: dict[str, Any], root: str | Path, archive: str | Path | No
     return " and ".join(parts)
 
 
+def time_per_seed(seeds: list[tuple[int, float, str, bool]], unit: str = "h") -> str:
+    """A runs table's training time: the mean over the seeds that finished, since a seed under
+    way would pull it down, then each seed under way with its time and steps so far. Each
+    entry of ``seeds`` is (seed, training seconds, steps so far as written, under way)."""
+    div, fmt = {"h": (3600, ".2f"), "min": (60, ".1f")}[unit]
+    done = [t for _, t, _, going in seeds if not going]
+    parts = [f"{sum(done) / len(done) / div:{fmt}} {unit}"] if done else []
+    parts += [f"seed {s} under way ({t / div:{fmt}} {unit} to {steps})" for s, t, steps, going in seeds if going]
+    return "; ".join(parts)
+
+
 def report_command(study: Study, budget: str | int, budget_scale: float, root: str | Path,
                    archive: str | Path | None, out: str | Path | None, window: int = 100) -> str:
     """The ``explab report`` command line that writes this page again."""

@@ -20,7 +20,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.analysis.pages import finish_page, provenance, report_command, run_sources
+from explab.analysis.pages import finish_page, provenance, report_command, run_sources, time_per_seed
 from explab.experiments.study import Study
 from explab.training.metrics import read_csv
 
@@ -192,13 +192,8 @@ def _steps(n: float | None) -> str:
 
 
 def _time_per_seed(res: CellResult, budget: int) -> str:
-    """The finished seeds' mean training time: a seed under way would pull it down."""
-    pairs = list(zip(res.seeds, res.curves))
-    done = [c.wall_s for _, c in pairs if not c.under_way(budget)]
-    going = [f"seed {s} under way ({c.wall_s / 3600:.2f} h to {_steps(c.last_step)})"
-             for s, c in pairs if c.under_way(budget)]
-    parts = [f"{np.mean(done) / 3600:.2f} h"] if done else []
-    return "; ".join(parts + going)
+    return time_per_seed([(s, c.wall_s, _steps(c.last_step), c.under_way(budget))
+                          for s, c in zip(res.seeds, res.curves)])
 
 
 def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:

@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
+from explab.analysis.pages import time_per_seed
 from explab.experiments.study import Study, reached, under_way
 from explab.training.metrics import read_csv
 
@@ -152,15 +153,11 @@ def _training_s(run_dir: Path) -> float:
 
 
 def _time_per_seed(res: Runs, budget: int) -> str:
-    """The finished seeds' mean training time: a seed under way would pull it down."""
-    done, going = [], []
+    seeds = []
     for seed, d in zip(res.seeds, res.dirs):
         last = _last_step(d)
-        if under_way(last, _row_gap(d), budget):
-            going.append(f"seed {seed} under way ({_training_s(d) / 60:.1f} min to {last:,})")
-        else:
-            done.append(_training_s(d))
-    return "; ".join(([f"{np.mean(done) / 60:.1f} min"] if done else []) + going)
+        seeds.append((seed, _training_s(d), f"{last:,}", under_way(last, _row_gap(d), budget)))
+    return time_per_seed(seeds, unit="min")
 
 
 def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: dict[str, int],
