@@ -334,6 +334,26 @@ def test_pretraining_can_be_left_out_of_the_step_count(overrides):
         tr.close()
 
 
+def test_a_long_pretraining_is_announced_with_its_time(overrides, monkeypatch, capsys):
+    """Nothing is logged until EC's pre-training ends (30 min at the paper's 0.6M steps)."""
+    import explab.training.trainer as trainer_mod
+
+    cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64", "total_steps=256"))
+    for threshold, said in ((65, False), (64, True)):
+        monkeypatch.setattr(trainer_mod, "WARMUP_NOTE_STEPS", threshold)
+        tr = Trainer(cfg)
+        try:
+            tr.warmup()
+        finally:
+            tr.close()
+        out = capsys.readouterr().out
+        assert ("warm-up: 64 random-action steps for the bonus model before the first update "
+                "(counted in total_steps)" in out) is said
+        assert ("warm-up done in " in out) is said
+        kept = tr.run_dir / "log.txt"
+        assert (kept.is_file() and "warm-up done in " in kept.read_text()) is said
+
+
 @pytest.mark.parametrize("algo", [("algo=ppo",), ("algo=a2c", "a2c.num_steps=16")])
 def test_short_runs_train_and_log(overrides, algo):
     cfg = build_config(overrides=overrides(*algo, *TINY, "intrinsic.ec.pretrain_steps=64",

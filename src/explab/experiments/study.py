@@ -650,6 +650,7 @@ class _Progress:
         self.targets, self.log = targets, log
         self.start = {d: run_progress(d) for d in targets}
         self.t0 = time.monotonic()
+        self.t0_wall = time.time()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         if every > 0:
@@ -669,7 +670,7 @@ class _Progress:
             remaining += target - at
             if reached(cell_status(d), target):
                 done += 1
-            elif at > self.start[d]:
+            elif at > self.start[d] or self._taken(d):
                 running += 1
             else:
                 left += 1
@@ -679,6 +680,17 @@ class _Progress:
             eta = _duration(remaining * elapsed / trained)
         return (f"sweep: {done} done, {running} running, {left} left of {len(self.targets)} runs; "
                 f"{trained:,} steps in {_duration(elapsed)}, about {eta} to go")
+
+    def _taken(self, run_dir: Path) -> bool:
+        """Whether a trainer took the run's lock since the sweep began: a run in its warm-up
+        (EC's R-network pre-training) runs for minutes before its first logged row. The lock
+        file's time is read, not the lock probed, so a trainer taking it is never refused."""
+        from explab.core.runlock import LOCK_NAME
+
+        try:
+            return (run_dir / LOCK_NAME).stat().st_mtime >= self.t0_wall - 1.0
+        except OSError:
+            return False
 
     def report(self) -> None:
         self.log(self.line())

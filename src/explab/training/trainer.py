@@ -47,6 +47,8 @@ from explab.training.overlap import Collector, Rollout, acting_copy, sync_weight
 CHECKPOINT = Path("checkpoints") / "latest.pt"
 #: the checkpoint of the best evaluation so far (:func:`eval_score`); a resume reads latest.pt
 BEST = Path("checkpoints") / "best.pt"
+#: a warm-up this long (all envs' steps) is announced: nothing is logged until it ends
+WARMUP_NOTE_STEPS = 10_000
 
 
 def eval_score(row: dict[str, float]) -> tuple[float, float]:
@@ -221,6 +223,10 @@ class Trainer:
         if counts and self.warmup_counted >= self.cfg.total_steps:
             self.note(f"the warm-up's {self.warmup_counted} counted steps are not below total_steps="
                       f"{self.cfg.total_steps}: one update follows it")
+        if steps * self.num_envs >= WARMUP_NOTE_STEPS:  # minutes before the first logged row
+            self.note(f"warm-up: {steps * self.num_envs:,} random-action steps for the bonus model "
+                      f"before the first update{' (counted in total_steps)' if counts else ''}")
+        t0 = time.monotonic()
         rng = np.random.default_rng(self.cfg.seed + 1)
         chunk: list[torch.Tensor] = []
         starts: list[torch.Tensor] = []
@@ -237,6 +243,8 @@ class Trainer:
                 chunk, starts = [], []
         self.episodes.reset()
         self.warmed_up = True
+        if steps * self.num_envs >= WARMUP_NOTE_STEPS:
+            self.note(f"warm-up done in {time.monotonic() - t0:.0f} s")
 
     def collect(self, buf: RolloutBuffer | None = None, actor: Any = None) -> dict[str, float]:
         """Fill ``buf`` (the trainer's buffer) with ``actor``'s actions (the learner's;
