@@ -449,23 +449,23 @@ def test_sweep_says_what_is_done_running_and_left(tmp_path: Path) -> None:
 
 def test_a_run_in_its_warm_up_counts_as_running_not_left(tmp_path: Path) -> None:
     """Before its first logged row a run is running once a trainer took its lock since the
-    sweep began; a lock left by an earlier process does not count."""
-    import os
-
+    sweep began; a lock taken before (an earlier process, the sweep's own restore) does not count."""
     from explab.core.runlock import LOCK_NAME, RunLock
     from explab.experiments.study import _Progress
 
-    a, b = tmp_path / "a", tmp_path / "b"
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     b.mkdir()
-    (b / LOCK_NAME).write_text("pid 1 on vm since then\n")
-    os.utime(b / LOCK_NAME, (1e9, 1e9))  # an earlier sweep's
-    watch = _Progress({a: 100, b: 100}, lambda s: None, every=0)
-    assert watch.line().startswith("sweep: 0 done, 0 running, 2 left of 2 runs")
+    (b / LOCK_NAME).write_text("pid 1 on vm since then\n")  # an earlier sweep's
+    RunLock(c).acquire().release()  # the sweep checked it before it began
+    watch = _Progress({a: 100, b: 100, c: 100}, lambda s: None, every=0)
+    assert watch.line().startswith("sweep: 0 done, 0 running, 3 left of 3 runs")
     lock = RunLock(a).acquire()
     try:
-        assert watch.line().startswith("sweep: 0 done, 1 running, 1 left of 2 runs")
+        assert watch.line().startswith("sweep: 0 done, 1 running, 2 left of 3 runs")
     finally:
         lock.release()
+    with RunLock(b):
+        assert watch.line().startswith("sweep: 0 done, 2 running, 1 left of 3 runs")
 
 
 def test_cli_sweep_takes_seeds_n_and_budget_scale(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

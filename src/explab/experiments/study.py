@@ -650,7 +650,7 @@ class _Progress:
         self.targets, self.log = targets, log
         self.start = {d: run_progress(d) for d in targets}
         self.t0 = time.monotonic()
-        self.t0_wall = time.time()
+        self.locks = {d: _lock_mark(d) for d in targets}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         if every > 0:
@@ -684,19 +684,28 @@ class _Progress:
     def _taken(self, run_dir: Path) -> bool:
         """Whether a trainer took the run's lock since the sweep began: a run in its warm-up
         (EC's R-network pre-training) runs for minutes before its first logged row. The lock
-        file's time is read, not the lock probed, so a trainer taking it is never refused."""
-        from explab.core.runlock import LOCK_NAME
-
-        try:
-            return (run_dir / LOCK_NAME).stat().st_mtime >= self.t0_wall - 1.0
-        except OSError:
-            return False
+        file is compared with how it was, not the lock probed, so a trainer taking it is never
+        refused; the sweep's own checks before it began (a restore) do not count."""
+        mark = _lock_mark(run_dir)
+        return mark is not None and mark != self.locks[run_dir]
 
     def report(self) -> None:
         self.log(self.line())
 
     def close(self) -> None:
         self._stop.set()
+
+
+def _lock_mark(run_dir: Path) -> tuple[int, str] | None:
+    """The run's lock file as it is now (its time and who it names), None where it has none:
+    each acquisition rewrites it."""
+    from explab.core.runlock import LOCK_NAME
+
+    path = run_dir / LOCK_NAME
+    try:
+        return path.stat().st_mtime_ns, path.read_text()
+    except OSError:
+        return None
 
 
 def _duration(seconds: float) -> str:
