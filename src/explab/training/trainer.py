@@ -223,7 +223,8 @@ class Trainer:
         if counts and self.warmup_counted >= self.cfg.total_steps:
             self.note(f"the warm-up's {self.warmup_counted} counted steps are not below total_steps="
                       f"{self.cfg.total_steps}: one update follows it")
-        if steps * self.num_envs >= WARMUP_NOTE_STEPS:  # minutes before the first logged row
+        announce = steps * self.num_envs >= WARMUP_NOTE_STEPS  # minutes before the first logged row
+        if announce:
             self.note(f"warm-up: {steps * self.num_envs:,} random-action steps for the bonus model "
                       f"before the first update{' (counted in total_steps)' if counts else ''}")
         t0 = time.monotonic()
@@ -243,7 +244,7 @@ class Trainer:
                 chunk, starts = [], []
         self.episodes.reset()
         self.warmed_up = True
-        if steps * self.num_envs >= WARMUP_NOTE_STEPS:
+        if announce:
             self.note(f"warm-up done in {time.monotonic() - t0:.0f} s")
 
     def collect(self, buf: RolloutBuffer | None = None, actor: Any = None) -> dict[str, float]:
