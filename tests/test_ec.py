@@ -4,6 +4,7 @@ through the trainer, state round-trips and settings."""
 from __future__ import annotations
 
 import copy
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -352,6 +353,31 @@ def test_a_long_pretraining_is_announced_with_its_time(overrides, monkeypatch, c
         assert ("warm-up done in " in out) is said
         kept = tr.run_dir / "log.txt"
         assert (kept.is_file() and "warm-up done in " in kept.read_text()) is said
+
+
+def test_the_pretraining_time_is_in_the_runs_training_time(overrides, monkeypatch):
+    """Its steps are in the first row's step, so that row's speed must count its time: else
+    the archive's training time (steps over speed) prices the pre-training at training speed."""
+    from explab.experiments.archive import training_time
+
+    cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64", "total_steps=256"))
+    tr = Trainer(cfg)
+    slow = tr.intrinsic.warmup_rollout
+
+    def slow_rollout(*args: object) -> None:
+        time.sleep(0.5)
+        slow(*args)
+
+    monkeypatch.setattr(tr.intrinsic, "warmup_rollout", slow_rollout)
+    try:
+        t0 = time.monotonic()
+        tr.warmup()
+        pretraining = time.monotonic() - t0
+        tr.train()
+    finally:
+        tr.close()
+    assert pretraining >= 0.5
+    assert training_time(tr.run_dir) >= pretraining
 
 
 @pytest.mark.parametrize("algo", [("algo=ppo",), ("algo=a2c", "a2c.num_steps=16")])

@@ -175,6 +175,9 @@ class Trainer:
         # checkpoint so that a resume knows what best.pt has to beat
         self.best: dict[str, Any] | None = None
         self.warmed_up = False
+        # the counted warm-up's (steps, seconds), for the first metrics row's speed: the
+        # warm-up's steps are in that row's step, so its time must be too
+        self.warmup_span: tuple[int, float] | None = None
 
         resume_step = None
         if resume:
@@ -244,6 +247,8 @@ class Trainer:
                 chunk, starts = [], []
         self.episodes.reset()
         self.warmed_up = True
+        if counts:
+            self.warmup_span = (steps * self.num_envs, time.monotonic() - t0)
         if announce:
             self.note(f"warm-up done in {time.monotonic() - t0:.0f} s")
 
@@ -454,8 +459,13 @@ class Trainer:
             for key in dict.fromkeys(k for m in metrics for k in m):
                 values = [m[key] for m in metrics if key in m]
                 row[key] = sum(values) / len(values)
-        # the steps learned since the row before (overlap: the rollout in flight is not yet)
-        row["train/steps_per_s"] = len(metrics) * self.steps_per_update / (time.perf_counter() - from_time)
+        # the steps learned since the row before (overlap: the rollout in flight is not yet),
+        # and in the first row the counted warm-up's, so that steps over speed is wall time
+        steps, seconds = len(metrics) * self.steps_per_update, time.perf_counter() - from_time
+        if self.warmup_span is not None:
+            steps, seconds = steps + self.warmup_span[0], seconds + self.warmup_span[1]
+            self.warmup_span = None
+        row["train/steps_per_s"] = steps / seconds
         if self.visits is not None:
             row["explore/coverage"] = self.visits.coverage
             row.update(self.visits.stats())
