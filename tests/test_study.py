@@ -543,6 +543,18 @@ def test_return_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: 
     assert row.endswith("| 512 | 8.5 min; seed 1 under way (4.3 min to 256) |"), row
 
 
+def test_return_report_reads_a_run_that_ends_past_the_budget_at_its_end(tmp_path: Path) -> None:
+    """A run ends on a whole update, a little past the budget: its last evaluation is the
+    budget's (Explore's 1.7M ends at 1,700,160; the page read the one 100k before it)."""
+    study = _return_study(tmp_path)
+    run = tmp_path / "runs" / "ret" / "empty" / "random" / "seed_0"
+    run.mkdir(parents=True)
+    (run / "metrics.csv").write_text("step,train/steps_per_s\n256,1\n520,1\n")
+    (run / "eval.csv").write_text("step,eval/return,eval/success\n256,0.2,0.2\n520,0.8,0.8\n")
+    text = write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md").read_text()
+    assert "| empty 5x5 | Random | 0.80 ± 0.00 (1) | 0/1 |" in text, text
+
+
 def test_averaged_first_visits_count_unreached_cells_as_the_end(tmp_path: Path) -> None:
     import numpy as np
 

@@ -145,6 +145,13 @@ def _row_gap(run_dir: Path) -> int:
     return int(steps[-1] - steps[-2]) if len(steps) > 1 else 0
 
 
+def _budget_step(run_dir: Path, budget: int) -> int:
+    """The step a run is read at for ``budget``: a run ends on a whole number of updates, up
+    to one past the budget (1.7M over 320-step updates, EC's counted warm-up), and its last
+    evaluation there is the budget's, not the one before it."""
+    return budget + _row_gap(run_dir)
+
+
 def _training_s(run_dir: Path) -> float:
     from explab.experiments.archive import archived, training_time
 
@@ -285,7 +292,8 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
         done = [not under_way(e, _row_gap(d), step) for e, d in zip(ends, res.dirs)]
         # a sweep under way: the finished seeds' returns, not averaged with another's middle
         mixed = any(done) and not all(done)
-        vals = [c.at(step) for c, ok in zip(res.curves, done) if len(c.steps) and (ok or not mixed)]
+        vals = [c.at(_budget_step(d, step)) for c, d, ok in zip(res.curves, res.dirs, done)
+                if len(c.steps) and (ok or not mixed)]
         if not vals:
             continue  # a group without evaluation (no reward): its own section below
         rets = np.array([v[0] for v in vals])
@@ -341,7 +349,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                 vals = []
                 for d in res.dirs:
                     steps, values = column_curve(d, col)
-                    idx = np.flatnonzero(steps <= step)
+                    idx = np.flatnonzero(steps <= _budget_step(d, step))
                     if len(idx):
                         vals.append(values[idx[-1]])
                 cells_text.append("–" if not vals else
