@@ -247,10 +247,11 @@ class Trainer:
                 chunk, starts = [], []
         self.episodes.reset()
         self.warmed_up = True
+        took = time.monotonic() - t0
         if counts:
-            self.warmup_span = (steps * self.num_envs, time.monotonic() - t0)
+            self.warmup_span = (steps * self.num_envs, took)
         if announce:
-            self.note(f"warm-up done in {time.monotonic() - t0:.0f} s")
+            self.note(f"warm-up done in {took:.0f} s")
 
     def collect(self, buf: RolloutBuffer | None = None, actor: Any = None) -> dict[str, float]:
         """Fill ``buf`` (the trainer's buffer) with ``actor``'s actions (the learner's;
