@@ -785,6 +785,13 @@ def test_a_sweep_archives_each_runs_progress_at_its_checkpoints(tmp_path: Path, 
     assert arch.archived(kept)["step"] == 64 and arch.archived(kept)["checkpoint"]
     assert (kept / arch.CHECKPOINT).is_file()
     assert (kept / "metrics.csv").read_text().splitlines()[-1].split(",")[0] == "64"
+    dry: list[str] = []  # a dry run on the fresh machine lists the resume from the archive
+    sweep(study, "reduced", only=only, root=tmp_path / "runs", archive=tmp_path / "kept",
+          overrides=over, log=dry.append, dry_run=True)
+    assert any("would restore short/a2c seed 0" in line and "64 steps" in line for line in dry), dry
+    assert any(line.split()[:4] == ["resume", "short/a2c", "seed", "0"] and "(64 -> 128 steps)" in line
+               for line in dry), dry
+    assert not run.exists()  # and touches nothing
     calls.clear()
     log = machine_lost_at(96)  # the next machine resumes at 64 (not 0) and is lost at 96
     assert any("restored short/a2c seed 0" in line and "64 steps" in line for line in log), log

@@ -496,7 +496,7 @@ def sweep(
             if mark is not None and reached(mark["step"], steps):
                 log(f"  done     {cell.key} seed {cell.seed} ({mark['step']:,} steps, archived in {archive})")
                 continue
-        done = cell_status(run_dir)
+        done, listed = cell_status(run_dir), False
         if archive is not None and mark is not None and mark["step"] > (done or 0):
             from explab.core.runlock import refuse_if_locked
             from explab.experiments.archive import restore_run
@@ -504,12 +504,13 @@ def sweep(
             if dry_run:  # lists, touches nothing
                 if mark.get("checkpoint"):
                     log(f"  would restore {cell.key} seed {cell.seed} from {archive} ({mark['step']:,} steps)")
+                    done, listed = mark["step"], True  # the real sweep resumes from there
             else:
                 refuse_if_locked(run_dir)  # never replace a run that another process is training
                 if (back := restore_run(kept, run_dir)) is not None:  # a fresh machine: go on from it
                     log(f"  restored {cell.key} seed {cell.seed} from {archive} ({back:,} steps)")
                     done = back
-        if done and (line := _changed(run_dir, data)) is not None:
+        if done and not listed and (line := _changed(run_dir, data)) is not None:
             stale.append(line)
             continue
         if reached(done, steps):
