@@ -4,6 +4,7 @@ and the report read from what the runs logged."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -541,6 +542,20 @@ def test_return_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: 
     # nor its training time (the mean of both would be 6.4 min)
     row = next(line for line in text.splitlines() if line.startswith("| empty/random |"))
     assert row.endswith("| 512 | 8.5 min; seed 1 under way (4.3 min to 256) |"), row
+
+    # when a threshold was first reached: seed 1 has not got there *yet*, which is not a miss
+    study = dataclasses.replace(study, milestones=(
+        Milestone("Half", "eval/return", 0.5), Milestone("Any", "eval/return", 0.0),
+        Milestone("Too high", "eval/return", 2.0)),
+        final_columns=(("eval/return", "return"),))
+    text = write_report(study, root=root, out=tmp_path / "r.md").read_text()
+    half, any_, high = (text.split(f"## {t}")[1].split("\n\n")[2] for t in ("Half", "Any", "Too high"))
+    assert "| Random | 512, not yet (at 256) | 1/1, median 512; 1 under way |" in half, half
+    assert "| Random | 256, 256 | 2/2, median 256 |" in any_, any_
+    assert "| Random | never, not yet (at 256) | 0/1, median –; 1 under way |" in high, high
+    # and the last evaluation in detail is the finished seed's, as the table's
+    detail = text.split("## The last evaluation, in detail")[1]
+    assert "| empty 5x5 | Random (1), 1 more under way | 0.80 ± 0.00 |" in detail, detail
 
 
 def test_return_report_reads_a_run_that_ends_past_the_budget_at_its_end(tmp_path: Path) -> None:

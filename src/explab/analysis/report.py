@@ -20,7 +20,13 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.analysis.pages import finish_page, provenance, report_command, run_sources, time_per_seed
+from explab.analysis.pages import (
+    finish_page,
+    provenance,
+    report_command,
+    run_sources,
+    time_per_seed,
+)
 from explab.experiments.study import Study
 from explab.training.metrics import read_csv
 

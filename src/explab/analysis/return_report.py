@@ -145,6 +145,11 @@ def _row_gap(run_dir: Path) -> int:
     return int(steps[-1] - steps[-2]) if len(steps) > 1 else 0
 
 
+def _going(res: Runs, budget: int) -> list[bool]:
+    """Per seed: whether it is still under way, short of ``budget`` by a logged row or more."""
+    return [under_way(_last_step(d), _row_gap(d), budget) for d in res.dirs]
+
+
 def _budget_step(run_dir: Path, budget: int) -> int:
     """The step a run is read at for ``budget``: a run ends on a whole number of updates, up
     to one past the budget (1.7M over 320-step updates, EC's counted warm-up), and its last
@@ -289,7 +294,7 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                 table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | not run | – | {paper} |")
             continue
         ends = [_last_step(d) for d in res.dirs]
-        done = [not under_way(e, _row_gap(d), step) for e, d in zip(ends, res.dirs)]
+        done = [not g for g in _going(res, step)]
         # a sweep under way: the finished seeds' returns, not averaged with another's middle
         mixed = any(done) and not all(done)
         vals = [c.at(_budget_step(d, step)) for c, d, ok in zip(res.curves, res.dirs, done)
@@ -325,11 +330,18 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
             if not any(len(column_curve(d, ms.column)[0]) for d in res.dirs):
                 continue
             firsts = [first_reached(d, ms.column, ms.threshold, ms.window) for d in res.dirs]
-            each = ", ".join("never" if not math.isfinite(f) else _steps(f) for f in firsts)
+            going = _going(res, steps_of[gkey])
+            # a seed under way that has not got there yet is not a miss: not yet, and not counted
+            each = ", ".join(_steps(f) if math.isfinite(f) else
+                             f"not yet (at {_steps(_last_step(d))})" if g else "never"
+                             for f, d, g in zip(firsts, res.dirs, going))
             hit = [f for f in firsts if math.isfinite(f)]
-            mid = _steps(float(np.median(hit))) if len(hit) == len(firsts) else "–"
+            decided = sum(1 for f, g in zip(firsts, going) if math.isfinite(f) or not g)
+            mid = _steps(float(np.median(hit))) if hit and len(hit) == decided else "–"
+            left = len(firsts) - decided
             rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {each} | "
-                        f"{len(hit)}/{len(firsts)}, median {mid} | {paper or '–'} |")
+                        f"{len(hit)}/{decided}, median {mid}{f'; {left} under way' if left else ''} "
+                        f"| {paper or '–'} |")
         if rows:
             lines += [f"## {ms.label}", "",
                       (f"The first logged step at which `{ms.column}` reached {ms.threshold:g}, "
@@ -344,10 +356,13 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
             if res is None:
                 continue
             step = steps_of[gkey]
+            going = _going(res, step)
+            # a sweep under way: the finished seeds' last evaluations, as in the table above
+            dirs = [d for d, g in zip(res.dirs, going) if not g] if not all(going) else res.dirs
             cells_text = []
             for col, _ in study.final_columns:
                 vals = []
-                for d in res.dirs:
+                for d in dirs:
                     steps, values = column_curve(d, col)
                     idx = np.flatnonzero(steps <= _budget_step(d, step))
                     if len(idx):
@@ -355,11 +370,14 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                 cells_text.append("–" if not vals else
                                   f"{_num(float(np.mean(vals)))} ± {_num(float(np.std(vals)))}")
             if any(t != "–" for t in cells_text):
-                rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | "
+                n = f" ({len(dirs)})" + (f", {len(res.dirs) - len(dirs)} more under way"
+                                         if len(dirs) < len(res.dirs) else "")
+                rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label}{n} | "
                             + " | ".join(cells_text) + " |")
         if rows:
             lines += ["## The last evaluation, in detail", "",
-                      "Mean ± std over seeds of each run's last evaluation at or before the budget.", "",
+                      ("Mean ± std over seeds (their number in brackets) of each run's last evaluation "
+                       "at or before the budget; while a cell is under way, over its finished seeds."), "",
                       "| environment | agent | " + " | ".join(h for _, h in study.final_columns) + " |",
                       "|---|---|" + "---:|" * len(study.final_columns), *rows, ""]
     # ---- learning curves
