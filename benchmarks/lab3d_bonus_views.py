@@ -86,6 +86,7 @@ def trace(model: SGEM, cfg: Config, agent: Agent, episodes: int, seed: int, shot
         for ep in range(episodes):
             obs, info = env.reset(seed=seed + ep)
             state, start, since, ret = None, True, 10**9, 0.0
+            goal = np.asarray(env.unwrapped.layout.goal, dtype=float)[:2]  # it stays put all episode
             seen, actions, limit = [obs], [], env.unwrapped.max_episode_steps
             for t in range(limit):
                 a, state = agent.predict(obs, state, np.array([start]), False)
@@ -93,7 +94,6 @@ def trace(model: SGEM, cfg: Config, agent: Agent, episodes: int, seed: int, shot
                 obs, r, term, trunc, info = env.step(a)
                 ret += float(r)
                 since = 0 if r > 0 else since + 1
-                goal = np.asarray(env.unwrapped.layout.goal, dtype=float)[:2]
                 tr.since_goal.append(since)
                 tr.to_goal.append(float(np.abs(info["position"][:2] - goal).max()))
                 tr.contrast.append(float(obs.astype(np.float32).std()))
