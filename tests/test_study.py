@@ -558,6 +558,27 @@ def test_return_report_reads_a_cell_under_way_from_its_finished_seeds(tmp_path: 
     assert "| empty 5x5 | Random (1), 1 more under way | 0.80 ± 0.00 |" in detail, detail
 
 
+def test_return_report_commands_rerun_the_pages_budget(tmp_path: Path) -> None:
+    # the sweep's default budget is "reduced": a page read at "full" that printed a bare
+    # `explab sweep ret --jobs 2` sent its readers to a run of another length
+    study = _return_study(tmp_path)
+    run = tmp_path / "runs" / "ret" / "empty" / "random" / "seed_0"
+    run.mkdir(parents=True)
+    (run / "metrics.csv").write_text("step,train/steps_per_s\n128,1\n256,1\n")
+    (run / "eval.csv").write_text("step,eval/return,eval/success\n256,0.5,0.5\n")
+    text = write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md", budget="full",
+                        budget_scale=0.5).read_text()
+    commands = text.split("## Commands")[1].split("```")[1].strip().splitlines()
+    sweeps = [c.split("#")[0].split() for c in commands if c.startswith("explab sweep")]
+    assert len(sweeps) == 3, commands
+    for words in sweeps:
+        assert words[words.index("--budget") + 1] == "full", words
+    assert "--ray" in sweeps[1]
+    assert sweeps[2].count("--budget-scale") == 1  # the quick version scales the budget once
+    assert sweeps[0][-4:] == ["--budget-scale", "0.5", "--jobs", "2"], sweeps[0]
+    assert commands[-1] == "explab report ret --budget full --budget-scale 0.5"
+
+
 def test_return_report_reads_a_run_that_ends_past_the_budget_at_its_end(tmp_path: Path) -> None:
     """A run ends on a whole update, a little past the budget: its last evaluation is the
     budget's (Explore's 1.7M ends at 1,700,160; the page read the one 100k before it)."""

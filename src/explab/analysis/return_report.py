@@ -454,7 +454,8 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                      f"{budget_steps:,} | {_time_per_seed(res, budget_steps)} |")
     lines.append("")
     return finish_page(out, lines, study, "Notes", [
-        f"explab sweep {study.name} --jobs 2                    # the full experiment: every agent, all seeds",
-        f"explab sweep {study.name} --seeds 2 --budget-scale 0.25 --jobs 2   # a quick version",
+        f"explab sweep {study.name} --budget {budget}{scale} --jobs 2   # this page's runs: every agent, all seeds",
+        f"explab sweep {study.name} --budget {budget}{scale} --ray auto # the same on a Ray cluster",
+        f"explab sweep {study.name} --budget {budget} --seeds 2 --budget-scale 0.25 --jobs 2   # a quick version",
         f"explab report {study.name} --budget {budget}{scale}"])
 
