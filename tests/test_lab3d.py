@@ -357,7 +357,14 @@ def test_every_cell_of_both_studies_is_a_valid_run_with_the_papers_lab_settings(
             cfg = validate(Config.from_dict(study.config_dict(cell, budget, "/tmp/unused")))
             assert (cfg.env.id, cfg.algo, cfg.model.core, cfg.env.num_envs) == (env_id, "a2c", "lstm", 16)
             seen[cell.method.key] = cfg
-        assert sorted(set(seen) - {"sgem-norm"}) == ["a2c", "ec", "icm", "rnd", "sgem"]
+        assert sorted(set(seen) - {"sgem-norm", "sgem-quarter"}) == ["a2c", "ec", "icm", "rnd", "sgem"]
+        if name == "lab3d-explore":  # its ablation: SGEM with a quarter of the bonus's weight
+            weak = seen["sgem-quarter"]
+            assert (weak.intrinsic.int_coef, weak.intrinsic.ext_coef) == (0.25, 2.0)
+            assert seen["sgem"].intrinsic.int_coef == 1.0
+            assert dataclasses.replace(weak, name="sgem", intrinsic=dataclasses.replace(
+                weak.intrinsic, int_coef=1.0)) == seen["sgem"]
+            assert all("sgem-quarter" in f.methods for f in get_study(name).figures)
         assert seen["sgem"].intrinsic.sgem.delta == 3  # the paper's for DeepMind Lab (6 on ViZDoom)
         assert not seen["sgem"].normalize_reward
         assert seen["ec"].intrinsic.ec.pretrain_steps == round(budget * 0.6 / 1.7)

@@ -424,6 +424,13 @@ def study_lab3d_explore() -> Study:
     methods = _lab3d_methods()
     keys = tuple(m.key for m in methods)
     group = Group("small", "Explore Goal Locations (small)", "lab3d:ExploreGoalLocations-Small")
+    # The test of the page's diagnosis (SGEM's bonus pays for walls seen close up and outweighs
+    # the goal's +10): SGEM with its bonus's advantage weighed a quarter (int_coef 0.25 beside
+    # ext_coef 2). If the wall-hugging is the bonus outweighing the reward, this one learns.
+    quarter = next(copy.deepcopy(m.preset) for m in methods if m.key == "sgem")
+    quarter["intrinsic"]["int_coef"] = 0.25
+    weak = Method("sgem-quarter", "SGEM, bonus × 0.25", quarter)
+    shown = (*keys, weak.key)
     return Study(
         name="lab3d-explore",
         title="DeepMind Lab's Explore Goal Locations, rebuilt: episode reward with a fresh maze each episode",
@@ -434,16 +441,17 @@ def study_lab3d_explore() -> Study:
         budgets={"reduced": 500_000, "full": 1_700_000},
         metric="return",
         figures=(
-            Figure("fig6", "Figure 6: training episode reward (+10 a goal reached)", ("small",), keys,
+            Figure("fig6", "Figure 6: training episode reward (+10 a goal reached)", ("small",), shown,
                    column="train/episode_return", window=EXPLORE_WINDOW,
                    ylabel=f"episode reward (training, last {EXPLORE_WINDOW} episodes)"),
-            Figure("fig6_eval", "Evaluation episode reward", ("small",), keys,
+            Figure("fig6_eval", "Evaluation episode reward", ("small",), shown,
                    ylabel="episode reward (10 evaluation episodes)"),
-            Figure("fig6_goals", "Goals reached per episode (training)", ("small",), keys,
+            Figure("fig6_goals", "Goals reached per episode (training)", ("small",), shown,
                    column="train/goals", window=EXPLORE_WINDOW,
                    ylabel=f"goals reached per episode (last {EXPLORE_WINDOW})"),
-            _entropy_figure("fig6_entropy", "small", keys),
+            _entropy_figure("fig6_entropy", "small", shown),
         ),
+        extra=(("small", weak),),
         anchors={("small", "sgem"): "above 20 (within 1.3M)", ("small", "a2c"): "levels off around 10",
                  ("small", "icm"): "below SGEM", ("small", "rnd"): "below SGEM",
                  ("small", "ec"): "below SGEM (0.6M of pre-training)"},
