@@ -355,6 +355,76 @@ def test_a_long_pretraining_is_announced_with_its_time(overrides, monkeypatch, c
         assert (kept.is_file() and "warm-up done in " in kept.read_text()) is said
 
 
+def test_a_long_pretraining_logs_its_progress_for_the_sweeps_line(overrides, monkeypatch):
+    """A sweep's progress line read 0 steps for the 25 min of lab3d EC's pre-training: the
+    warm-up's notes carry its step, and live_progress reads them before the first row."""
+    import explab.training.trainer as trainer_mod
+    from explab.experiments.progress import live_progress, run_progress
+
+    monkeypatch.setattr(trainer_mod, "WARMUP_NOTE_STEPS", 64)
+    monkeypatch.setattr(trainer_mod, "WARMUP_NOTES", 4)  # 16 steps per env: a note every 4
+    cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64", "total_steps=256",
+                                           "ppo.num_steps=8"))  # pre-trained in chunks of 8 steps
+    tr = Trainer(cfg)
+    seen: list[int] = []
+    rollout = tr.intrinsic.warmup_rollout
+
+    def watched(*args: object) -> None:
+        seen.append(live_progress(tr.run_dir))
+        rollout(*args)
+
+    monkeypatch.setattr(tr.intrinsic, "warmup_rollout", watched)
+    try:
+        assert tr.num_envs == 4
+        tr.warmup()
+        notes = [line for line in (tr.run_dir / "log.txt").read_text().splitlines() if " of 64 steps in " in line]
+        # 16, 32 and 48 of 64 steps (not the last: "done" says that), each line at its step
+        assert [int(line.split(" step ")[1].split(":")[0]) for line in notes] == [16, 32, 48], notes
+        assert all(f"warm-up: {n} of 64 steps in " in line and " min left" in line
+                   for n, line in zip((16, 32, 48), notes))
+        assert run_progress(tr.run_dir) == 0 and live_progress(tr.run_dir) == 64  # "done", at 64
+        assert seen == [16, 48], seen  # at the two chunks' ends: it moved while the warm-up ran
+        tr.train()
+        assert live_progress(tr.run_dir) == run_progress(tr.run_dir) == tr.global_step
+    finally:
+        tr.close()
+
+
+def test_a_stop_in_the_pretraining_says_the_run_starts_over(overrides, monkeypatch, capsys):
+    """Ctrl-C in the warm-up stops at the next step with one line that says nothing was
+    saved (a sweep said "resumes them from their checkpoints"), not a traceback mid-step."""
+    import os
+    import signal
+
+    from explab.core.stopping import Stopped
+
+    cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64", "total_steps=256",
+                                           "ppo.num_steps=8"))
+    tr = Trainer(cfg)
+    rollout = tr.intrinsic.warmup_rollout
+    calls: list[int] = []
+
+    def interrupted(*args: object) -> None:
+        calls.append(1)
+        rollout(*args)
+        if len(calls) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(tr.intrinsic, "warmup_rollout", interrupted)
+    try:
+        with pytest.raises(KeyboardInterrupt) as stop:  # a bare one, unhandled, fails here
+            tr.train()
+        assert isinstance(stop.value, Stopped), repr(stop.value)
+        assert not stop.value.saved and stop.value.signum == signal.SIGINT
+        assert len(calls) == 1 and not tr.warmed_up  # stopped at the next step, not at the end
+        out = capsys.readouterr().out
+        assert "stopped in the warm-up at 32 of 64 steps" in out and "start again from step 0" in out
+        assert not (tr.run_dir / "checkpoints").exists() or not any((tr.run_dir / "checkpoints").iterdir())
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler given back
+    finally:
+        tr.close()
+
+
 def test_the_pretraining_time_is_in_the_runs_training_time(overrides, monkeypatch):
     """Its steps are in the first row's step, so that row's speed must count its time: else
     the archive's training time (steps over speed) prices the pre-training at training speed."""

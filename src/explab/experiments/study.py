@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from explab.errors import ConfigError, ExplabError
-from explab.experiments.progress import run_progress
+from explab.experiments.progress import live_progress, run_progress
 
 
 @dataclass(frozen=True)
@@ -666,7 +666,7 @@ class _Progress:
         done = running = left = 0
         trained = remaining = 0
         for d, target in self.targets.items():
-            at = min(run_progress(d), target)
+            at = min(live_progress(d), target)
             trained += max(0, at - self.start[d])
             remaining += target - at
             if reached(cell_status(d), target):

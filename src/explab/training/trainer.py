@@ -25,7 +25,7 @@ from explab.core.normalize import DiscountedReturnNormalizer
 from explab.core.rollout import RolloutBuffer
 from explab.core.runlock import RunLock
 from explab.core.seeding import rng_state, seed_everything, set_rng_state
-from explab.core.stopping import GracefulStop, shielded
+from explab.core.stopping import GracefulStop, Stopped, shielded
 from explab.envs import get_suite
 from explab.errors import DivergenceError, ExplabError
 from explab.intrinsic import make_intrinsic
@@ -49,6 +49,8 @@ CHECKPOINT = Path("checkpoints") / "latest.pt"
 BEST = Path("checkpoints") / "best.pt"
 #: a warm-up this long (all envs' steps) is announced: nothing is logged until it ends
 WARMUP_NOTE_STEPS = 10_000
+#: an announced warm-up notes its progress this many times (a sweep's progress line reads it)
+WARMUP_NOTES = 10
 
 
 def eval_score(row: dict[str, float]) -> tuple[float, float]:
@@ -234,17 +236,34 @@ class Trainer:
         rng = np.random.default_rng(self.cfg.seed + 1)
         chunk: list[torch.Tensor] = []
         starts: list[torch.Tensor] = []
-        for t in range(steps):
-            obs, _, term, trunc, _ = self.envs.step(random_actions(self.action_space, rng, self.num_envs))
-            self.obs = torch.from_numpy(obs)
-            self.starts = torch.from_numpy((term | trunc).astype(np.float32))
-            chunk.append(self.obs)
-            starts.append(self.starts)
-            if counts:
-                self.global_step += self.num_envs
-            if len(chunk) == self.learner.num_steps or t == steps - 1:
-                self.intrinsic.warmup_rollout(torch.stack(chunk), torch.stack(starts))
-                chunk, starts = [], []
+        every = max(1, steps // WARMUP_NOTES) if announce else 0
+        total = steps * self.num_envs
+        # A stop here cannot be saved: the bonus model's half-trained state and its pairs
+        # are not checkpointed, so the user is told the run will start over.
+        stop = GracefulStop().install()
+        try:
+            for t in range(steps):
+                if stop.requested:
+                    self.note(f"stopped in the warm-up at {t * self.num_envs:,} of {total:,} steps: a "
+                              "warm-up keeps no checkpoint (the first one is written after it), so "
+                              "the run will start again from step 0")
+                    raise Stopped(stop.signum, saved=False)
+                obs, _, term, trunc, _ = self.envs.step(random_actions(self.action_space, rng, self.num_envs))
+                self.obs = torch.from_numpy(obs)
+                self.starts = torch.from_numpy((term | trunc).astype(np.float32))
+                chunk.append(self.obs)
+                starts.append(self.starts)
+                if counts:
+                    self.global_step += self.num_envs
+                if len(chunk) == self.learner.num_steps or t == steps - 1:
+                    self.intrinsic.warmup_rollout(torch.stack(chunk), torch.stack(starts))
+                    chunk, starts = [], []
+                if every and (t + 1) % every == 0 and t + 1 < steps:
+                    took = time.monotonic() - t0
+                    self.note(f"warm-up: {(t + 1) * self.num_envs:,} of {total:,} steps in "
+                              f"{took / 60:.1f} min, about {took * (steps - t - 1) / (t + 1) / 60:.1f} min left")
+        finally:
+            stop.restore()
         self.episodes.reset()
         self.warmed_up = True
         took = time.monotonic() - t0
