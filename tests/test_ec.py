@@ -411,6 +411,7 @@ def test_a_stop_in_the_pretraining_says_the_run_starts_over(overrides, monkeypat
             os.kill(os.getpid(), signal.SIGINT)
 
     monkeypatch.setattr(tr.intrinsic, "warmup_rollout", interrupted)
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN where the suite runs in the background
     try:
         with pytest.raises(KeyboardInterrupt) as stop:  # a bare one, unhandled, fails here
             tr.train()
@@ -420,7 +421,7 @@ def test_a_stop_in_the_pretraining_says_the_run_starts_over(overrides, monkeypat
         out = capsys.readouterr().out
         assert "stopped in the warm-up at 32 of 64 steps" in out and "start again from step 0" in out
         assert not (tr.run_dir / "checkpoints").exists() or not any((tr.run_dir / "checkpoints").iterdir())
-        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handler given back
+        assert signal.getsignal(signal.SIGINT) is before  # the handler given back
     finally:
         tr.close()
 
