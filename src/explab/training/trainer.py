@@ -47,7 +47,7 @@ from explab.training.overlap import Collector, Rollout, acting_copy, sync_weight
 CHECKPOINT = Path("checkpoints") / "latest.pt"
 #: the checkpoint of the best evaluation so far (:func:`eval_score`); a resume reads latest.pt
 BEST = Path("checkpoints") / "best.pt"
-#: a warm-up this long (all envs' steps) is announced: nothing is logged until it ends
+#: a warm-up this long (all envs' steps) is announced: no metrics row is logged until it ends
 WARMUP_NOTE_STEPS = 10_000
 #: an announced warm-up notes its progress this many times (a sweep's progress line reads it)
 WARMUP_NOTES = 10
