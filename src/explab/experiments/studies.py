@@ -397,6 +397,11 @@ def _lab3d_methods() -> tuple[Method, ...]:
                  for k in ("a2c", "icm", "ec", "rnd", "sgem"))
 
 
+def _preset_of(methods: tuple[Method, ...], key: str) -> dict:
+    """A copy of method ``key``'s config fragment, for an ablation cell to change."""
+    return next(copy.deepcopy(m.preset) for m in methods if m.key == key)
+
+
 _LAB3D_NOTES = (
     ("DeepMind Lab cannot be installed here, so both levels are explab's rebuilds on ViZDoom "
      "(`lab3d:`, `src/explab/envs/lab3d.py`): labmaze's mazes as DeepMind Lab draws them, "
@@ -427,7 +432,7 @@ def study_lab3d_explore() -> Study:
     # The test of the page's diagnosis (SGEM's bonus pays for walls seen close up and outweighs
     # the goal's +10): SGEM with its bonus's advantage weighed a quarter (int_coef 0.25 beside
     # ext_coef 2). If the wall-hugging is the bonus outweighing the reward, this one learns.
-    quarter = next(copy.deepcopy(m.preset) for m in methods if m.key == "sgem")
+    quarter = _preset_of(methods, "sgem")
     quarter["intrinsic"]["int_coef"] = 0.25
     weak = Method("sgem-quarter", "SGEM, bonus × 0.25", quarter)
     shown = (*keys, weak.key)
@@ -486,7 +491,7 @@ def study_lab3d_stairway() -> Study:
     # The guard against the collapse docs/results.md diagnoses (the melon's +40 in one step
     # moved a saturating policy update): SGEM with the extrinsic reward scaled by its return's
     # running std. Not clipping, as Pathak's A3C does: at +-1 the melon would be worth one apple.
-    normed = next(copy.deepcopy(m.preset) for m in methods if m.key == "sgem")
+    normed = _preset_of(methods, "sgem")
     normed["normalize_reward"] = True
     guard = Method("sgem-norm", "SGEM, reward normalised", normed)
     shown = (*keys, guard.key)
