@@ -30,8 +30,11 @@ def study_vizdoom() -> Study:
     if "sgem" in DOOM_METHODS:
         d1 = copy.deepcopy(DOOM_METHODS["sgem"])
         d1["intrinsic"]["sgem"] = {**d1["intrinsic"].get("sgem", {}), "delta": 1}
+        shared = copy.deepcopy(DOOM_METHODS["sgem"])  # issue 42: the policy's encoder, 1.16x faster
+        shared["intrinsic"]["sgem"] = {**shared["intrinsic"].get("sgem", {}), "embed": "policy"}
         extra = (("very_sparse", Method("sgem-delta1", "SGEM (δ = 1)", d1)),
-                 ("very_sparse", _sgem_v1()))
+                 ("very_sparse", _sgem_v1()),
+                 ("very_sparse", Method("sgem-shared", "SGEM, policy's encoder", shared)))
     paper = {"a2c": (1.0, 0.0, 0.0), "icm": (1.0, 0.667, 0.686), "ec": (1.0, 1.0, 0.755),
              "rnd": (1.0, 1.0, 1.0), "sgem": (1.0, 1.0, 1.0)}
     # The paper's dense curves saturate well before 10M: 2M steps a dense cell at the full
