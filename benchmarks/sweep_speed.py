@@ -13,8 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from explab.experiments.studies import study_rnd_sequential_rooms
-from explab.experiments.study import sweep
+from explab.experiments.studies.thesis import study_rnd_sequential_rooms
+from explab.experiments.sweep import sweep
 
 
 def one(jobs: int, agent: str, steps: int) -> float:

@@ -15,12 +15,13 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from explab.experiments.archive import training_time
-from explab.experiments.study import studies, sweep
+from explab.experiments.sweep import sweep
+from explab.study.archive import training_time
+from explab.study.model import studies
 
 
 def agent_speed(agent: str, steps: int) -> float:
-    from explab.experiments.studies import study_rnd_sequential_rooms
+    from explab.experiments.studies.thesis import study_rnd_sequential_rooms
 
     root = Path(tempfile.mkdtemp(prefix="thesis_speed_"))
     try:

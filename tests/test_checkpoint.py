@@ -171,7 +171,7 @@ def test_a_damaged_latest_leaves_its_step_file_to_resume_from(tmp_path, override
     checkpoint still resumes when latest.pt is truncated, and its archive still loads."""
     import shutil
 
-    from explab.experiments.archive import archive_run
+    from explab.study.archive import archive_run
 
     cfg = build_config(overrides=overrides("total_steps=256", "ppo.epochs=1"))
     run_dir = tmp_path / "run"

@@ -10,8 +10,8 @@ from conftest import tiny_overrides
 
 import explab.analysis
 from explab.analysis import group_runs
+from explab.demo import DEMO_PRESETS, run_demo
 from explab.errors import ExplabError
-from explab.experiments.demo import DEMO_PRESETS, run_demo
 from explab.training.metrics import read_csv
 
 

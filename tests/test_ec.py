@@ -359,7 +359,7 @@ def test_a_long_pretraining_logs_its_progress_for_the_sweeps_line(overrides, mon
     """A sweep's progress line read 0 steps for the 25 min of lab3d EC's pre-training: the
     warm-up's notes carry its step, and live_progress reads them before the first row."""
     import explab.training.trainer as trainer_mod
-    from explab.experiments.progress import live_progress, run_progress
+    from explab.study.progress import live_progress, run_progress
 
     monkeypatch.setattr(trainer_mod, "WARMUP_NOTE_STEPS", 64)
     monkeypatch.setattr(trainer_mod, "WARMUP_NOTES", 4)  # 16 steps per env: a note every 4
@@ -429,7 +429,7 @@ def test_a_stop_in_the_pretraining_says_the_run_starts_over(overrides, monkeypat
 def test_the_pretraining_time_is_in_the_runs_training_time(overrides, monkeypatch):
     """Its steps are in the first row's step, so that row's speed must count its time: else
     the archive's training time (steps over speed) prices the pre-training at training speed."""
-    from explab.experiments.archive import training_time
+    from explab.study.archive import training_time
 
     cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64", "total_steps=256"))
     tr = Trainer(cfg)

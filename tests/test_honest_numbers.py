@@ -165,7 +165,7 @@ def test_loading_the_best_checkpoint_refuses_clearly_where_there_is_none(tmp_pat
 # ----------------------------------------------------------------------------- item 3
 def test_a_report_page_names_the_command_and_commit_that_wrote_it(tmp_path: Path) -> None:
     from explab.analysis.report import provenance, report_command
-    from explab.experiments.study import get_study
+    from explab.experiments import get_study
 
     study = get_study("rnd-multiroom")
     command = report_command(study, "reduced", 0.25, "runs/studies", None, tmp_path / "r.md")
@@ -195,7 +195,7 @@ def test_report_figures_mark_curves_of_few_points(tmp_path: Path, monkeypatch: p
     from explab.analysis import plots
     from explab.analysis.report import collect, plot_study_figure
     from explab.analysis.return_report import collect_runs, plot_returns
-    from explab.experiments.study import get_study
+    from explab.experiments import get_study
 
     drawn = []
     monkeypatch.setattr(plots, "save_figure", lambda fig, out, title=None: drawn.append(fig) or out)
@@ -221,7 +221,8 @@ def test_report_figures_mark_curves_of_few_points(tmp_path: Path, monkeypatch: p
 def test_a_quick_sweep_scales_its_evaluation_with_its_budget(tmp_path: Path) -> None:
     """At --budget-scale 0.25: half as many evaluations (every 32 of 32 steps, not every 16),
     each of half the episodes, so evaluation keeps the full run's share of the time."""
-    from explab.experiments.study import Group, Method, Study, sweep
+    from explab.experiments.sweep import sweep
+    from explab.study.model import Group, Method, Study
 
     study = Study(
         name="quick", title="t", paper="p", seeds=(0,),

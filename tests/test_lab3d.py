@@ -632,7 +632,7 @@ def test_a2c_learns_to_eat_apples_where_a_frozen_one_would_not(tmp_path):
 
 def test_every_cell_of_both_studies_is_a_valid_run_with_the_papers_lab_settings():
     from explab.config import Config, validate
-    from explab.experiments.study import get_study
+    from explab.experiments import get_study
 
     for name, env_id, budget in (("lab3d-explore", f"lab3d:{EXPLORE}", 1_700_000),
                                  ("lab3d-stairway", f"lab3d:{STAIRWAY}", 1_000_000)):

@@ -23,8 +23,10 @@ PACKAGE = SRC / "explab"
 
 # the table of docs/architecture.md: the first part of a module's name below explab -> its layer
 LAYERS = {
-    "cli": 5,
-    "experiments": 4, "analysis": 4,
+    "cli": 7, "demo": 7,
+    "experiments": 6,
+    "analysis": 5,
+    "study": 4,
     "training": 3,
     "agents": 2, "intrinsic": 2,
     "envs": 1, "nets": 1, "core": 1, "config": 1, "registry": 1, "errors": 1,

@@ -166,7 +166,7 @@ def test_a_sweep_resumes_a_cell_the_way_its_command_line_says(tmp_path, monkeypa
     types them: the string 'false' from the command line turns overlap off (it was read as
     a true value, and the resume refused split envs with overlap)."""
     from explab.config import parse_overrides
-    from explab.experiments.study import _run_cell
+    from explab.experiments.runners import run_cell
     from explab.training import trainer as trainer_module
 
     seen: list[Config] = []
@@ -186,7 +186,7 @@ def test_a_sweep_resumes_a_cell_the_way_its_command_line_says(tmp_path, monkeypa
     data["env"] = {**data["env"], **parse_overrides(["env.vectorization=split"])["env"]}
     assert data["overlap"] == "false"  # as the command line gives it
     monkeypatch.setattr(trainer_module, "Trainer", Recording)
-    result = _run_cell(data, str(tr.run_dir), 1)
+    result = run_cell(data, str(tr.run_dir), 1)
     assert result["step"] == 2048
     assert seen[-1].overlap is False and seen[-1].env.vectorization == "split"
 
@@ -194,7 +194,7 @@ def test_a_sweep_resumes_a_cell_the_way_its_command_line_says(tmp_path, monkeypa
 def test_a_sweep_gives_an_overlap_run_one_torch_thread_and_others_every_core(tmp_path):
     from explab.config import parse_overrides
     from explab.envs import usable_cores
-    from explab.experiments.study import _sequential_threads
+    from explab.experiments.sweep import _sequential_threads
 
     data = _cfg(tmp_path, "threads").to_dict()
     data.pop("torch_threads", None)

@@ -210,7 +210,7 @@ SWEEP = textwrap.dedent("""
     import sys
     sys.path.insert(0, {tests!r})
     from test_study import tiny_study
-    from explab.experiments import study
+    from explab.study import model as study
     from explab.cli import main
 
     if __name__ == "__main__":  # the pool's workers are spawned: they import this file too

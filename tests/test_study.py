@@ -13,16 +13,9 @@ import torch
 
 from explab.analysis.report import steps_to_full_success, success_curve, write_report
 from explab.errors import ConfigError, ExplabError
-from explab.experiments.study import (
-    Figure,
-    Group,
-    Method,
-    Milestone,
-    Study,
-    cell_status,
-    get_study,
-    sweep,
-)
+from explab.experiments.sweep import sweep
+from explab.study.model import Figure, Group, Method, Milestone, Study, get_study
+from explab.study.status import cell_status
 
 # CartPole with a 16-step limit: an episode that balances to the limit is a success, so the
 # success ratio moves within a few hundred steps.
@@ -329,7 +322,7 @@ SWEEP_SCRIPT = '''
 import sys
 sys.path.insert(0, {tests!r})
 from test_study import tiny_study
-from explab.experiments.study import sweep
+from explab.experiments.sweep import sweep
 
 if __name__ == "__main__":
     try:
@@ -350,7 +343,7 @@ def test_ctrl_c_stops_a_parallel_sweep_with_checkpoints_and_it_resumes(tmp_path:
     import sys
     import time
 
-    from explab.experiments.study import run_progress
+    from explab.study.progress import run_progress
 
     budget = 10_000_000  # never reached: however loaded the machine, the runs are stopped mid-way
     script = tmp_path / "sweep.py"
@@ -473,7 +466,7 @@ def test_a_quick_version_evaluates_as_large_a_share_as_the_full_one() -> None:
     """--budget-scale scales the evaluation with the budget: sqrt(F) as many evaluations of
     sqrt(F) the episodes. Scaling the cadence alone kept every evaluation of the full run, and
     at 0.05 the thesis's Random and DQN cells evaluated 15 times the steps they trained."""
-    from explab.experiments.study import scaled_eval
+    from explab.study.status import scaled_eval
 
     study = get_study("rnd-sequential-rooms")
     cell = study.cells(only=["*/random"])[0]
@@ -497,13 +490,13 @@ def test_a_run_in_its_warm_up_counts_as_running_not_left(tmp_path: Path) -> None
     """Before its first logged row a run is running once a trainer took its lock since the
     sweep began; a lock taken before (an earlier process, the sweep's own restore) does not count."""
     from explab.core.runlock import LOCK_NAME, RunLock
-    from explab.experiments.study import _Progress
+    from explab.experiments.sweep_progress import SweepProgress
 
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     b.mkdir()
     (b / LOCK_NAME).write_text("pid 1 on vm since then\n")  # an earlier sweep's
     RunLock(c).acquire().release()  # the sweep checked it before it began
-    watch = _Progress({a: 100, b: 100, c: 100}, lambda s: None, every=0)
+    watch = SweepProgress({a: 100, b: 100, c: 100}, lambda s: None, every=0)
     assert watch.line().startswith("sweep: 0 done, 0 running, 3 left of 3 runs")
     lock = RunLock(a).acquire()
     try:
@@ -530,7 +523,7 @@ def test_cli_sweep_ends_with_the_report_command_of_the_runs_it_trained(
     import shlex
 
     from explab.cli import main
-    from explab.experiments.study import STUDIES
+    from explab.study.model import STUDIES
 
     monkeypatch.setitem(STUDIES, "tiny", tiny_study)
     main(["sweep", "tiny", "--only", "short/a2c", "--budget-scale", "0.5", "--root", str(tmp_path / "runs"),
@@ -689,7 +682,7 @@ def test_double_spiral_report_measures_detachment_per_run(tmp_path: Path) -> Non
 
 
 def _ray_task_pids() -> list[int]:
-    """Ray worker processes running a run (Ray titles them ``ray::_run_cell``)."""
+    """Ray worker processes running a run (Ray titles them ``ray::run_cell``)."""
     pids = []
     for proc in Path("/proc").iterdir():
         if proc.name.isdigit():
@@ -697,7 +690,7 @@ def _ray_task_pids() -> list[int]:
                 cmd = (proc / "cmdline").read_bytes()
             except OSError:
                 continue
-            if cmd.startswith(b"ray::_run_cell"):
+            if cmd.startswith(b"ray::run_cell"):
                 pids.append(int(proc.name))
     return pids
 
@@ -772,7 +765,7 @@ def test_a_warm_start_waits_only_for_a_source_that_runs_in_the_same_sweep() -> N
     already run would leave a core idle, and one run beside its unfinished source would fail."""
     import dataclasses
 
-    from explab.experiments.study import _waves
+    from explab.experiments.sweep import _waves
 
     study = dataclasses.replace(
         tiny_study(), methods=(),
@@ -802,7 +795,7 @@ def test_an_archived_sweep_survives_the_loss_of_its_runs(tmp_path: Path) -> None
     next sweep skip those cells, and the report read from it alone is the same page."""
     import shutil
 
-    from explab.experiments.archive import archived
+    from explab.study.archive import archived
 
     study = tiny_study()
     only = ["short/a2c", "acro/rnd"]
@@ -839,7 +832,7 @@ def test_a_sweep_archives_each_runs_progress_at_its_checkpoints(tmp_path: Path, 
     with is the unbroken run's, row for row."""
     import shutil
 
-    from explab.experiments import archive as arch
+    from explab.study import archive as arch
 
     study = tiny_study()
     only, over = ["short/a2c"], ["checkpoint_every_steps=32"]
@@ -910,7 +903,7 @@ def test_a_sweep_archives_each_runs_progress_at_its_checkpoints(tmp_path: Path, 
 
 
 def test_a_return_study_archive_thins_the_training_log(tmp_path: Path) -> None:
-    from explab.experiments.archive import archive_run
+    from explab.study.archive import archive_run
 
     study = _return_study(tmp_path)
     sweep(study, "reduced", only=["empty/random"], seeds=[0], root=tmp_path / "runs",
@@ -924,7 +917,7 @@ def test_a_return_study_archive_thins_the_training_log(tmp_path: Path) -> None:
 
 
 def test_sweep_archives_runs_that_finished_before_it_had_an_archive(tmp_path: Path) -> None:
-    from explab.experiments.archive import archived
+    from explab.study.archive import archived
 
     study = tiny_study()
     sweep(study, "reduced", only=["short/a2c"], root=tmp_path / "runs", log=lambda s: None)
@@ -1064,14 +1057,15 @@ def test_cli_sweep_says_it_stopped_and_how_to_resume(
         raised: KeyboardInterrupt, said: str) -> None:
     """Ctrl-C in a one-job sweep reaches the CLI as a bare KeyboardInterrupt, whose text is
     empty: the line must still say what happened."""
-    import explab.experiments.study as study_mod
+    import explab.experiments.sweep as sweep_mod
+    import explab.study.model as study_mod
     from explab.cli import main
 
     def interrupted(*args: object, **kwargs: object) -> None:
         raise raised
 
     monkeypatch.setitem(study_mod.STUDIES, "tiny", tiny_study)
-    monkeypatch.setattr(study_mod, "sweep", interrupted)
+    monkeypatch.setattr(sweep_mod, "sweep", interrupted)
     with pytest.raises(SystemExit) as stop:
         main(["sweep", "tiny", "--only", "short/a2c", "--root", str(tmp_path / "runs")])
     assert stop.value.code == 130
@@ -1109,7 +1103,7 @@ def test_a_study_without_final_checkpoints_keeps_the_part_way_one_and_drops_it_a
     a fresh machine), and its finished archive has none, nor a stale one."""
     import dataclasses
 
-    from explab.experiments import archive as arch
+    from explab.study import archive as arch
 
     study = dataclasses.replace(tiny_study(), final_checkpoint=False)
     assert not get_study("lab3d-stairway").final_checkpoint and not get_study("lab3d-explore").final_checkpoint

@@ -212,7 +212,8 @@ _LIST_ALIASES = {"algorithms": "algos", "learners": "algos", "methods": "intrins
 
 def _study_lines() -> str:
     """One line per shipped study: its name, title, paper, runs and budgets."""
-    from explab.experiments.study import studies
+    import explab.experiments  # noqa: F401  (registers the shipped studies)
+    from explab.study.model import studies
 
     lines = []
     for name, make in studies().items():
@@ -238,7 +239,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _cmd_sweep(args: argparse.Namespace) -> None:
     from explab.errors import ConfigError
-    from explab.experiments.study import get_study, sweep
+    from explab.experiments import get_study
+    from explab.experiments.sweep import sweep
 
     study = get_study(args.study)
     if args.seeds is not None and args.seed:
@@ -276,7 +278,7 @@ def _report_command(args: argparse.Namespace) -> str:
 
 def _cmd_report(args: argparse.Namespace) -> None:
     from explab.analysis.report import write_report
-    from explab.experiments.study import get_study
+    from explab.experiments import get_study
 
     study = get_study(args.study)
     out = write_report(study, root=args.root, out=args.out, budget=args.budget,
@@ -285,7 +287,7 @@ def _cmd_report(args: argparse.Namespace) -> None:
 
 
 def _cmd_demo(args: argparse.Namespace) -> None:
-    from explab.experiments.demo import run_demo
+    from explab.demo import run_demo
 
     run_demo(run_root=args.run_root, out_dir=Path(args.out), overrides=args.overrides, fresh=args.fresh)
 

@@ -1,6 +1,6 @@
 """Why a bonus did or did not drive exploration: its raw value and its model's losses over
 training, and how evenly the visits spread, read from each run's training log (live or
-archived: the archive keeps these columns, :func:`explab.experiments.archive.diagnostic_columns`).
+archived: the archive keeps these columns, :func:`explab.study.archive.diagnostic_columns`).
 """
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from explab.analysis.plots import curve_marker, save_figure
+
 if TYPE_CHECKING:
     from explab.analysis.report import CellResult
-    from explab.experiments.study import Study
+    from explab.study.model import Study
 
 #: the exploration columns of the table, with their headings
 EXPLORE = (("explore/coverage", "coverage"), ("explore/top10_share", "top-10 share"),
@@ -104,7 +106,6 @@ def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) 
     from matplotlib.figure import Figure
     from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-    from explab.analysis.plots import curve_marker, save_figure
 
     rows = [(label, log, bonus_columns(log, method))
             for label, (method, d) in runs.items() if (log := read_log(d))]

@@ -8,14 +8,15 @@ import shlex
 from pathlib import Path
 from typing import Any
 
+from explab.core.atomic import atomic_write_text
 from explab.errors import ExplabError
-from explab.experiments.study import Study
+from explab.study.archive import archived
+from explab.study.model import Study
 
 
 def run_sources(runs: dict[str, Any], root: str | Path, archive: str | Path | None) -> str:
     """Where a page's runs (each value's ``dirs``) came from: live under the root, archived,
     how many; so that a page built from the archive alone does not name an empty run root."""
-    from explab.experiments.archive import archived
 
     dirs = [d for r in runs.values() for d in r.dirs]
     kept = sum(archived(d) is not None for d in dirs)
@@ -100,7 +101,6 @@ def finish_page(out: Path, lines: list[str], study: Study, notes_heading: str,
     """The study's notes and the commands behind the page, then the page, written atomically;
     the findings of the page it replaces (:func:`kept_findings`) kept under the header (the
     title and the first paragraph, ``lines[:4]``)."""
-    from explab.core.atomic import atomic_write_text
 
     if kept := kept_findings(out):
         lines[4:4] = [*kept, ""]

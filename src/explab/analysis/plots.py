@@ -20,7 +20,9 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from explab.config import load_yaml
 from explab.errors import ExplabError
+from explab.study.archive import MARK
 from explab.training.metrics import read_csv
 
 DPI = 120
@@ -311,9 +313,6 @@ def _load_visits(run_dir: Path, kind: str = "first_visit") -> dict[str, Any]:
 def _no_visits(run_dir: Path) -> str:
     """Why a run directory has no visits file: a run that has saved (a checkpoint, or an
     archived copy) would have one, had its env an exploration probe to record."""
-    from explab.config import load_yaml
-    from explab.experiments.archive import MARK
-
     saved = (run_dir / "checkpoints" / "latest.pt").is_file() or (run_dir / MARK).is_file()
     if not saved:
         return (f"'{run_dir}' has no {_VISITS.as_posix()}. It is written at each checkpoint and "

@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
+from explab.analysis.diagnostics import study_section
 from explab.analysis.pages import (
     finish_page,
     provenance,
@@ -27,7 +28,11 @@ from explab.analysis.pages import (
     run_sources,
     time_per_seed,
 )
-from explab.experiments.study import Group, Study
+from explab.analysis.plots import curve_grid, curve_marker, plot_heatmap, ratio_panel, save_figure
+from explab.analysis.return_report import write_return_report
+from explab.study.archive import seed_dirs
+from explab.study.model import Group, Study
+from explab.study.status import under_way
 from explab.training.metrics import read_csv
 
 
@@ -45,9 +50,7 @@ class Curve:
         return int(self.steps[-1]) if len(self.steps) else 0
 
     def under_way(self, step: int) -> bool:
-        """Short of ``step`` by a whole update or more (:func:`explab.experiments.study.under_way`)."""
-        from explab.experiments.study import under_way
-
+        """Short of ``step`` by a whole update or more (:func:`explab.study.status.under_way`)."""
         gap = int(self.steps[-1] - self.steps[-2]) if len(self.steps) > 1 else 0
         return under_way(self.last_step, gap, step)
 
@@ -165,8 +168,6 @@ def collect(study: Study, root: str | Path, window: int = 100,
             archive: str | Path | None = None) -> dict[str, CellResult]:
     """Every cell with at least one seed that has logged, keyed ``group/method``: whatever
     seeds were run, under ``root`` or in ``archive``, not only the study's default ones."""
-    from explab.experiments.archive import seed_dirs
-
     roots = [Path(root)] + ([Path(archive)] if archive is not None else [])
     results: dict[str, CellResult] = {}
     for key in dict.fromkeys(cell.key for cell in study.cells()):
@@ -210,8 +211,6 @@ def _mean_steps_to(res: CellResult, budget: int) -> tuple[float | None, int]:
 
 def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str, out: Path,
                       budget: int, window: int = 100) -> Path | None:
-    from explab.analysis.plots import curve_grid, curve_marker, ratio_panel, save_figure
-
     spec = next(f for f in study.figures if f.key == fig_key)
     groups = [g for g in spec.groups if any(f"{g}/{m}" in results for m in spec.methods)]
     if not groups:
@@ -259,8 +258,6 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
     ``budget`` (a number of steps or a budget's name, times ``budget_scale``), from the runs
     under ``root`` and, where it has more of them, ``archive``."""
     if study.metric == "return":
-        from explab.analysis.return_report import write_return_report
-
         return write_return_report(study, root, out, budget or "reduced", budget_scale, archive)
     command = report_command(study, budget or "reduced", budget_scale, root, archive, out, window)
     name = budget or "reduced"
@@ -382,8 +379,6 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
             lines += [f"![{spec.title}]({path.relative_to(out.parent).as_posix()})", ""]
     # ---- where each method went
     if study.heatmap_group is not None:
-        from explab.analysis.plots import plot_heatmap
-
         maps = []
         for mkey in study.method_keys():
             res = results.get(f"{study.heatmap_group}/{mkey}")
@@ -400,8 +395,6 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
                       "(any env), at the end of the run so far."), ""]
             lines += [f"![]({m.relative_to(out.parent).as_posix()})" for m in maps] + [""]
     # ---- each bonus's health over training
-    from explab.analysis.diagnostics import study_section
-
     lines += study_section(study, results, budget, img_dir, out.parent)
     # ---- what ran
     lines += ["## Runs", "", ("Training time per seed: the mean over the seeds that finished "

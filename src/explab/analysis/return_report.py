@@ -18,8 +18,25 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.analysis.pages import time_per_seed
-from explab.experiments.study import Study, reached, under_way
+from explab.analysis.pages import (
+    finish_page,
+    provenance,
+    report_command,
+    run_sources,
+    time_per_seed,
+)
+from explab.analysis.plots import (
+    curve_grid,
+    curve_marker,
+    plot_first_visits_averaged,
+    plot_heatmap,
+    ratio_panel,
+    save_figure,
+)
+from explab.study.archive import archived, seed_dirs, training_time
+from explab.study.model import Study
+from explab.study.progress import run_progress
+from explab.study.status import reached, under_way
 from explab.training.metrics import read_csv
 
 #: a run solved its task when this share of its last evaluation's episodes reached the goal
@@ -118,8 +135,6 @@ class Runs:
 def collect_runs(study: Study, root: str | Path, archive: str | Path | None = None) -> dict[str, Runs]:
     """Every cell with a seed directory that has logged, whatever seeds were run, under
     ``root`` or in ``archive``."""
-    from explab.experiments.archive import seed_dirs
-
     roots = [Path(root)] + ([Path(archive)] if archive is not None else [])
     out: dict[str, Runs] = {}
     for key in dict.fromkeys(c.key for c in study.cells()):
@@ -132,9 +147,6 @@ def collect_runs(study: Study, root: str | Path, archive: str | Path | None = No
 
 
 def _last_step(run_dir: Path) -> int:
-    from explab.experiments.archive import archived
-    from explab.experiments.progress import run_progress
-
     mark = archived(run_dir)
     return int(mark["step"]) if mark is not None else run_progress(run_dir)
 
@@ -158,8 +170,6 @@ def _budget_step(run_dir: Path, budget: int) -> int:
 
 
 def _training_s(run_dir: Path) -> float:
-    from explab.experiments.archive import archived, training_time
-
     mark = archived(run_dir)
     return float(mark["training_s"]) if mark is not None else training_time(run_dir)
 
@@ -176,8 +186,6 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
                  out: Path) -> Path | None:
     """One panel per group: each method's mean of the figure's column (the evaluation
     return unless it names another), std shaded."""
-    from explab.analysis.plots import curve_grid, curve_marker, ratio_panel, save_figure
-
     spec = next(f for f in study.figures if f.key == fig_key)
     data = {k: [c for c in (column_curve(d, spec.column, spec.window) for d in runs[k].dirs) if len(c[0])]
             for g in spec.groups for m in spec.methods if (k := f"{g}/{m}") in runs}
@@ -262,9 +270,6 @@ def _steps(n: float) -> str:
 def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                         budget: str | int, budget_scale: float = 1.0,
                         archive: str | Path | None = None) -> Path:
-    from explab.analysis.pages import finish_page, provenance, report_command, run_sources
-    from explab.analysis.plots import plot_first_visits_averaged, plot_heatmap
-
     command = report_command(study, budget, budget_scale, root, archive, out)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     img_dir = out.parent / "img" / study.name

@@ -20,8 +20,9 @@ import time
 from pathlib import Path
 
 from explab.core.atomic import atomic_write, atomic_write_text
-from explab.experiments.progress import run_progress
-from explab.training.checkpoint import ARCHIVED_NAME
+from explab.registry import METHODS, load_components
+from explab.study.progress import run_progress
+from explab.training.checkpoint import ARCHIVED_NAME, step_path
 
 #: files a report reads, copied as they are
 KEPT = ("config.yaml", "eval.csv", "log.txt", Path("exploration") / "visits.npz")
@@ -38,8 +39,6 @@ DIAGNOSTIC_COLUMNS = ("loss/ent",)
 def diagnostic_columns(header: list[str]) -> list[str]:
     """The columns of ``header`` that :data:`DIAGNOSTIC_PREFIXES` or a registered method's
     name (``<method>/``) open, and :data:`DIAGNOSTIC_COLUMNS`."""
-    from explab.registry import METHODS, load_components
-
     load_components()  # the built-in methods, and the plugins' entry points
     prefixes = (*DIAGNOSTIC_PREFIXES, *(f"{name}/" for name in METHODS))
     return [c for c in header if c.startswith(prefixes) or c in DIAGNOSTIC_COLUMNS]
@@ -116,8 +115,6 @@ def restore_run(dest: Path, run_dir: Path) -> int | None:
     fresh machine resumes it from its archived step instead of step 0. Returns that step,
     or None where the archive keeps no checkpoint. Whatever ``run_dir`` held is replaced:
     call it only where the archive got further."""
-    from explab.training.checkpoint import step_path
-
     mark = archived(dest)
     if mark is None or not mark.get("checkpoint") or not (dest / CHECKPOINT).is_file():
         return None

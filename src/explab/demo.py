@@ -11,17 +11,17 @@ import multiprocessing as mp
 import shutil
 from pathlib import Path
 
+from explab import analysis
 from explab.config import build_config
 from explab.errors import ExplabError
 from explab.experiments.presets import get_preset
+from explab.training import Trainer
 from explab.training.trainer import default_run_dir
 
 DEMO_PRESETS = ("demo-rnd", "demo-ppo")
 
 
 def _train_one(name: str, overrides: list[str], position: int) -> dict[str, float]:
-    from explab.training import Trainer
-
     trainer = Trainer(build_config(get_preset(name), overrides=overrides))
     try:
         return trainer.train(bar_position=position)
@@ -72,8 +72,6 @@ def run_demo(
     before anything trains or is deleted. ``fresh=True`` deletes those earlier run
     directories (and prints each) instead of refusing.
     """
-    from explab.analysis import plot_curves, plot_heatmap
-
     user_overrides = list(overrides or [])
     _refuse_name(user_overrides)
     overrides = [f"run_root={run_root}", f"seed={seed}", *user_overrides]
@@ -97,13 +95,13 @@ def run_demo(
     out_dir = Path(out_dir) if out_dir is not None else Path(cfg.run_root) / "plots"
     out_dir.mkdir(parents=True, exist_ok=True)
     figures = [
-        plot_curves(seed_dirs, out_dir / "demo_eval_return.png", metric="eval/return",
+        analysis.plot_curves(seed_dirs, out_dir / "demo_eval_return.png", metric="eval/return",
                     title=f"{where}: eval return ({cfg.eval.episodes} episodes)"),
-        plot_curves(seed_dirs, out_dir / "demo_eval_success.png", metric="eval/success",
+        analysis.plot_curves(seed_dirs, out_dir / "demo_eval_success.png", metric="eval/success",
                     title=f"{where}: eval success rate"),
     ]
     for name, run_dir in run_dirs.items():
-        figures.append(plot_heatmap(run_dir, out_dir / f"{name}_first_visits.png"))
+        figures.append(analysis.plot_heatmap(run_dir, out_dir / f"{name}_first_visits.png"))
     print(f"\nfinal evaluation ({cfg.eval.episodes} episodes, seed {cfg.seed}):")
     for name, res in results.items():
         print(f"  {name:10s} return={res['eval/return']:.3f}  success={res['eval/success']:.2f}")

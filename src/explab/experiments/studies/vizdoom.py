@@ -1,0 +1,139 @@
+"""The ViZDoom studies: the SGEM paper's Table 1 and Figures 5 and 8 on MyWayHome
+(``vizdoom``), its very sparse pilot and the bf16 A/B, on the ``vizdoom-*`` presets."""
+
+from __future__ import annotations
+
+import copy
+
+from explab.experiments.presets import DOOM_METHODS, PRESETS
+from explab.study.model import Figure, Group, Method, Study, register_study
+
+DOOM_LABELS = {"a2c": "LSTM-A2C", "icm": "ICM", "ec": "EC", "rnd": "RND", "sgem": "SGEM"}
+
+
+def _doom_base() -> dict:
+    base = copy.deepcopy(PRESETS["vizdoom-a2c"])
+    base.pop("name")
+    return base
+
+
+@register_study
+def study_vizdoom() -> Study:
+    """Seed 000's Table 1 and Figures 5 and 8: ViZDoom MyWayHome with reward dense, sparse and
+    very sparse, LSTM-A2C alone and with ICM, EC, RND and SGEM; and SGEM's delta = 6 against
+    delta = 1 on very sparse."""
+    fragments = copy.deepcopy(DOOM_METHODS)  # EC pre-trains on 6 % of each budget
+    methods = tuple(Method(k, DOOM_LABELS[k], fragments[k])
+                    for k in ("a2c", "icm", "ec", "rnd", "sgem") if k in fragments)
+    extra: tuple[tuple[str, Method], ...] = ()
+    if "sgem" in DOOM_METHODS:
+        d1 = copy.deepcopy(DOOM_METHODS["sgem"])
+        d1["intrinsic"]["sgem"] = {**d1["intrinsic"].get("sgem", {}), "delta": 1}
+        shared = copy.deepcopy(DOOM_METHODS["sgem"])  # issue 42: the policy's encoder, 1.16x faster
+        shared["intrinsic"]["sgem"] = {**shared["intrinsic"].get("sgem", {}), "embed": "policy"}
+        extra = (("very_sparse", Method("sgem-delta1", "SGEM (δ = 1)", d1)),
+                 ("very_sparse", _sgem_v1()),
+                 ("very_sparse", Method("sgem-shared", "SGEM, policy's encoder", shared)))
+    paper = {"a2c": (1.0, 0.0, 0.0), "icm": (1.0, 0.667, 0.686), "ec": (1.0, 1.0, 0.755),
+             "rnd": (1.0, 1.0, 1.0), "sgem": (1.0, 1.0, 1.0)}
+    # The paper's dense curves saturate well before 10M: 2M steps a dense cell at the full
+    # budget (issue 47), so that Table 1's dense column costs a fifth of the others.
+    groups = (Group("dense", "dense", "vizdoom:MyWayHome-Dense", budgets={"full": 2_000_000}),
+              Group("sparse", "sparse", "vizdoom:MyWayHome-Sparse"),
+              Group("very_sparse", "very sparse", "vizdoom:MyWayHome-VerySparse"))
+    return Study(
+        name="vizdoom",
+        title="ViZDoom MyWayHome: success ratio with dense, sparse and very sparse reward",
+        paper="the SGEM paper (Yin et al., AAAI 2021), Table 1 and Figures 5 and 8",
+        base=_doom_base(),
+        groups=groups,
+        methods=methods,
+        extra=extra,
+        budgets={"reduced": 1_000_000, "full": 10_000_000},
+        figures=(
+            Figure("fig5", "Figure 5: success ratio during training",
+                   ("dense", "sparse", "very_sparse"), tuple(m.key for m in methods)),
+            Figure("fig8", "Figure 8: SGEM's multi-step prediction, δ = 6 against δ = 1 (very sparse)",
+                   ("very_sparse",), ("sgem", "sgem-delta1")),
+        ),
+        anchors={(g.key, m): v for m, vals in paper.items() for g, v in zip(groups, vals)},
+        speedups={("sgem", "icm"): 3.1, ("sgem", "rnd"): 2.0},
+        heatmap_group="very_sparse",
+        diagnostic_steps=(0.1, 0.25, 0.5, 1.0),
+        notes=(
+            ("SGEM is the version the bonus-health check passes (RND's whitened target, the "
+             "expected error under q as the bonus); 'SGEM, first version' is the one before "
+             "(raw target, the error at the posterior mean, β = 0.1), whose 10M run is archived "
+             "under `sgem-v1`."),
+            ("Pathak et al. (2017), ICM + A3C: 100 % success on sparse; on very sparse a perfect "
+            "score in 66 % of runs. Plain A3C never succeeds on sparse or very sparse."),
+            ("The paper trains each method for 10M steps (6 runs each) with LSTM-A3C; EC's curves "
+            "are shifted by its 0.6M pre-training frames. Its success ratio at 10M steps is "
+            "the table's 'paper' column."),
+            ("Here EC pre-trains its R-network on random-policy steps, 6 % of its budget as in the "
+             "paper (0.6M of 10M), counted in its steps; the others train from step 0. Runs "
+             "archived before 2026-12-22 pre-trained on 60k steps at every budget."),
+            ("Ours: LSTM-A2C (16 envs × 20-step rollouts, RMSprop 7e-4) in place of LSTM-A3C, "
+             "two seeds a cell; see the vizdoom-* presets for every setting."),
+        ),
+    )
+
+
+def _sgem_v1() -> Method:
+    """SGEM as it was before the bonus-health check (``explab.intrinsic.sgem.LEGACY``)."""
+    from explab.intrinsic.sgem import LEGACY
+
+    v1 = copy.deepcopy(DOOM_METHODS["sgem"])
+    v1["intrinsic"]["sgem"] = {**v1["intrinsic"].get("sgem", {}), **LEGACY}
+    return Method("sgem-v1", "SGEM, first version", v1)
+
+
+def _doom_pilot(name: str, title: str, methods: tuple[Method, ...], note: str,
+                anchors: dict[tuple[str, str], float] | None = None) -> Study:
+    """A 1M-step, one-seed pilot on very sparse MyWayHome, read beside the 10M runs."""
+    return Study(
+        name=name,
+        title=title,
+        paper="the SGEM paper (Yin et al., AAAI 2021), Table 1's very sparse column (at 10M)",
+        base=_doom_base(),
+        groups=(Group("very_sparse", "very sparse", "vizdoom:MyWayHome-VerySparse"),),
+        methods=methods,
+        budgets={"reduced": 1_000_000, "full": 1_000_000},
+        seeds=(0,),
+        figures=(Figure("success", "Success ratio during training", ("very_sparse",),
+                        tuple(m.key for m in methods)),),
+        anchors=anchors or {},
+        paper_steps=10_000_000,
+        heatmap_group="very_sparse",
+        diagnostic_steps=(0.25, 0.5, 1.0),
+        notes=(note,),
+    )
+
+
+@register_study
+def study_vizdoom_pilot() -> Study:
+    """The pilot before the 10M runs: very sparse MyWayHome, 1M steps, the first SGEM, the
+    fixed one and RND, with each bonus's diagnostics at 0.25, 0.5 and 1M steps."""
+    methods = (Method("sgem", "SGEM", copy.deepcopy(DOOM_METHODS["sgem"])), _sgem_v1(),
+               Method("rnd", "RND", copy.deepcopy(DOOM_METHODS["rnd"])))
+    return _doom_pilot(
+        "vizdoom-pilot", "ViZDoom very sparse MyWayHome, 1M steps: SGEM before and after its fix, and RND",
+        methods,
+        ("The paper gives no 1M numbers: its very sparse column is at 10M steps (100 % for "
+         "SGEM and RND). The pilot checks that the fixed bonus keeps exploring before the "
+         "10M runs: coverage, visit spread and the bonus's own curves."),
+        anchors={("very_sparse", "sgem"): 1.0, ("very_sparse", "rnd"): 1.0})
+
+
+@register_study
+def study_vizdoom_bf16() -> Study:
+    """Issue 42's pilot: very sparse MyWayHome, 1M steps, SGEM, RND and ICM with
+    ``precision=bf16``, to set beside the fp32 10M runs' first 1M (benchmarks/curve_compare.py)
+    before bf16 becomes a preset's default."""
+    methods = tuple(Method(k, f"{DOOM_LABELS[k]} (bf16)", {**copy.deepcopy(DOOM_METHODS[k]), "precision": "bf16"})
+                    for k in ("sgem", "rnd", "icm"))
+    return _doom_pilot(
+        "vizdoom-bf16", "ViZDoom very sparse MyWayHome, 1M steps: SGEM, RND and ICM with bf16 autocast",
+        methods,
+        ("A pilot of the arithmetic, not of the methods: each run is its fp32 preset with "
+         "precision=bf16; the fp32 side is the 10M runs' first 1M (docs/performance.md)."))
