@@ -8,6 +8,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import torch
 
@@ -679,6 +680,19 @@ def test_double_spiral_report_measures_detachment_per_run(tmp_path: Path) -> Non
         assert 0 < left < 100 and 0 < right < 100
         assert r.split("|")[6].strip() == "no" and r.split("|")[9].strip() == "yes"
     assert (tmp_path / "img" / "spiral" / "spiral_random_seed_0.png").stat().st_size > 0
+    # the probe saved the spirals with the run; a run archived before it did has them from its env
+    from explab.analysis.return_report import _spiral_masks_from_env, spiral_masks
+
+    visits = run / "exploration" / "visits.npz"
+    with np.load(visits) as data:
+        assert data["spiral_cells"].shape == (2, *data["first_visit"].shape)
+        saved = {k: data[k] for k in data.files}
+    (masks, centres), (env_masks, env_centres) = spiral_masks(run), _spiral_masks_from_env(run)
+    assert all((m == e).all() for m, e in zip(masks, env_masks)) and centres == tuple(env_centres)
+    np.savez_compressed(visits, **{k: v for k, v in saved.items() if not k.startswith("spiral_")})
+    (masks_old, centres_old) = spiral_masks(run)
+    assert all((m == e).all() for m, e in zip(masks_old, env_masks)) and centres_old == tuple(env_centres)
+    assert write_report(study, root=tmp_path / "runs", out=tmp_path / "r.md").read_text() == text
 
 
 def _ray_task_pids() -> list[int]:

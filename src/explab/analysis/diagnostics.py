@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from explab.analysis.plots import curve_marker, save_figure
+from explab.analysis import plots
 
 if TYPE_CHECKING:
     from explab.analysis.report import CellResult
@@ -119,7 +119,7 @@ def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) 
         for j, col in enumerate(cols):
             ax = fig.add_subplot(len(rows), ncols, i * ncols + j + 1)
             s, v = log[col]
-            ax.plot(s, v, linewidth=0.6, alpha=0.35, marker=curve_marker(len(s)))
+            ax.plot(s, v, linewidth=0.6, alpha=0.35, marker=plots.curve_marker(len(s)))
             if len(v) >= 20:  # a running mean over 2 % of the rows, the trend under the noise
                 k = max(1, len(v) // 50)
                 ax.plot(s[k - 1:], np.convolve(v, np.ones(k) / k, mode="valid"), linewidth=1.4)
@@ -129,7 +129,7 @@ def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) 
             ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
             if (col == RAW or col.endswith(("loss", "recon", "kl"))) and (v > 0).all():
                 ax.set_yscale("log")
-    return save_figure(fig, out, title)
+    return plots.save_figure(fig, out, title)
 
 
 def study_section(study: Study, results: dict[str, CellResult], budget: int, img_dir: Path,

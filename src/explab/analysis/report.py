@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
+from explab.analysis import plots
 from explab.analysis.diagnostics import study_section
 from explab.analysis.pages import (
     finish_page,
@@ -28,7 +29,6 @@ from explab.analysis.pages import (
     run_sources,
     time_per_seed,
 )
-from explab.analysis.plots import curve_grid, curve_marker, plot_heatmap, ratio_panel, save_figure
 from explab.analysis.return_report import write_return_report
 from explab.study.archive import seed_dirs
 from explab.study.model import Group, Study
@@ -229,15 +229,15 @@ def plot_study_figure(study: Study, results: dict[str, CellResult], fig_key: str
                     if (ok := np.isfinite(c.ratio) & (c.episodes >= min(20, window))).any()]
             if not kept:
                 continue
-            grid = curve_grid([s for s, _ in kept], 0, hi)
+            grid = plots.curve_grid([s for s, _ in kept], 0, hi)
             arr = np.stack([np.interp(grid, s, r, left=0.0) for s, r in kept])
             mean, std = arr.mean(0), arr.std(0)
             label = f"{study.method(mkey).label} ({len(kept)})"
-            (line,) = ax.plot(grid, mean, label=label, marker=curve_marker(len(grid)))
+            (line,) = ax.plot(grid, mean, label=label, marker=plots.curve_marker(len(grid)))
             if len(kept) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
-        ratio_panel(ax, study.group(gkey).label, f"success ratio (last {window} episodes)" if i == 0 else None)
-    return save_figure(fig, out, spec.title)
+        plots.ratio_panel(ax, study.group(gkey).label, f"success ratio (last {window} episodes)" if i == 0 else None)
+    return plots.save_figure(fig, out, spec.title)
 
 
 def cell_budget(study: Study, group: Group, name: str | int, scale: float, res: CellResult | None) -> int:
@@ -251,6 +251,22 @@ def cell_budget(study: Study, group: Group, name: str | int, scale: float, res: 
     return max(own, min(full, res.reached))
 
 
+@dataclass
+class _Page:
+    """What every section of a success study's page reads."""
+
+    study: Study
+    results: dict[str, CellResult]
+    budget: int  # the steps the table is read at
+    at: dict[str, int]  # each cell's own reading step (a group of its own budget)
+    window: int
+    out: Path
+    img_dir: Path
+
+    def step(self, key: str) -> int:
+        return self.at.get(key, self.budget)
+
+
 def write_report(study: Study, root: str | Path = "runs/studies", out: str | Path | None = None,
                  budget: str | int | None = None, window: int = 100, budget_scale: float = 1.0,
                  archive: str | Path | None = None) -> Path:
@@ -261,89 +277,124 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
         return write_return_report(study, root, out, budget or "reduced", budget_scale, archive)
     command = report_command(study, budget or "reduced", budget_scale, root, archive, out, window)
     name = budget or "reduced"
-    budget = study.budget(name, None, budget_scale)
+    steps = study.budget(name, None, budget_scale)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
     results = collect(study, root, window, archive)
     at = {f"{g.key}/{m}": cell_budget(study, g, name, budget_scale, results.get(f"{g.key}/{m}"))
           for g in study.groups for m in study.method_keys()}
-    img_dir = out.parent / "img" / study.name
-    lines = [f"# {study.title}", "",
-             (f"From {study.paper}. {provenance(command)} on "
+    page = _Page(study, results, steps, at, window, out, out.parent / "img" / study.name)
+    lines = _header(page, provenance(command), run_sources(results, root, archive))
+    lines += _success_table(page)
+    lines += _exploration(page)
+    steps_lines, to_full = _steps_to_full(page)
+    lines += steps_lines
+    lines += _speedups(page, to_full)
+    lines += _figures(page)
+    lines += _first_visits(page)
+    lines += study_section(study, results, steps, page.img_dir, out.parent)
+    lines += _runs(page)
+    return finish_page(out, lines, study, "Published numbers", [
+        f"explab sweep {study.name} --budget reduced        # this machine, resumable",
+        f"explab sweep {study.name} --budget full --ray auto # the paper's budget, on a Ray cluster",
+        f"explab report {study.name} --budget {steps}"])
+
+
+def _header(page: _Page, provenance_text: str, sources: str) -> list[str]:
+    return [f"# {page.study.title}", "",
+            (f"From {page.study.paper}. {provenance_text} on "
              f"{time.strftime('%Y-%m-%d')} from "
-             f"{run_sources(results, root, archive)}, "
-             f"read at {_steps(budget)} steps (`--budget`). The success ratio is that of the "
-             f"last {window} training episodes (sampled actions, as the papers measure it "
+             f"{sources}, "
+             f"read at {_steps(page.budget)} steps (`--budget`). The success ratio is that of the "
+             f"last {page.window} training episodes (sampled actions, as the papers measure it "
              "during training); mean ± std over seeds, the number of seeds in brackets."), ""]
-    # the grid's methods, then an ablation's where it has a result (its other cells: "–")
+
+
+def _success_table(page: _Page) -> list[str]:
+    """The table beside the paper's: the grid's methods, then an ablation's where it has a
+    result (its other cells: "–")."""
+    study, results, budget = page.study, page.results, page.budget
     cells = {(c.group.key, c.method.key) for c in study.cells(seeds=[study.seeds[0]])}
     methods = [m.key for m in study.methods] + [
         k for k in study.method_keys() if k not in {m.key for m in study.methods}
         and any(f"{g.key}/{k}" in results for g in study.groups)]
-    # ---- the table beside the paper's
     head = "| method | " + " | ".join(f"{g.label}: ours | paper" for g in study.groups) + " |"
-    lines += [(f"## Success ratio at {_steps(budget)} steps (the paper: at "
+    lines = [(f"## Success ratio at {_steps(budget)} steps (the paper: at "
               f"{_steps(study.paper_steps or study.budgets['full'])})"), "", head,
-              "|---|" + "---:|---:|" * len(study.groups)]
+             "|---|" + "---:|---:|" * len(study.groups)]
     for mkey in methods:
         row = [study.method(mkey).label]
         for g in study.groups:
-            res = results.get(f"{g.key}/{mkey}")
             ours = "not run" if (g.key, mkey) in cells else "–"
-            b = at.get(f"{g.key}/{mkey}", budget)
+            res = results.get(f"{g.key}/{mkey}")
             if res is not None:
-                done, going = res.split(b)
-                if done and going:  # a sweep under way: the finished seeds, the rest named
-                    res = CellResult(done, [])
-                mean, std = res.at(b)
-                ours = f"{_pct(mean, std)} ({len(res.curves)})"
-                if not res.window_full(b):
-                    ours += " ‡"
-                if done and going:
-                    ours += (f", {len(going)} more under way (at "
-                             f"{_steps(min(c.last_step for c in going))})")
-                elif not all(c.covers(b) for c in res.curves):
-                    ours += f", at {_steps(res.reached)}"
-                if b != budget:  # a group of its own budget (the dense maze's 2M)
-                    ours += f", at {_steps(b)}"
+                ours = _success_cell(res, page.step(f"{g.key}/{mkey}"), budget)
             paper = study.anchors.get((g.key, mkey))
             row += [ours, _pct(paper) if paper is not None else "–"]
         lines.append("| " + " | ".join(row) + " |")
     if any("‡" in line for line in lines):
-        lines += ["", f"‡: fewer than {window} episodes had ended in some seed by then."]
-    lines.append("")
-    # ---- exploration
-    covered = {k: r.coverage_at(at.get(k, budget)) for k, r in results.items()}
-    if any(math.isfinite(m) for m, _ in covered.values()):
-        lines += [f"## Exploration: share of the map visited by {_steps(budget)} steps", "",
-                  ("The exploration probe's reachable cells that training had visited (all "
-                  "envs, all episodes); mean ± std over the seeds that reached the budget."), "",
-                  "| method | " + " | ".join(g.label for g in study.groups) + " |",
-                  "|---|" + "---:|" * len(study.groups)]
-        for mkey in study.method_keys():
-            cells = [covered.get(f"{g.key}/{mkey}") for g in study.groups]
-            if all(c is None for c in cells):
-                continue
-            lines.append(f"| {study.method(mkey).label} | " + " | ".join(
-                "–" if c is None else _pct(*c) for c in cells) + " |")
-        lines.append("")
-    # ---- steps to 100 %
-    lines += ["## Steps to a 100 % success ratio", "",
-              (f"The first step at which {window} training episodes in a row were successes; the "
+        lines += ["", f"‡: fewer than {page.window} episodes had ended in some seed by then."]
+    return lines + [""]
+
+
+def _success_cell(res: CellResult, b: int, budget: int) -> str:
+    """One cell of the table, read at ``b``: a sweep under way is read from its finished
+    seeds, the rest named."""
+    done, going = res.split(b)
+    if done and going:
+        res = CellResult(done, [])
+    mean, std = res.at(b)
+    ours = f"{_pct(mean, std)} ({len(res.curves)})"
+    if not res.window_full(b):
+        ours += " ‡"
+    if done and going:
+        ours += (f", {len(going)} more under way (at "
+                 f"{_steps(min(c.last_step for c in going))})")
+    elif not all(c.covers(b) for c in res.curves):
+        ours += f", at {_steps(res.reached)}"
+    if b != budget:  # a group of its own budget (the dense maze's 2M)
+        ours += f", at {_steps(b)}"
+    return ours
+
+
+def _exploration(page: _Page) -> list[str]:
+    study = page.study
+    covered = {k: r.coverage_at(page.step(k)) for k, r in page.results.items()}
+    if not any(math.isfinite(m) for m, _ in covered.values()):
+        return []
+    lines = [f"## Exploration: share of the map visited by {_steps(page.budget)} steps", "",
+             ("The exploration probe's reachable cells that training had visited (all "
+              "envs, all episodes); mean ± std over the seeds that reached the budget."), "",
+             "| method | " + " | ".join(g.label for g in study.groups) + " |",
+             "|---|" + "---:|" * len(study.groups)]
+    for mkey in study.method_keys():
+        cells = [covered.get(f"{g.key}/{mkey}") for g in study.groups]
+        if all(c is None for c in cells):
+            continue
+        lines.append(f"| {study.method(mkey).label} | " + " | ".join(
+            "–" if c is None else _pct(*c) for c in cells) + " |")
+    return lines + [""]
+
+
+def _steps_to_full(page: _Page) -> tuple[list[str], dict[str, float | None]]:
+    """The steps-to-100 % table, and each cell's mean steps for the speed-ups."""
+    study = page.study
+    lines = ["## Steps to a 100 % success ratio", "",
+             (f"The first step at which {page.window} training episodes in a row were successes; the "
               "mean over the seeds that got there within the budget (how many, of how many; a "
               "seed short of the budget that has not got there yet is counted as under way)."), "",
-              "| method | " + " | ".join(g.label for g in study.groups) + " |",
-              "|---|" + "---:|" * len(study.groups)]
+             "| method | " + " | ".join(g.label for g in study.groups) + " |",
+             "|---|" + "---:|" * len(study.groups)]
     to_full: dict[str, float | None] = {}
     for mkey in study.method_keys():
         row = [study.method(mkey).label]
         any_cell = False
         for g in study.groups:
-            res = results.get(f"{g.key}/{mkey}")
+            res = page.results.get(f"{g.key}/{mkey}")
             if res is None:
                 row.append("–")
                 continue
             any_cell = True
-            b = at.get(f"{g.key}/{mkey}", budget)
+            b = page.step(f"{g.key}/{mkey}")
             mean, hits = _mean_steps_to(res, b)
             to_full[f"{g.key}/{mkey}"] = mean
             # a short seed that has not got there has not failed yet: counted apart
@@ -353,58 +404,69 @@ def write_report(study: Study, root: str | Path = "runs/studies", out: str | Pat
                        + (f"; {going} under way)" if going else ")"))
         if any_cell:
             lines.append("| " + " | ".join(row) + " |")
-    lines.append("")
-    if study.speedups:
-        lines += ["## Speed-ups to 100 %", "",
-                  ("Steps the baseline needs over the steps the method needs, averaged over the "
-                  "groups where both got there."), "",
-                  "| method / baseline | ours | paper |", "|---|---:|---:|"]
-        for (mkey, bkey), paper in study.speedups.items():
-            both = [g for g in study.groups
-                    if to_full.get(f"{g.key}/{bkey}") and to_full.get(f"{g.key}/{mkey}")]
-            ratios = [to_full[f"{g.key}/{bkey}"] / to_full[f"{g.key}/{mkey}"] for g in both]
-            ours = (f"{np.mean(ratios):.2f}× ({', '.join(g.label for g in both)})" if ratios
-                    else "not measurable yet")
-            lines.append(f"| {study.method(mkey).label} / {study.method(bkey).label} | {ours} | {paper}× |")
-        lines.append("")
-    # ---- figures
+    return lines + [""], to_full
+
+
+def _speedups(page: _Page, to_full: dict[str, float | None]) -> list[str]:
+    study = page.study
+    if not study.speedups:
+        return []
+    lines = ["## Speed-ups to 100 %", "",
+             ("Steps the baseline needs over the steps the method needs, averaged over the "
+              "groups where both got there."), "",
+             "| method / baseline | ours | paper |", "|---|---:|---:|"]
+    for (mkey, bkey), paper in study.speedups.items():
+        both = [g for g in study.groups
+                if to_full.get(f"{g.key}/{bkey}") and to_full.get(f"{g.key}/{mkey}")]
+        ratios = [to_full[f"{g.key}/{bkey}"] / to_full[f"{g.key}/{mkey}"] for g in both]
+        ours = (f"{np.mean(ratios):.2f}× ({', '.join(g.label for g in both)})" if ratios
+                else "not measurable yet")
+        lines.append(f"| {study.method(mkey).label} / {study.method(bkey).label} | {ours} | {paper}× |")
+    return lines + [""]
+
+
+def _figures(page: _Page) -> list[str]:
     figs = []
-    for spec in study.figures:
-        path = plot_study_figure(study, results, spec.key, img_dir / f"{spec.key}.png", budget, window)
+    for spec in page.study.figures:
+        path = plot_study_figure(page.study, page.results, spec.key, page.img_dir / f"{spec.key}.png",
+                                 page.budget, page.window)
         if path is not None:
             figs.append((spec, path))
-    if figs:
-        lines += ["## Figures", ""]
-        for spec, path in figs:
-            lines += [f"![{spec.title}]({path.relative_to(out.parent).as_posix()})", ""]
-    # ---- where each method went
-    if study.heatmap_group is not None:
-        maps = []
-        for mkey in study.method_keys():
-            res = results.get(f"{study.heatmap_group}/{mkey}")
-            if res is None:
-                continue
-            seed, run = res.lowest_seed()
-            if (run / "exploration" / "visits.npz").is_file():
-                path = plot_heatmap(run, img_dir / f"{study.heatmap_group}_{mkey}_first_visits.png",
-                                    title=f"{study.method(mkey).label}, seed {seed}")
-                maps.append(path)
-        if maps:
-            lines += [f"## First visits: {study.group(study.heatmap_group).label}", "",
-                      ("The training step at which each cell of the map was first visited "
-                      "(any env), at the end of the run so far."), ""]
-            lines += [f"![]({m.relative_to(out.parent).as_posix()})" for m in maps] + [""]
-    # ---- each bonus's health over training
-    lines += study_section(study, results, budget, img_dir, out.parent)
-    # ---- what ran
-    lines += ["## Runs", "", ("Training time per seed: the mean over the seeds that finished "
-                              "the budget; a seed under way is named with its steps so far."), "",
-              "| cell | seeds | steps (least) | training time per seed |", "|---|---|---:|---:|"]
-    for key, res in sorted(results.items()):
+    if not figs:
+        return []
+    lines = ["## Figures", ""]
+    for spec, path in figs:
+        lines += [f"![{spec.title}]({path.relative_to(page.out.parent).as_posix()})", ""]
+    return lines
+
+
+def _first_visits(page: _Page) -> list[str]:
+    """Where each method went: the lowest seed's first-visit map in the study's map group."""
+    study, group = page.study, page.study.heatmap_group
+    if group is None:
+        return []
+    maps = []
+    for mkey in study.method_keys():
+        res = page.results.get(f"{group}/{mkey}")
+        if res is None:
+            continue
+        seed, run = res.lowest_seed()
+        if (run / "exploration" / "visits.npz").is_file():
+            maps.append(plots.plot_heatmap(run, page.img_dir / f"{group}_{mkey}_first_visits.png",
+                                     title=f"{study.method(mkey).label}, seed {seed}"))
+    if not maps:
+        return []
+    return ([f"## First visits: {study.group(group).label}", "",
+             ("The training step at which each cell of the map was first visited "
+              "(any env), at the end of the run so far."), ""]
+            + [f"![]({m.relative_to(page.out.parent).as_posix()})" for m in maps] + [""])
+
+
+def _runs(page: _Page) -> list[str]:
+    lines = ["## Runs", "", ("Training time per seed: the mean over the seeds that finished "
+                             "the budget; a seed under way is named with its steps so far."), "",
+             "| cell | seeds | steps (least) | training time per seed |", "|---|---|---:|---:|"]
+    for key, res in sorted(page.results.items()):
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {res.reached:,} | "
-                     f"{_time_per_seed(res, budget)} |")
-    lines.append("")
-    return finish_page(out, lines, study, "Published numbers", [
-        f"explab sweep {study.name} --budget reduced        # this machine, resumable",
-        f"explab sweep {study.name} --budget full --ray auto # the paper's budget, on a Ray cluster",
-        f"explab report {study.name} --budget {budget}"])
+                     f"{_time_per_seed(res, page.budget)} |")
+    return lines + [""]

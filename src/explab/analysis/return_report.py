@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
+from explab.analysis import plots
 from explab.analysis.pages import (
     finish_page,
     provenance,
@@ -25,16 +27,9 @@ from explab.analysis.pages import (
     run_sources,
     time_per_seed,
 )
-from explab.analysis.plots import (
-    curve_grid,
-    curve_marker,
-    plot_first_visits_averaged,
-    plot_heatmap,
-    ratio_panel,
-    save_figure,
-)
+from explab.config import load_yaml
 from explab.study.archive import archived, seed_dirs, training_time
-from explab.study.model import Study
+from explab.study.model import Milestone, Study
 from explab.study.progress import run_progress
 from explab.study.status import reached, under_way
 from explab.training.metrics import read_csv
@@ -79,8 +74,6 @@ def episode_window_curve(run_dir: Path, column: str, window: int) -> tuple[np.nd
     episodes at each row, each row weighted by its episodes; ``full`` where ``window``
     episodes had ended. A row's value alone can rest on one episode (the short row a
     checkpoint closes), which is noise, not a success ratio."""
-    from collections import deque
-
     steps, values, full = [], [], []
     kept: deque[tuple[float, float]] = deque()  # (value * episodes, episodes), oldest first
     episodes = 0.0  # theirs: whole numbers, so the running sum is exact
@@ -206,22 +199,34 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
             if not curves:
                 continue
             hi = min(min(float(c[0][-1]) for c in curves), budget)
-            grid = curve_grid([c[0] for c in curves], min(float(c[0][0]) for c in curves), hi)
+            grid = plots.curve_grid([c[0] for c in curves], min(float(c[0][0]) for c in curves), hi)
             arr = spec.scale * np.stack([np.interp(grid, *c) for c in curves])
             mean, std = arr.mean(0), arr.std(0)
             (line,) = ax.plot(grid, mean, label=f"{study.method(mkey).label} ({len(curves)})",
-                              marker=curve_marker(len(grid)))
+                              marker=plots.curve_marker(len(grid)))
             if len(curves) > 1:
                 ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2,
                                 linewidth=0)
-        ratio_panel(ax, study.group(gkey).label, ylabel if i == 0 else None, ratio=in_unit)
-    return save_figure(fig, out, spec.title)
+        plots.ratio_panel(ax, study.group(gkey).label, ylabel if i == 0 else None, ratio=in_unit)
+    return plots.save_figure(fig, out, spec.title)
 
 
 def spiral_masks(run_dir: Path) -> tuple[tuple[np.ndarray, np.ndarray], tuple[Any, Any]] | None:
     """The two spirals' cells and centres of the run's env, if it has them (the double
-    spiral); None for any other env."""
-    from explab.config import load_yaml
+    spiral); None for any other env. The run's exploration probe saves them in
+    ``visits.npz`` (``spiral_cells``, ``spiral_centres``); a run archived before it did has
+    them from its env, built again (:func:`_spiral_masks_from_env`)."""
+    with np.load(run_dir / "exploration" / "visits.npz") as data:
+        if "spiral_cells" in data.files and "spiral_centres" in data.files:
+            cells, centres = data["spiral_cells"], data["spiral_centres"]
+            return ((np.asarray(cells[0], bool), np.asarray(cells[1], bool)),
+                    tuple(tuple(int(v) for v in c) for c in centres))
+    return _spiral_masks_from_env(run_dir)
+
+
+def _spiral_masks_from_env(run_dir: Path) -> tuple[tuple[np.ndarray, np.ndarray], tuple[Any, Any]] | None:
+    """:func:`spiral_masks` for a run whose ``visits.npz`` predates them: its env made from
+    its config (MiniGrid, imported only here) and asked."""
     from explab.envs.minigrid import make_minigrid
     from explab.envs.suite import split_env_id
 
@@ -267,135 +272,196 @@ def _steps(n: float) -> str:
     return f"{n / 1e3:g}k" if n >= 1e3 else f"{n:g}"
 
 
+@dataclass
+class _Page:
+    """What every section of a return study's page reads."""
+
+    study: Study
+    runs: dict[str, Runs]
+    cells: list[tuple[str, str]]  # (group, method), the study's order
+    steps_of: dict[str, int]  # each group's budget
+    out: Path
+    img_dir: Path
+
+    def labels(self, gkey: str, mkey: str) -> str:
+        """The two first columns of a row: the environment and the agent."""
+        return f"| {self.study.group(gkey).label} | {self.study.method(mkey).label} |"
+
+
 def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                         budget: str | int, budget_scale: float = 1.0,
                         archive: str | Path | None = None) -> Path:
     command = report_command(study, budget, budget_scale, root, archive, out)
     out = Path(out) if out is not None else Path(root) / study.name / "report.md"
-    img_dir = out.parent / "img" / study.name
     runs = collect_runs(study, root, archive)
-    steps_of = {g.key: study.budget(budget, g, budget_scale) for g in study.groups}
+    page = _Page(study, runs, list(dict.fromkeys((c.group.key, c.method.key) for c in study.cells())),
+                 {g.key: study.budget(budget, g, budget_scale) for g in study.groups},
+                 out, out.parent / "img" / study.name)
     scale = "" if budget_scale == 1.0 else f" --budget-scale {budget_scale:g}"
+    lines = _header(study, provenance(command), run_sources(runs, root, archive))
+    lines += _return_table(page)
+    for ms in study.milestones:
+        lines += _milestone(page, ms)
+    lines += _final_columns(page)
+    lines += _curves(page)
+    lines += _first_visits(page)
+    lines += _detachment(page)
+    lines += _runs_table(page)
+    return finish_page(out, lines, study, "Notes", [
+        f"explab sweep {study.name} --budget {budget}{scale} --jobs 2   # this page's runs: every agent, all seeds",
+        f"explab sweep {study.name} --budget {budget}{scale} --ray auto # the same on a Ray cluster",
+        f"explab sweep {study.name} --budget {budget} --seeds 2 --budget-scale 0.25 --jobs 2   # a quick version",
+        f"explab report {study.name} --budget {budget}{scale}"])
+
+
+def _header(study: Study, provenance_text: str, sources: str) -> list[str]:
     evaluates = bool(study.base.get("eval", {}).get("episodes", 1))
     evaluation = (" Evaluation: the policy's mean extrinsic return over the evaluation's episodes "
                   "on a separate, identical env; mean ± std over seeds, the number of seeds in "
                   f"brackets. A run *solved* the task when {SOLVED:.0%} of its last evaluation's "
                   "episodes reached the goal." if evaluates else
                   " No evaluation runs in this study (eval.episodes=0): the page measures exploration.")
-    lines = [f"# {study.title}", "",
-             (f"From {study.paper}. {provenance(command)} "
-              f"on {time.strftime('%Y-%m-%d')} from {run_sources(runs, root, archive)}."
-              f"{evaluation}"), ""]
-    cells = list(dict.fromkeys((c.group.key, c.method.key) for c in study.cells()))
-    # ---- the table beside the thesis's
+    return [f"# {study.title}", "",
+            (f"From {study.paper}. {provenance_text} "
+             f"on {time.strftime('%Y-%m-%d')} from {sources}."
+             f"{evaluation}"), ""]
+
+
+def _return_table(page: _Page) -> list[str]:
+    """The evaluation return at the budget beside the thesis's."""
     table = []
-    for gkey, mkey in cells:
-        res = runs.get(f"{gkey}/{mkey}")
-        anchor = study.anchors.get((gkey, mkey))
+    for gkey, mkey in page.cells:
+        res = page.runs.get(f"{gkey}/{mkey}")
+        anchor = page.study.anchors.get((gkey, mkey))
         paper = "–" if anchor is None else (anchor if isinstance(anchor, str) else f"{anchor:.2f}")
-        step = steps_of[gkey]
         if res is None:
             if anchor is not None:
-                table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | not run | – | {paper} |")
+                table.append(f"{page.labels(gkey, mkey)} not run | – | {paper} |")
             continue
-        ends = [_last_step(d) for d in res.dirs]
-        done = [not g for g in _going(res, step)]
-        # a sweep under way: the finished seeds' returns, not averaged with another's middle
-        mixed = any(done) and not all(done)
-        vals = [c.at(_budget_step(d, step)) for c, d, ok in zip(res.curves, res.dirs, done)
-                if len(c.steps) and (ok or not mixed)]
-        if not vals:
-            continue  # a group without evaluation (no reward): its own section below
-        rets = np.array([v[0] for v in vals])
-        solved = sum(1 for v in vals if math.isfinite(v[1]) and v[1] >= SOLVED)
-        ours = f"{_num(float(np.nanmean(rets)))} ± {_num(float(np.nanstd(rets)))} ({len(vals)})"
-        if mixed:
-            going = [e for e, ok in zip(ends, done) if not ok]
-            ours += f", {len(going)} more under way (at {_steps(min(going))})"
-        elif not all(reached(e, step) for e in ends):
-            ours += f", some at {_steps(min(ends))}"
-        table.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {ours} | "
-                     f"{solved}/{len(vals)} | {paper} |")
-    if table:
-        lines += ["## Evaluation return at the budget, beside the paper", "",
-                  "| environment | agent | ours: return at the budget | runs solved | paper |",
-                  "|---|---|---:|---:|---|", *table, ""]
-    # ---- when each run first reached what the paper claims
-    for ms in study.milestones:
-        rows = []
-        for gkey, mkey in cells:
-            if ms.groups and gkey not in ms.groups:
-                continue
-            res = runs.get(f"{gkey}/{mkey}")
-            paper = ms.paper.get((gkey, mkey))
-            if res is None:
-                if paper is not None:
-                    rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | not run | – | {paper} |")
-                continue
-            if not any(len(column_curve(d, ms.column)[0]) for d in res.dirs):
-                continue
-            firsts = [first_reached(d, ms.column, ms.threshold, ms.window) for d in res.dirs]
-            going = _going(res, steps_of[gkey])
-            # a seed under way that has not got there yet is not a miss: not yet, and not counted
-            each = ", ".join(_steps(f) if math.isfinite(f) else
-                             f"not yet (at {_steps(_last_step(d))})" if g else "never"
-                             for f, d, g in zip(firsts, res.dirs, going))
-            hit = [f for f in firsts if math.isfinite(f)]
-            decided = sum(1 for f, g in zip(firsts, going) if math.isfinite(f) or not g)
-            mid = _steps(float(np.median(hit))) if hit and len(hit) == decided else "–"
-            left = len(firsts) - decided
-            rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label} | {each} | "
-                        f"{len(hit)}/{decided}, median {mid}{f'; {left} under way' if left else ''} "
-                        f"| {paper or '–'} |")
-        if rows:
-            lines += [f"## {ms.label}", "",
-                      (f"The first logged step at which `{ms.column}` reached {ms.threshold:g}, "
-                       + (f"averaged over the last {ms.window} training episodes (once that many had "
-                          "ended), " if ms.window else "") + "per seed, within each run's budget."), "",
-                      "| environment | agent | per seed | runs that did | paper |",
-                      "|---|---|---|---|---|", *rows, ""]
-    if study.final_columns:
-        rows = []
-        for gkey, mkey in cells:
-            res = runs.get(f"{gkey}/{mkey}")
-            if res is None:
-                continue
-            step = steps_of[gkey]
-            going = _going(res, step)
-            # a sweep under way: the finished seeds' last evaluations, as in the table above
-            dirs = [d for d, g in zip(res.dirs, going) if not g] if not all(going) else res.dirs
-            cells_text = []
-            for col, _ in study.final_columns:
-                vals = []
-                for d in dirs:
-                    steps, values = column_curve(d, col)
-                    idx = np.flatnonzero(steps <= _budget_step(d, step))
-                    if len(idx):
-                        vals.append(values[idx[-1]])
-                cells_text.append("–" if not vals else
-                                  f"{_num(float(np.mean(vals)))} ± {_num(float(np.std(vals)))}")
-            if any(t != "–" for t in cells_text):
-                n = f" ({len(dirs)})" + (f", {len(res.dirs) - len(dirs)} more under way"
-                                         if len(dirs) < len(res.dirs) else "")
-                rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label}{n} | "
-                            + " | ".join(cells_text) + " |")
-        if rows:
-            lines += ["## The last evaluation, in detail", "",
-                      ("Mean ± std over seeds (their number in brackets) of each run's last evaluation "
-                       "at or before the budget; while a cell is under way, over its finished seeds."), "",
-                      "| environment | agent | " + " | ".join(h for _, h in study.final_columns) + " |",
-                      "|---|---|" + "---:|" * len(study.final_columns), *rows, ""]
-    # ---- learning curves
-    figs = [(spec, plot_returns(study, runs, spec.key, steps_of, img_dir / f"{spec.key}.png"))
-            for spec in study.figures]
+        ours = _return_cell(res, page.steps_of[gkey])
+        if ours is not None:  # None: a group without evaluation (no reward), its own section
+            table.append(f"{page.labels(gkey, mkey)} {ours} | {paper} |")
+    if not table:
+        return []
+    return ["## Evaluation return at the budget, beside the paper", "",
+            "| environment | agent | ours: return at the budget | runs solved | paper |",
+            "|---|---|---:|---:|---|", *table, ""]
+
+
+def _return_cell(res: Runs, step: int) -> str | None:
+    """A cell's return and runs solved at ``step``; a sweep under way: the finished seeds'
+    returns, not averaged with another's middle."""
+    ends = [_last_step(d) for d in res.dirs]
+    done = [not g for g in _going(res, step)]
+    mixed = any(done) and not all(done)
+    vals = [c.at(_budget_step(d, step)) for c, d, ok in zip(res.curves, res.dirs, done)
+            if len(c.steps) and (ok or not mixed)]
+    if not vals:
+        return None
+    rets = np.array([v[0] for v in vals])
+    solved = sum(1 for v in vals if math.isfinite(v[1]) and v[1] >= SOLVED)
+    ours = f"{_num(float(np.nanmean(rets)))} ± {_num(float(np.nanstd(rets)))} ({len(vals)})"
+    if mixed:
+        going = [e for e, ok in zip(ends, done) if not ok]
+        ours += f", {len(going)} more under way (at {_steps(min(going))})"
+    elif not all(reached(e, step) for e in ends):
+        ours += f", some at {_steps(min(ends))}"
+    return f"{ours} | {solved}/{len(vals)}"
+
+
+def _milestone(page: _Page, ms: Milestone) -> list[str]:
+    """When each run first reached what the paper claims."""
+    rows = []
+    for gkey, mkey in page.cells:
+        if ms.groups and gkey not in ms.groups:
+            continue
+        res = page.runs.get(f"{gkey}/{mkey}")
+        paper = ms.paper.get((gkey, mkey))
+        if res is None:
+            if paper is not None:
+                rows.append(f"{page.labels(gkey, mkey)} not run | – | {paper} |")
+            continue
+        if not any(len(column_curve(d, ms.column)[0]) for d in res.dirs):
+            continue
+        firsts = [first_reached(d, ms.column, ms.threshold, ms.window) for d in res.dirs]
+        going = _going(res, page.steps_of[gkey])
+        # a seed under way that has not got there yet is not a miss: not yet, and not counted
+        each = ", ".join(_steps(f) if math.isfinite(f) else
+                         f"not yet (at {_steps(_last_step(d))})" if g else "never"
+                         for f, d, g in zip(firsts, res.dirs, going))
+        hit = [f for f in firsts if math.isfinite(f)]
+        decided = sum(1 for f, g in zip(firsts, going) if math.isfinite(f) or not g)
+        mid = _steps(float(np.median(hit))) if hit and len(hit) == decided else "–"
+        left = len(firsts) - decided
+        rows.append(f"{page.labels(gkey, mkey)} {each} | "
+                    f"{len(hit)}/{decided}, median {mid}{f'; {left} under way' if left else ''} "
+                    f"| {paper or '–'} |")
+    if not rows:
+        return []
+    return [f"## {ms.label}", "",
+            (f"The first logged step at which `{ms.column}` reached {ms.threshold:g}, "
+             + (f"averaged over the last {ms.window} training episodes (once that many had "
+                "ended), " if ms.window else "") + "per seed, within each run's budget."), "",
+            "| environment | agent | per seed | runs that did | paper |",
+            "|---|---|---|---|---|", *rows, ""]
+
+
+def _final_columns(page: _Page) -> list[str]:
+    """The last evaluation's own columns per cell (the arm's balls and collisions)."""
+    study = page.study
+    if not study.final_columns:
+        return []
+    rows = []
+    for gkey, mkey in page.cells:
+        res = page.runs.get(f"{gkey}/{mkey}")
+        if res is None:
+            continue
+        step = page.steps_of[gkey]
+        going = _going(res, step)
+        # a sweep under way: the finished seeds' last evaluations, as in the table above
+        dirs = [d for d, g in zip(res.dirs, going) if not g] if not all(going) else res.dirs
+        cells_text = [_last_value(dirs, col, step) for col, _ in study.final_columns]
+        if any(t != "–" for t in cells_text):
+            n = f" ({len(dirs)})" + (f", {len(res.dirs) - len(dirs)} more under way"
+                                     if len(dirs) < len(res.dirs) else "")
+            rows.append(f"| {study.group(gkey).label} | {study.method(mkey).label}{n} | "
+                        + " | ".join(cells_text) + " |")
+    if not rows:
+        return []
+    return ["## The last evaluation, in detail", "",
+            ("Mean ± std over seeds (their number in brackets) of each run's last evaluation "
+             "at or before the budget; while a cell is under way, over its finished seeds."), "",
+            "| environment | agent | " + " | ".join(h for _, h in study.final_columns) + " |",
+            "|---|---|" + "---:|" * len(study.final_columns), *rows, ""]
+
+
+def _last_value(dirs: list[Path], col: str, step: int) -> str:
+    """Mean ± std over ``dirs`` of ``col``'s last logged value at or before the budget."""
+    vals = []
+    for d in dirs:
+        steps, values = column_curve(d, col)
+        idx = np.flatnonzero(steps <= _budget_step(d, step))
+        if len(idx):
+            vals.append(values[idx[-1]])
+    return "–" if not vals else f"{_num(float(np.mean(vals)))} ± {_num(float(np.std(vals)))}"
+
+
+def _curves(page: _Page) -> list[str]:
+    figs = [(spec, plot_returns(page.study, page.runs, spec.key, page.steps_of,
+                                page.img_dir / f"{spec.key}.png"))
+            for spec in page.study.figures]
     figs = [(s, p) for s, p in figs if p is not None]
-    if figs:
-        lines += ["## Learning curves", ""]
-        lines += [f"![{s.title}]({p.relative_to(out.parent).as_posix()})\n" for s, p in figs]
-    # ---- where the agents went
-    maps: list[str] = []
-    for gkey, mkey in cells:
-        res = runs.get(f"{gkey}/{mkey}")
+    if not figs:
+        return []
+    return ["## Learning curves", "",
+            *(f"![{s.title}]({p.relative_to(page.out.parent).as_posix()})\n" for s, p in figs)]
+
+
+def _first_visits(page: _Page) -> list[str]:
+    """Where the agents went: averaged over seeds, or per run for ``per_run_maps``."""
+    study, maps = page.study, []
+    for gkey, mkey in page.cells:
+        res = page.runs.get(f"{gkey}/{mkey}")
         if res is None:
             continue
         have = [d for d in res.dirs if (d / "exploration" / "visits.npz").is_file()]
@@ -403,25 +469,27 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
             continue
         label = f"{study.group(gkey).label}: {study.method(mkey).label}"
         if gkey in study.per_run_maps:
-            for d in have:
-                path = plot_heatmap(d, img_dir / f"{gkey}_{mkey}_{d.name}.png",
-                                    title=f"{label}, {d.name.replace('_', ' ')}")
-                maps.append(f"![]({path.relative_to(out.parent).as_posix()})")
+            paths = [plots.plot_heatmap(d, page.img_dir / f"{gkey}_{mkey}_{d.name}.png",
+                                  title=f"{label}, {d.name.replace('_', ' ')}") for d in have]
         else:
-            path = plot_first_visits_averaged(have, img_dir / f"{gkey}_{mkey}_first_visits.png",
-                                              end_step=steps_of[gkey],
-                                              title=f"{label}, mean of {len(have)} runs")
-            maps.append(f"![]({path.relative_to(out.parent).as_posix()})")
-    if maps:
-        lines += ["## First visits", "",
-                  ("The training step at which each cell was first visited. Averaged maps: the "
-                   "mean over runs, a cell a run never reached counting as reached at the end of "
-                   "its budget (the thesis's convention), so a cell coloured late may be one that "
-                   "only some runs reached."), "", *maps, ""]
-    # ---- the double spiral's detachment numbers
-    spiral_rows = []
-    for gkey, mkey in cells:
-        res = runs.get(f"{gkey}/{mkey}")
+            paths = [plots.plot_first_visits_averaged(have, page.img_dir / f"{gkey}_{mkey}_first_visits.png",
+                                                end_step=page.steps_of[gkey],
+                                                title=f"{label}, mean of {len(have)} runs")]
+        maps += [f"![]({path.relative_to(page.out.parent).as_posix()})" for path in paths]
+    if not maps:
+        return []
+    return ["## First visits", "",
+            ("The training step at which each cell was first visited. Averaged maps: the "
+             "mean over runs, a cell a run never reached counting as reached at the end of "
+             "its budget (the thesis's convention), so a cell coloured late may be one that "
+             "only some runs reached."), "", *maps, ""]
+
+
+def _detachment(page: _Page) -> list[str]:
+    """The double spiral's detachment numbers, per run."""
+    rows = []
+    for gkey, mkey in page.cells:
+        res = page.runs.get(f"{gkey}/{mkey}")
         if res is None:
             continue
         for d, seed in zip(res.dirs, res.seeds):
@@ -432,35 +500,32 @@ def write_return_report(study: Study, root: str | Path, out: str | Path | None,
                 break
             m = spiral_metrics(d, *geo)
             both = m["left_centre"] and m["right_centre"]
-            spiral_rows.append(
-                f"| {study.group(gkey).label} | {study.method(mkey).label} | {seed} | "
+            rows.append(
+                f"{page.labels(gkey, mkey)} {seed} | "
                 f"{m['left_explored']:.0%} | {m['right_explored']:.0%} | "
                 f"{'yes' if m['left_centre'] else 'no'} | {'yes' if m['right_centre'] else 'no'} | "
                 f"{abs(m['left_explored'] - m['right_explored']):.0%} | {'no' if both else 'yes'} |")
-    if spiral_rows:
-        lines += ["## Detachment: each spiral explored, per run", "",
-                  ("The share of each spiral's cells a run visited, whether it reached each "
-                   "centre, and the gap between the two shares. *Detached*: it did not reach both "
-                   "centres."), "",
-                  ("| environment | agent | seed | left explored | right explored | left centre | "
-                   "right centre | gap | detached |"), "|---|---|---:|---:|---:|---|---|---:|---|",
-                  *spiral_rows, ""]
-    # ---- what ran
-    lines += ["## Runs", "", ("Training time per seed: the steps over the logged speed, one run "
-                              "per core of this 2-core machine (evaluations not included: they run "
-                              "between updates), the mean over the seeds that finished the budget; a "
-                              "seed under way is named with its steps so far."), "",
-              "| cell | seeds | steps (least) | budget | training time per seed |",
-              "|---|---|---:|---:|---:|"]
-    for key, res in runs.items():
+    if not rows:
+        return []
+    return ["## Detachment: each spiral explored, per run", "",
+            ("The share of each spiral's cells a run visited, whether it reached each "
+             "centre, and the gap between the two shares. *Detached*: it did not reach both "
+             "centres."), "",
+            ("| environment | agent | seed | left explored | right explored | left centre | "
+             "right centre | gap | detached |"), "|---|---|---:|---:|---:|---|---|---:|---|",
+            *rows, ""]
+
+
+def _runs_table(page: _Page) -> list[str]:
+    lines = ["## Runs", "", ("Training time per seed: the steps over the logged speed, one run "
+                             "per core of this 2-core machine (evaluations not included: they run "
+                             "between updates), the mean over the seeds that finished the budget; a "
+                             "seed under way is named with its steps so far."), "",
+             "| cell | seeds | steps (least) | budget | training time per seed |",
+             "|---|---|---:|---:|---:|"]
+    for key, res in page.runs.items():
         least = min(_last_step(d) for d in res.dirs)
-        budget_steps = steps_of[key.split('/')[0]]
+        budget_steps = page.steps_of[key.split('/')[0]]
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {least:,} | "
                      f"{budget_steps:,} | {_time_per_seed(res, budget_steps)} |")
-    lines.append("")
-    return finish_page(out, lines, study, "Notes", [
-        f"explab sweep {study.name} --budget {budget}{scale} --jobs 2   # this page's runs: every agent, all seeds",
-        f"explab sweep {study.name} --budget {budget}{scale} --ray auto # the same on a Ray cluster",
-        f"explab sweep {study.name} --budget {budget} --seeds 2 --budget-scale 0.25 --jobs 2   # a quick version",
-        f"explab report {study.name} --budget {budget}{scale}"])
-
+    return lines + [""]

@@ -84,7 +84,11 @@ class MiniGridAdapter(gym.Wrapper):
         from explab.envs.grid_layout import grid_layout
 
         base = self.env.unwrapped
-        return grid_layout(base.grid, base.agent_pos, tile_size)
+        layout = grid_layout(base.grid, base.agent_pos, tile_size)
+        if getattr(base, "spiral_cells", None) is not None:  # the thesis's double spiral
+            layout["spiral_cells"] = np.stack([np.asarray(c, bool) for c in base.spiral_cells])
+            layout["spiral_centres"] = np.asarray(base.spiral_centres, dtype=np.int64)
+        return layout
 
 
 def make_minigrid(

@@ -54,6 +54,8 @@ class GridProbe(Probe):
             "tile_size": lay["tile_size"],
             "start": np.asarray(lay["start"]),
             "goals": np.asarray(lay["goals"], dtype=np.int64).reshape(-1, 2),
+            # the double spiral's two spirals (2, W, H) and centres (2, 2), for its page
+            **{k: lay[k] for k in ("spiral_cells", "spiral_centres") if k in lay},
         }
 
 

@@ -22,7 +22,7 @@ from explab.errors import ExplabError
 from explab.study import archive as run_archive
 from explab.study.model import Cell
 from explab.study.status import cell_status
-from explab.training.trainer import Trainer, resume_config
+from explab.training import trainer as trainers
 
 Job = tuple[Cell, dict[str, Any], Path]
 
@@ -55,7 +55,7 @@ def run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
         # string 'false' in ``data``), replaces how it ran before: these settings change the
         # speed, not what is learnt
         now = build_config(data)
-        cfg = resume_config(path, [f"total_steps={data['total_steps']}", "progress=false",
+        cfg = trainers.resume_config(path, [f"total_steps={data['total_steps']}", "progress=false",
                                    f"torch_threads={torch_threads}",
                                    f"env.vectorization={now.env.vectorization}",
                                    f"overlap={str(now.overlap).lower()}"])
@@ -64,7 +64,7 @@ def run_cell(data: dict[str, Any], run_dir: str, torch_threads: int,
         if (path / "config.yaml").is_file():  # started, killed before its first checkpoint
             shutil.rmtree(path)
         cfg = build_config(data, overrides=["progress=false", f"torch_threads={torch_threads}"])
-    trainer = Trainer(cfg, run_dir=path, resume=resume)
+    trainer = trainers.Trainer(cfg, run_dir=path, resume=resume)
     try:
         result = trainer.train(on_checkpoint=None if keep is None else
                                lambda t: keep.progress(path, t.global_step))
