@@ -50,7 +50,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
-	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/speed/throughput.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
@@ -59,7 +59,7 @@ clean:
 	rm -rf $(VENV) .bench .lock-venv runs build *.egg-info
 
 bench-peers: $(STAMP)
-	$(PY) benchmarks/peers.py --install
+	$(PY) benchmarks/peers/peers.py --install
 
 bench-sf: $(STAMP)
-	$(PY) benchmarks/sample_factory_peer.py --install
+	$(PY) benchmarks/peers/sample_factory_peer.py --install

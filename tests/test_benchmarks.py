@@ -1,4 +1,4 @@
-"""benchmarks/peers.py end to end at a tiny budget: both modes, the CleanRL-style pair and the
+"""benchmarks/peers/peers.py end to end at a tiny budget: both modes, the CleanRL-style pair and the
 limit (Stable-Baselines3 and rllte are not in the dev install, so their rows are skipped), and
 the classic-control cases (against Stable-Baselines3 where it is installed)."""
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "peers"
 
 
 @pytest.fixture()

@@ -1,7 +1,7 @@
 """The bonus-health check (explab.intrinsic.health), fast version: MiniGrid FourRooms, familiar
 top-left room, novel bottom-right room (purple floor, balls). Every registered method must
 pass it; the first SGEM, a bonus that never learns and a collapsed posterior must not. The
-full ViZDoom table is benchmarks/bonus_health.py (docs/results/bonus-health.md)."""
+full ViZDoom table is benchmarks/diagnoses/bonus_health.py (docs/results/bonus-health.md)."""
 
 from __future__ import annotations
 

@@ -434,7 +434,7 @@ def test_random_play_on_the_stairway_reaches_the_melon_in_3_percent_and_eats_4_a
     Measured: the melon in 7 of 200 (0.035), 4.22 apples an episode, return 4.22; seed 1:
     6 of 200 (0.030), 4.33. Issue 44 asked for 0.04-0.12 and 4-6: the apples are inside,
     the melon rate below. The map with Quake III's own movement and no Doom
-    (benchmarks/lab3d_pmove_sim.py, the next test) gives 0.069 and 4.91, so the map is not
+    (benchmarks/diagnoses/lab3d_pmove_sim.py, the next test) gives 0.069 and 4.91, so the map is not
     the cause: the stairs are. From the foot of the stairs, 200 random steps reach the
     platform in 0.47 of episodes here against Quake's 0.65, while on the platform itself
     both reach the melon alike (0.36 against 0.40). Part of it: Doom drops a player down
@@ -448,12 +448,12 @@ def test_random_play_on_the_stairway_reaches_the_melon_in_3_percent_and_eats_4_a
 
 
 def test_quakes_own_movement_on_the_map_gives_random_play_the_issues_estimate(monkeypatch):
-    """benchmarks/lab3d_pmove_sim.py: the map in two dimensions with Quake III's pmove (no
+    """benchmarks/diagnoses/lab3d_pmove_sim.py: the map in two dimensions with Quake III's pmove (no
     Doom). Measured: the melon in 0.069 +- 0.006 of 2,000 episodes (seed 1: 0.063), 4.91
     apples (4.78), inside issue 44's 0.04-0.12 and 4-6; here 400 episodes: 0.055, 5.06."""
     from pathlib import Path
 
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks" / "diagnoses"))
     import lab3d_pmove_sim
 
     result = lab3d_pmove_sim.play(400, 0)

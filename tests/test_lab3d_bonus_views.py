@@ -1,4 +1,4 @@
-"""benchmarks/lab3d_bonus_views.py on tiny lab3d runs: it reads an SGEM run's model, scores a
+"""benchmarks/diagnoses/lab3d_bonus_views.py on tiny lab3d runs: it reads an SGEM run's model, scores a
 policy's episodes with it (the same bonuses as the model's own pass over the whole episode)
 and draws frames; a run of another method as the model is one clear error."""
 
@@ -19,7 +19,7 @@ from explab.core.rollout import Transitions
 from explab.errors import ExplabError
 from explab.training import Trainer
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "diagnoses"
 TINY_SGEM = ["intrinsic.sgem.lstm_hidden=16", "intrinsic.sgem.z_dim=4", "intrinsic.sgem.target_dim=8",
              "intrinsic.sgem.feature_dim=16", "intrinsic.sgem.encoder_hidden=[16]",
              "intrinsic.sgem.target_hidden=[16]", "intrinsic.sgem.action_embed=4",

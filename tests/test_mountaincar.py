@@ -1,13 +1,11 @@
 """The MountainCarContinuous presets: they build, differ only in the bonus, train a few updates
-with finite ICM bonuses and a position x velocity map, and benchmarks/mountaincar_sweep.py runs
-them end to end (and skips them the second time). The learning result itself is the sweep's:
-300k steps x 8 runs is no unit test."""
+with finite ICM bonuses and a position x velocity map, and the ``mountaincar`` study runs
+them end to end (and skips them the second time). The learning
+result itself is the sweep's: 300k steps x 8 runs is no unit test."""
 
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +17,6 @@ from explab.experiments.presets import get_preset
 from explab.training import Trainer
 from explab.training.metrics import read_csv
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
 PRESETS = ("mountaincar-ppo", "mountaincar-icm")
 
 # A few updates: short rollouts, one-episode evaluations (an episode is 999 steps).
@@ -86,27 +83,29 @@ def test_a_tiny_icm_run_maps_position_by_velocity_with_finite_bonuses(tmp_path):
     assert len(read_csv(run / "eval.csv")) == 2
 
 
-@pytest.fixture()
-def sweep(monkeypatch):
-    monkeypatch.syspath_prepend(str(BENCH))
-    import mountaincar_sweep as module
+def test_the_study_trains_tabulates_draws_and_then_skips_finished_runs(tmp_path, capsys):
+    """The ``mountaincar`` study (``explab sweep mountaincar``, then ``explab report
+    mountaincar``) at a tiny budget: both presets' runs, the page's table and figures, and a
+    second sweep that trains nothing; a run made with other settings is refused."""
+    from explab.analysis.report import write_report
+    from explab.errors import ConfigError
+    from explab.experiments import get_study
+    from explab.experiments.sweep import sweep
 
-    yield module
-    sys.modules.pop("mountaincar_sweep", None)
-
-
-def test_the_sweep_trains_tabulates_draws_and_then_skips_finished_runs(sweep, tmp_path, capsys):
-    out = tmp_path / "out"
-    args = ["--out", str(out), "--seeds", "0", "--set", *TINY]
-    assert sweep.main(args) == 0
-    text = (out / "results.md").read_text()
-    assert "| mountaincar-ppo | 0 |" in text and "| mountaincar-icm | 0 |" in text
-    for name in ("mountaincar_eval_return.png", "mountaincar_eval_success.png",
-                 "mountaincar-ppo_seed0_first_visits.png",
-                 "mountaincar-icm_seed0_first_visits.png"):
-        assert (out / name).stat().st_size > 0
-    capsys.readouterr()
-    assert sweep.main(args) == 0
-    assert capsys.readouterr().out.count("done earlier") == 2
-    with pytest.raises(Exception, match="other settings"):
-        sweep.main(["--out", str(out), "--seeds", "0", "--set", *TINY, "ppo.lr=1e-3"])
+    study = get_study("mountaincar")
+    assert [c.key for c in study.cells(seeds=[0])] == ["mountaincar/ppo", "mountaincar/icm"]
+    root, said = tmp_path / "runs", []
+    tiny = [o for o in TINY if not o.startswith("total_steps=")]
+    assert len(sweep(study, 512, seeds=[0], root=root, overrides=tiny, log=said.append)) == 2
+    out = write_report(study, root=root, out=tmp_path / "mountaincar.md", budget=512)
+    text = out.read_text()
+    assert "| MountainCarContinuous | PPO |" in text and "| MountainCarContinuous | PPO + ICM |" in text
+    assert "## First evaluation return ≥ 90" in text
+    for name in ("eval_return.png", "eval_success.png", "mountaincar_ppo_seed_0.png",
+                 "mountaincar_icm_seed_0.png"):
+        assert (tmp_path / "img" / "mountaincar" / name).stat().st_size > 0
+    said.clear()
+    assert sweep(study, 512, seeds=[0], root=root, overrides=tiny, log=said.append) == []
+    assert sum(line.startswith("  done") for line in said) == 2
+    with pytest.raises(ConfigError, match="other settings"):
+        sweep(study, 512, seeds=[0], root=root, overrides=[*tiny, "ppo.lr=1e-3"], log=said.append)

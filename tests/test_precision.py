@@ -16,7 +16,7 @@ from explab.core.precision import Precision, fp32_out
 from explab.errors import ConfigError
 from explab.training import Trainer
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "diagnoses"
 
 
 @pytest.fixture()
@@ -78,7 +78,7 @@ def agreement(monkeypatch):
 
 @pytest.mark.parametrize("method", ["rnd", "icm", "sgem", "ec"])
 def test_each_bonus_under_bf16_matches_fp32(method, agreement, bf16_units):
-    """Measured (benchmarks/bf16_agreement.py --world minigrid, 5 passes, seed 0): median
+    """Measured (benchmarks/diagnoses/bf16_agreement.py --world minigrid, 5 passes, seed 0): median
     error 0.05-0.21 %, 99th percentile 0.33-1.91 %, rank correlation >= 0.9997, ICM's
     novel/familiar 2.39 both ways, RND's 39.5 and 39.4; on ViZDoom frames see
     docs/performance.md. The bounds are 5x the worst measured. EC scores in fp32 by design

@@ -1,4 +1,4 @@
-"""The pure-Python parts of benchmarks/sample_factory_peer.py (no Sample Factory venv needed):
+"""The pure-Python parts of benchmarks/peers/sample_factory_peer.py (no Sample Factory venv needed):
 its parser of Sample Factory's "Fps is" log lines, the rates from them and from explab's
 metrics rows, the commands it builds and the table it prints."""
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "peers"
 
 LOG = """\
 \x1b[36m[2026-12-22 04:10:55,854][15415] Fps is (10 sec: nan, 60 sec: nan, 300 sec: nan). \

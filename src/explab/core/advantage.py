@@ -33,7 +33,7 @@ def gae(
     delta = (rewards + gamma * bootstrap - values).numpy()
     coef = (gamma * lam * not_done).numpy()
     # Only the recursion is sequential; numpy's per-op cost on an [N] row is a fraction of
-    # torch's: 0.2 ms instead of 5 ms per stream for 128 x 8 (benchmarks/levers.py).
+    # torch's: 0.2 ms instead of 5 ms per stream for 128 x 8 (benchmarks/speed/levers.py).
     advantages = np.empty_like(delta)
     acc = np.zeros_like(delta[0])
     for t in range(T - 1, -1, -1):

@@ -122,7 +122,7 @@ _CARTPOLE_EVAL = {"every_steps": 10_000, "episodes": 20, "num_envs": 10, "determ
 # seeds 0-3. Scaled, ICM reached the flag (eval return >= 90) by 41k steps in all four and
 # ended at 92 on average, while plain PPO settles on standing still, return 0, in all four
 # (the action penalty shrinks its std before a random walk finds the flag; ppo.ent_coef=0.01
-# did not change that in seeds 0 and 1). See benchmarks/mountaincar_sweep.py.
+# did not change that in seeds 0 and 1). The `mountaincar` study runs both.
 _MOUNTAINCAR: dict[str, Any] = {
     "total_steps": 300_000,
     "env": {"id": "gym:MountainCarContinuous-v0", "num_envs": 8},
@@ -347,6 +347,15 @@ def get_preset(name: str) -> dict[str, Any]:
                     f"env.id={name}`); `explab list presets` lists the presets")
         raise ConfigError(did_you_mean("preset", name, PRESETS, hint, n=3, show_choices=False))
     return copy.deepcopy(PRESETS[name])
+
+
+def study_fragment(name: str) -> dict[str, Any]:
+    """Preset ``name`` as a study's method (or base): its settings without its name and env id,
+    which the study's cell and group give."""
+    cfg = copy.deepcopy(PRESETS[name])
+    cfg.pop("name")
+    cfg.get("env", {}).pop("id", None)  # the group's
+    return cfg
 
 
 # ------------------------------------------------- lab3d: DeepMind Lab's levels (issue 28)

@@ -8,4 +8,5 @@ from explab.experiments.studies import vizdoom  # noqa: F401
 from explab.experiments.studies import thesis  # noqa: F401
 from explab.experiments.studies import arm  # noqa: F401
 from explab.experiments.studies import lab3d  # noqa: F401
+from explab.experiments.studies import mountaincar  # noqa: F401
 # isort: on

@@ -3,18 +3,8 @@ sparse multi-ball rewards and obstacles, on the ``arm-*`` presets."""
 
 from __future__ import annotations
 
-import copy
-
-from explab.experiments.presets import PRESETS
+from explab.experiments.presets import study_fragment
 from explab.study.model import Figure, Group, Method, Milestone, Study, register_study
-
-
-def _arm_fragment(preset: str) -> dict:
-    """A preset's settings beyond the arm study's base (arm-ppo), and what it must undo."""
-    cfg = copy.deepcopy(PRESETS[preset])
-    cfg.pop("name")
-    cfg.get("env", {}).pop("id", None)  # the group's
-    return cfg
 
 
 @register_study
@@ -22,11 +12,11 @@ def study_arm() -> Study:
     """Seed 002's Figures 4-6 on explab's 7-DOF arm: DDPG against PPO with the dense reward
     (Reach), PPO against ICM-PPO with three balls and sparse rewards (MultiBall, goal ranges
     6 times wider), ICM-PPO with obstacles (MultiBallObstacles)."""
-    base = _arm_fragment("arm-ppo")
-    ddpg = _arm_fragment("arm-ddpg")
+    base = study_fragment("arm-ppo")
+    ddpg = study_fragment("arm-ddpg")
     ddpg.update({"normalize_reward": False, "model": {"separate_critic": False}})  # PPO's, in the base
     multi = {"arm": {"goal_range_scale": 6.0}}
-    icm = {**_arm_fragment("arm-multiball-icm")}
+    icm = {**study_fragment("arm-multiball-icm")}
     return Study(
         name="arm", title="7-DOF arm: DDPG against PPO, then ICM-PPO with sparse multi-ball rewards and obstacles",
         paper="the arm report (*Enhancing Exploration through Deep Learning in SL Environment*: ICM with PPO on a 7-DOF arm), Figures 4–6 and Table 1",

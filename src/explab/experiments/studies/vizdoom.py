@@ -128,7 +128,7 @@ def study_vizdoom_pilot() -> Study:
 @register_study
 def study_vizdoom_bf16() -> Study:
     """Issue 42's pilot: very sparse MyWayHome, 1M steps, SGEM, RND and ICM with
-    ``precision=bf16``, to set beside the fp32 10M runs' first 1M (benchmarks/curve_compare.py)
+    ``precision=bf16``, to set beside the fp32 10M runs' first 1M (benchmarks/diagnoses/curve_compare.py)
     before bf16 becomes a preset's default."""
     methods = tuple(Method(k, f"{DOOM_LABELS[k]} (bf16)", {**copy.deepcopy(DOOM_METHODS[k]), "precision": "bf16"})
                     for k in ("sgem", "rnd", "icm"))

@@ -1,6 +1,6 @@
 """How far each bonus under ``precision=bf16`` is from the same model's fp32 bonus:
 
-    python benchmarks/bf16_agreement.py [--world vizdoom|minigrid] [--passes 5] [--seed 0]
+    python benchmarks/diagnoses/bf16_agreement.py [--world vizdoom|minigrid] [--passes 5] [--seed 0]
 
 Each registered method is built and trained in fp32 on the bonus-health check's familiar
 stream (explab.intrinsic.health: the world's warm-up, then ``--passes`` passes), so that its

@@ -1,10 +1,10 @@
 """Where one update's time goes for a ViZDoom preset, and what ``overlap`` buys, measured on
 training runs of the presets as they are:
 
-    python benchmarks/doom_update.py [--presets vizdoom-a2c vizdoom-sgem] [--updates 30]
-    python benchmarks/doom_update.py --ab [--steps 40000] [--rounds 1]
-    python benchmarks/doom_update.py --lever intrinsic.sgem.embed=policy --presets vizdoom-sgem
-    python benchmarks/doom_update.py --lever precision=bf16 --parts --rounds 2
+    python benchmarks/speed/doom_update.py [--presets vizdoom-a2c vizdoom-sgem] [--updates 30]
+    python benchmarks/speed/doom_update.py --ab [--steps 40000] [--rounds 1]
+    python benchmarks/speed/doom_update.py --lever intrinsic.sgem.embed=policy --presets vizdoom-sgem
+    python benchmarks/speed/doom_update.py --lever precision=bf16 --parts --rounds 2
 
 ``--set KEY=VALUE ...`` adds overrides to every run of either form.
 

@@ -1,8 +1,11 @@
-"""Training speed of the RND thesis's agents (the ``thesis-*`` presets) on one core, and what
+"""Archived one-off (issue 43): sequential rooms on one core, Random 4,514, DQN 456, PPO 485, PPO +
+RND 325 and rnd-spine 2,873 steps/s (2026-12-18); cited in docs/results.md.
+
+Training speed of the RND thesis's agents (the ``thesis-*`` presets) on one core, and what
 it makes of each seed-001 experiment's wall-clock time on this 2-core machine (a pool of two
 runs, full and quick). Run it on an idle machine::
 
-    python benchmarks/thesis_speed.py --steps 24000
+    python benchmarks/archive/thesis_speed.py --steps 24000
 
 Each agent trains ``--steps`` steps (after its warm-up) on sequential rooms with one torch
 thread; the speed is the steps over the time ``metrics.csv`` logs for them.

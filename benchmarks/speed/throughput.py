@@ -1,6 +1,6 @@
 """Throughput of explab on one MiniGrid task: env-only, PPO and PPO + RND, symbolic and pixels.
 
-    python benchmarks/throughput.py [--env ID] [--steps N] [--num-envs 8] [--threads 1]
+    python benchmarks/speed/throughput.py [--env ID] [--steps N] [--num-envs 8] [--threads 1]
                                     [--pixel-steps N] [--json PATH]
 
 For each observation mode (``minigrid.obs=symbolic`` and ``minigrid.obs=rgb``) it measures

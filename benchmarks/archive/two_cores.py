@@ -1,8 +1,11 @@
-"""What two cores give this machine's Python: env-only steps/s of 4 MultiRoom-N6 envs in one
+"""Archived one-off (issue 43): this VM's two cores give 1.57x on pure Python (5,792 + 5,135
+steps/s against 6,971 alone); cited in docs/performance.md and src/explab/envs/workers.py.
+
+What two cores give this machine's Python: env-only steps/s of 4 MultiRoom-N6 envs in one
 process; run it alone, then two at once::
 
-    python benchmarks/two_cores.py 0
-    python benchmarks/two_cores.py 1 & python benchmarks/two_cores.py 2; wait
+    python benchmarks/archive/two_cores.py 0
+    python benchmarks/archive/two_cores.py 1 & python benchmarks/archive/two_cores.py 2; wait
 """
 
 from __future__ import annotations

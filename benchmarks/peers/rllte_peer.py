@@ -1,6 +1,6 @@
 """rllte's PPO + RND on explab's MiniGrid envs and networks, timed; run inside rllte's own venv.
 
-``benchmarks/peers.py`` creates that venv (rllte pins Gymnasium 1.0 and pulls torchvision, so
+``benchmarks/peers/peers.py`` creates that venv (rllte pins Gymnasium 1.0 and pulls torchvision, so
 it cannot live beside explab's environment), installs rllte-core there with pip, constrained
 to the torch explab runs on, and runs this script in it, one process per timed round. It
 imports explab from the checkout's ``src/`` (not installed there: explab needs a newer
@@ -39,7 +39,7 @@ import time
 import types
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _torchvision_stand_in() -> None:

@@ -1,7 +1,7 @@
 """Where a trained run's RND predictor finds sequential rooms novel: the mean bonus of the four
 views (one per facing) of every free cell, with both doors closed and both open.
 
-    PYTHONPATH=src python benchmarks/seqrooms_bonus_map.py RUN_DIR
+    PYTHONPATH=src python benchmarks/diagnoses/seqrooms_bonus_map.py RUN_DIR
 
 A diagnosis, not a benchmark: it separates a bonus that does not point at the unexplored rooms
 from a learner that does not follow it. It reads the run's latest checkpoint; runs on the

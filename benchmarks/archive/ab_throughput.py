@@ -1,7 +1,11 @@
-"""Before/after throughput: ``benchmarks/throughput.py`` of an earlier commit and of the
+"""Archived one-off (issue 43): the spine refactor against f77e8b9, after / before 0.86-1.00 per
+row (rgb PPO + RND 1.16 on the quiet rerun); cited in docs/performance.md, "The spine refactor
+against the commit before it".
+
+Before/after throughput: ``benchmarks/speed/throughput.py`` of an earlier commit and of the
 working tree, run in alternating rounds in one session, so the VM's drift hits both alike.
 
-    python benchmarks/ab_throughput.py --before f77e8b9 --rounds 5 -- --steps 20000 --obs symbolic rgb
+    python benchmarks/archive/ab_throughput.py --before f77e8b9 --rounds 5 -- --steps 20000 --obs symbolic rgb
 
 Each round runs each side's own throughput.py (with its own config keys) on its own source
 tree (``PYTHONPATH``), in a fresh process; the table gives the median steps/s per row and the
@@ -19,7 +23,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _worktree(rev: str) -> Path:
@@ -34,7 +38,9 @@ def _run(tree: Path, args: list[str]) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "t.json"
         env = {**os.environ, "PYTHONPATH": str(tree / "src")}
-        subprocess.run([sys.executable, str(tree / "benchmarks" / "throughput.py"), *args, "--json", str(out)],
+        script = next(p for p in (tree / "benchmarks" / "speed" / "throughput.py",
+                                  tree / "benchmarks" / "throughput.py") if p.is_file())  # moved in issue 43
+        subprocess.run([sys.executable, str(script), *args, "--json", str(out)],
                        check=True, env=env, capture_output=True, cwd=tree)
         data = json.loads(out.read_text())
     rows = data["results"]

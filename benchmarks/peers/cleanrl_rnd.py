@@ -1,6 +1,6 @@
 """A reference PPO + RND in CleanRL's single-file style, on Gymnasium MiniGrid.
 
-The benchmark ``benchmarks/peers.py`` times it against explab's PPO + RND. It follows the logic
+The benchmark ``benchmarks/peers/peers.py`` times it against explab's PPO + RND. It follows the logic
 of CleanRL's ``ppo_rnd_envpool.py`` (Huang et al., written anew here, not copied), adapted to
 MiniGrid:
 
@@ -32,7 +32,7 @@ bonus forward with autograd on); the default is CleanRL as written.
 
 Standalone::
 
-    python benchmarks/cleanrl_rnd.py --env MiniGrid-MultiRoom-N6-v0 --obs symbolic --steps 20480
+    python benchmarks/peers/cleanrl_rnd.py --env MiniGrid-MultiRoom-N6-v0 --obs symbolic --steps 20480
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class Args:
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     # RND: explab's networks (intrinsic.rnd.hidden, embed_dim), and the coefficients, warm-up
-    # and update proportion that benchmarks/peers.py pins on explab's side (explab's defaults
+    # and update proportion that benchmarks/peers/peers.py pins on explab's side (explab's defaults
     # until its intrinsic section was split out; unset, explab now takes ext_coef 2, a warm-up
     # of 50 rollouts and update_proportion min(1, 32 / num_envs))
     update_proportion: float = 0.25

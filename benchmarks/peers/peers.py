@@ -1,6 +1,6 @@
 """Training throughput of explab against its peers, and against the limit the hardware sets.
 
-    python benchmarks/peers.py [--install] [--env ID] [--steps N] [--pixel-steps N]
+    python benchmarks/peers/peers.py [--install] [--env ID] [--steps N] [--pixel-steps N]
                                [--num-envs 8] [--rollout 128] [--epochs 4] [--minibatches 4]
                                [--threads 1] [--fast-threads N] [--rounds 4]
                                [--modes same fast] [--cases OBS:ENCODER|CASE ...] [--json PATH]
@@ -33,12 +33,12 @@ mode of ``--modes``:
 it measures training steps/s of
 
 1. **explab PPO** (``explab.training.Trainer``, whole updates: ``collect`` + ``learn``, as
-   ``benchmarks/throughput.py`` times them) vs **Stable-Baselines3 PPO** (``DummyVecEnv`` over
+   ``benchmarks/speed/throughput.py`` times them) vs **Stable-Baselines3 PPO** (``DummyVecEnv`` over
    explab's own ``make_minigrid`` envs, ``features_extractor_class`` wrapping the very same
    explab encoder, ``net_arch=[]`` so actor and critic heads are linear, ``normalize_images=
    False`` because explab's encoders scale their input themselves, value clipping on as in
    explab; timed ``model.learn`` calls);
-2. **explab PPO + RND** vs a **CleanRL-style PPO + RND** (``benchmarks/cleanrl_rnd.py``: CleanRL's
+2. **explab PPO + RND** vs a **CleanRL-style PPO + RND** (``benchmarks/peers/cleanrl_rnd.py``: CleanRL's
    ``ppo_rnd_envpool.py`` logic on a Gymnasium ``SyncVectorEnv`` of the same envs (envpool in the
    ``fast`` mode), with explab's
    encoder and explab's RND target/predictor architecture). rllte is not a peer here: it pins
@@ -73,7 +73,7 @@ and each trainer's steps/s as a fraction of it (a peer's too, against explab's b
 steps the same envs: same envs and networks, though the peers step their own vector envs). What is left between the two is per-step Python,
 tensor bookkeeping, GAE and the normalisers.
 
-**Classic control** (``benchmarks/classic_peers.py``, ``--cases mountaincar:gauss cartpole:dqn``):
+**Classic control** (``benchmarks/peers/classic_peers.py``, ``--cases mountaincar:gauss cartpole:dqn``):
 explab's Gaussian PPO on ``MountainCarContinuous-v0`` against SB3's ``PPO``, and explab's DQN on
 ``CartPole-v1`` against SB3's ``DQN``, each with the settings of explab's preset for the task
 (pinned there) and the same network on both sides, on the same Gymnasium envs, in the same modes
@@ -101,7 +101,7 @@ from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
+ROOT = HERE.parents[1]
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
@@ -235,7 +235,7 @@ from explab.errors import ConfigError
 from explab.intrinsic import make_intrinsic
 from explab.training import Trainer
 
-# The MiniGrid cases, then classic control against SB3 (benchmarks/classic_peers.py).
+# The MiniGrid cases, then classic control against SB3 (benchmarks/peers/classic_peers.py).
 ALL_CASES = CASES + CLASSIC_CASES
 
 
@@ -394,7 +394,7 @@ class ExplabContender(Contender):
 
     def _update(self) -> None:
         # The body of Trainer.train minus logging, evaluation and checkpoints, as
-        # benchmarks/throughput.py times it.
+        # benchmarks/speed/throughput.py times it.
         tr = self.trainer
         st = tr.state
         state0 = None if st is None else (st[0].clone(), st[1].clone())
@@ -575,7 +575,7 @@ class CleanRLContender(Contender):
 
 
 class RLLTEContender(Contender):
-    """rllte's PPO + RND (benchmarks/rllte_peer.py) in its own venv, one process per timed chunk:
+    """rllte's PPO + RND (benchmarks/peers/rllte_peer.py) in its own venv, one process per timed chunk:
     each builds, warms up one update untimed and times its updates itself."""
 
     def __init__(self, cfg: Config, args: argparse.Namespace, threads: int) -> None:
@@ -645,7 +645,7 @@ def race(
 # ----------------------------------------------------------------------------------- limit
 class EnvBench:
     """Random actions through explab's vector env (the backend explab trains on), ``num_envs``
-    steps per vector step, as benchmarks/throughput.py measures env-only; ``measure`` adds
+    steps per vector step, as benchmarks/speed/throughput.py measures env-only; ``measure`` adds
     chunks, so it can run between the trainers' rounds."""
 
     def __init__(self, cfg: Config) -> None:
@@ -896,7 +896,7 @@ def run_classic_case(
     args: argparse.Namespace, mode: str, key: str, have_sb3: bool, pairs: list[dict[str, Any]],
     log: Callable[[str], None],
 ) -> None:
-    """Race explab against SB3 on one classic-control case (benchmarks/classic_peers.py)."""
+    """Race explab against SB3 on one classic-control case (benchmarks/peers/classic_peers.py)."""
     case = CLASSIC[key]
     fast = mode == "fast"
     threads = args.fast_threads if fast else args.threads
@@ -1023,7 +1023,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"Classic control ({', '.join(classic)}): explab {meta['explab']} vs stable-baselines3 "
             f"{meta['stable-baselines3'] or 'not installed'}, torch {meta['torch']}, gymnasium {meta['gymnasium']}, "
-            f"Python {meta['python']}; the settings of benchmarks/classic_peers.py on both sides; "
+            f"Python {meta['python']}; the settings of benchmarks/peers/classic_peers.py on both sides; "
             f"{args.classic_steps} steps per trainer in {args.rounds} alternating rounds; {cpu_count} CPUs{usable_s} "
             f"({meta['cpu']}); {wall:.0f} s in all"
         )

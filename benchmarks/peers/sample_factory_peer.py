@@ -1,7 +1,7 @@
 """Training throughput of explab's ViZDoom LSTM-A2C against Sample Factory 2.1.1's APPO, side by
 side on the same machine (issue 27):
 
-    python benchmarks/sample_factory_peer.py [--install] [--rounds 2] [--seconds 150]
+    python benchmarks/peers/sample_factory_peer.py [--install] [--rounds 2] [--seconds 150]
                                              [--warmup 10] [--cases sf-shipped sf-matched explab]
                                              [--sf-venv .bench/sf-venv] [--out FILE]
 
@@ -76,7 +76,7 @@ from datetime import datetime
 from importlib import metadata
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SF_VENV = ROOT / ".bench" / "sf-venv"
 SF_VERSION = "2.1.1"
 FRAMESKIP = 4  # Sample Factory's env_frameskip for Doom, and explab's vizdoom.frame_skip

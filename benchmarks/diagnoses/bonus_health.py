@@ -1,7 +1,7 @@
 """The bonus-health check's table: every registered method (and SGEM's variants) trained on a
 familiar stream and scored on familiar and novel continuations (explab.intrinsic.health):
 
-    python benchmarks/bonus_health.py [--world vizdoom|minigrid] [--seeds 0] [--out FILE.md]
+    python benchmarks/diagnoses/bonus_health.py [--world vizdoom|minigrid] [--seeds 0] [--out FILE.md]
 
 ViZDoom (the default): very sparse MyWayHome, familiar the start rooms (MapSpots 15, 14),
 novel the rooms beside the armour (25, 26); 16 envs x 1,000 random steps, 5 passes, each
@@ -110,7 +110,7 @@ def _fmt(x: float, pct: bool = False) -> str:
 def _table(world, args, rows) -> str:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], check=False, capture_output=True,
                             text=True).stdout.strip()
-    cmd = "python benchmarks/bonus_health.py " + f"--world {args.world} --seeds {' '.join(map(str, args.seeds))}"
+    cmd = "python benchmarks/diagnoses/bonus_health.py " + f"--world {args.world} --seeds {' '.join(map(str, args.seeds))}"
     if args.methods:
         cmd += " --methods " + shlex.join(args.methods)
     if args.precision != "fp32":

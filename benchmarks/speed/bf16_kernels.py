@@ -1,6 +1,6 @@
 """bf16 autocast against fp32 on the learner's pass alone (issue 42's table, reproduced):
 
-    python benchmarks/bf16_kernels.py [--reps 7] [--threads 1]
+    python benchmarks/speed/bf16_kernels.py [--reps 7] [--threads 1]
 
 The universe conv stack + LSTM 256 + a head, forward, backward and an RMSprop step on 320
 frames (one A2C update of 16 envs x 20 steps), at 42x42x1 and 84x84x3; and acting, forward

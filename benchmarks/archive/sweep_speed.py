@@ -1,8 +1,11 @@
-"""A two-run sweep on the local pool against the same two runs one after the other (issue:
+"""Archived one-off (issue 43): two runs on the local pool in 44.3 s against 90.1 s one after the
+other, 0.49x (target <= 0.6x); cited in docs/results.md.
+
+A two-run sweep on the local pool against the same two runs one after the other (issue:
 the pool must take at most 0.6x the time). Two seeds of one thesis agent on sequential
 rooms, fresh run roots each round, rounds alternating; run it on an idle machine::
 
-    python benchmarks/sweep_speed.py --agent ppo --steps 40000 --rounds 2
+    python benchmarks/archive/sweep_speed.py --agent ppo --steps 40000 --rounds 2
 """
 
 from __future__ import annotations

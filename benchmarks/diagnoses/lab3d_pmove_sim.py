@@ -8,7 +8,7 @@ face at x = 0 blocks the north side from the ground; the steps are no obstacle: 
 for many episodes at once), then the move, x then y, a blocked axis stopping (Quake clips
 the velocity to an axis-aligned wall). Pickups as Quake's: boxes 15 units each side.
 
-    python benchmarks/lab3d_pmove_sim.py --episodes 2000 --seed 0
+    python benchmarks/diagnoses/lab3d_pmove_sim.py --episodes 2000 --seed 0
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """``env.vectorization=split`` against ``sync``, in one process, alternating rounds.
 
-    python benchmarks/split_env.py [--env ID] [--num-envs 8] [--rounds 6]
+    python benchmarks/speed/split_env.py [--env ID] [--num-envs 8] [--rounds 6]
 
 1. env-only: random actions through both vector envs (``explab.envs.make_vector_env``);
 2. training: whole updates (collect + learn) of two ``Trainer``s that differ only in

@@ -1,6 +1,6 @@
 """Micro-benchmarks behind the levers table in docs/performance.md, each A against B in one run.
 
-    python benchmarks/levers.py [--compile]
+    python benchmarks/speed/levers.py [--compile]
 
 - categorical sampling: ``torch.distributions.Categorical`` against log-softmax + multinomial;
 - the GridCNN forward + backward: NCHW convolutions, channels-last, and the same 2x2

@@ -1,6 +1,6 @@
 """explab.envs.fast_obs against minigrid's own gen_obs, in alternating rounds in one process.
 
-    PYTHONPATH=src python benchmarks/fast_obs_speed.py --rounds 5
+    PYTHONPATH=src python benchmarks/speed/fast_obs_speed.py --rounds 5
 
 Each round times, in turn: upstream ``MiniGridEnv.gen_obs`` and the fast one over the same
 recorded env states (``--calls`` calls each), then ``env.step`` with random actions through

@@ -1,9 +1,9 @@
 """How training speed and memory scale with the number of environments and the observation size.
 
-    python benchmarks/scaling.py [--steps 16384] [--out docs/img/scaling.png] [--json PATH]
+    python benchmarks/speed/scaling.py [--steps 16384] [--out docs/img/scaling.png] [--json PATH]
 
 Each point is PPO + RND trained in a fresh subprocess (so its peak RSS is its own), timed over
-whole updates after one warm-up update, as ``benchmarks/throughput.py`` does. Two sweeps:
+whole updates after one warm-up update, as ``benchmarks/speed/throughput.py`` does. Two sweeps:
 
 - ``num_envs`` in 1, 2, 4, 8, 16, 32, 64 with the symbolic 7x7x3 view;
 - the same on the fastest path: envpool's C++ MiniGrid with the ``minigrid-rnd`` preset's

@@ -1,4 +1,4 @@
-"""The classic-control cases of ``benchmarks/peers.py``: explab against Stable-Baselines3 on
+"""The classic-control cases of ``benchmarks/peers/peers.py``: explab against Stable-Baselines3 on
 Gymnasium's own envs, the same network and settings on both sides.
 
 - ``mountaincar:gauss``: Gaussian PPO on ``MountainCarContinuous-v0`` against SB3 ``PPO``.

@@ -1,7 +1,10 @@
-"""Round trips through a multiprocessing pipe to a forked echo process, and the pickling they
+"""Archived one-off (issue 43): a pipe round trip costs 75 us (an int) to 295 us (one block's step
+results) here; cited in docs/performance.md and src/explab/envs/workers.py.
+
+Round trips through a multiprocessing pipe to a forked echo process, and the pickling they
 include: an int, one block's actions, and one block's step results (4 MiniGrid envs)::
 
-    python benchmarks/pipe_rtt.py
+    python benchmarks/archive/pipe_rtt.py
 """
 
 from __future__ import annotations

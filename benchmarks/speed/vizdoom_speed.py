@@ -1,7 +1,7 @@
 """Env-only speed of the vizdoom: suite, in agent steps/s (frame_skip tics each), alternating
 rounds in one process:
 
-    python benchmarks/vizdoom_speed.py [--env vizdoom:MyWayHome-Dense] [--num-envs 8] [--rounds 6]
+    python benchmarks/speed/vizdoom_speed.py [--env vizdoom:MyWayHome-Dense] [--num-envs 8] [--rounds 6]
 
 - raw: one bare DoomGame as the suite configures it, ``make_action`` + ``get_state`` (the
   engine's own cost);

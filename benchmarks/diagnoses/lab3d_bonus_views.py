@@ -1,7 +1,7 @@
 """What SGEM's bonus pays for on lab3d Explore Goal Locations: its trained model's prediction
 error along episodes of several policies (SGEM's own, LSTM-A2C's, ...), and what they look at.
 
-    PYTHONPATH=src python benchmarks/lab3d_bonus_views.py SGEM_RUN POLICY_RUN [POLICY_RUN ...] \
+    PYTHONPATH=src python benchmarks/diagnoses/lab3d_bonus_views.py SGEM_RUN POLICY_RUN [POLICY_RUN ...] \
         [--episodes 3] [--figure views.png]
 
 A diagnosis, not a benchmark: when SGEM's policy scores less than a policy with no bonus, it

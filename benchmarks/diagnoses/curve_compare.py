@@ -1,7 +1,7 @@
 """Two runs' curves side by side at chosen steps, to show that a faster path learns as the
 slower one did (issue 27: overlap against taking turns):
 
-    python benchmarks/curve_compare.py RUN_A RUN_B [--steps 250000 500000 1000000] [--window 16000]
+    python benchmarks/diagnoses/curve_compare.py RUN_A RUN_B [--steps 250000 500000 1000000] [--window 16000]
 
 RUN_* are run directories (or archived ones: any folder with a metrics.csv). At each step it
 gives the cumulative successful episodes and episodes, and, averaged over the rows within
