@@ -11,7 +11,9 @@ from __future__ import annotations
 import copy
 from typing import Any
 
+from explab.config import _deep_merge
 from explab.errors import ConfigError
+from explab.registry import did_you_mean
 
 _DEMO_ENV = "minigrid:MiniGrid-MultiRoom-N4-S5-v1"
 
@@ -90,8 +92,6 @@ THESIS_AGENTS["rnd-tuned"]["ppo"]["ent_coef"] = 0.01
 
 def thesis_preset(env_id: str, agent: str, steps: int) -> dict[str, Any]:
     """A thesis agent on one of its environments, as a preset."""
-    from explab.config import _deep_merge
-
     preset = _deep_merge(copy.deepcopy(_THESIS_ENV), copy.deepcopy(THESIS_AGENTS[agent]))
     preset["total_steps"] = steps
     preset.setdefault("env", {})["id"] = env_id
@@ -339,7 +339,6 @@ DESCRIPTIONS = {**DESCRIPTIONS,
 def get_preset(name: str) -> dict[str, Any]:
     if name not in PRESETS:
         from explab.envs.suite import looks_like_env_id
-        from explab.registry import did_you_mean
 
         hint = "Run `explab list presets`, or pass a YAML file"
         if looks_like_env_id(name):  # `explab train gym:CartPole-v1`

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 
+from explab.config import _deep_merge
 from explab.experiments.presets import _THESIS_ENV, _THESIS_LABELS, THESIS_AGENTS
 from explab.study.model import Figure, Group, Method, Study, register_study
 
@@ -114,7 +115,6 @@ def study_rnd_double_spiral() -> Study:
 
 
 def _generalisation(hidden: list[int], freeze: int, rnd_lr: float) -> dict:
-    from explab.config import _deep_merge
     return _deep_merge(copy.deepcopy(THESIS_AGENTS["rnd"]), {
         "model": {"hidden": hidden, "freeze_actor_layers": freeze},
         "intrinsic": {"ext_coef": 0.98, "int_coef": 0.02, "rnd": {"lr": rnd_lr, "hidden": hidden}}})
