@@ -45,7 +45,7 @@ def test_rnd_subset_update_equals_the_masked_full_batch():
     from explab.intrinsic.rnd import RND, RNDConfig
 
     torch.manual_seed(0)
-    rnd = RND(gym.spaces.Box(0, 255, (7, 7, 3), np.uint8), gym.spaces.Discrete(7), 4, RNDConfig(hidden=[32]))
+    rnd = RND(gym.spaces.Box(0, 255, (7, 7, 3), np.uint8), gym.spaces.Discrete(7), 4, RNDConfig(hidden=[32], update_proportion=1.0))
     obs = torch.randint(0, 10, (64, 7, 7, 3), dtype=torch.uint8)
     rnd.warmup(obs)
     keep = torch.rand(64) < 0.25

@@ -166,12 +166,30 @@ def test_every_module_has_a_layer():
 
 def test_the_graph_sees_lazy_and_from_imports():
     graph = import_graph()
-    assert "explab.registry" in graph["explab.config"]  # module level
+    assert "explab.registry" in graph["explab.config.schema"]  # module level
     assert "explab.training.loading" in graph["explab"]  # inside a function
     assert "explab.envs.minigrid" in graph["explab.envs"]  # ``from explab.envs import minigrid``
     assert "explab.config" in graph["explab.envs.suite"]  # under TYPE_CHECKING: a layer edge,
     assert "explab.config" not in import_graph(type_checking=False)["explab.envs.suite"]  # no cycle
     assert "explab.envs" not in graph["explab.envs.workers"]  # its own package
+
+
+def test_config_is_the_ground_floor():
+    """The config's modules stand on the registry, the errors and the core alone: the envs'
+    id scheme is the registry's, so config and envs do not reach each other; and the range
+    checks are a leaf that the components import at module level."""
+    graph = import_graph()
+    below = ("explab.config", "explab.registry", "explab.errors", "explab.core")
+    for name, targets in graph.items():
+        if name == "explab.config" or name.startswith("explab.config."):
+            up = sorted(t for t in targets if not t.startswith(below))
+            assert not up, f"{name} imports {up}, above the config's floor"
+    assert graph["explab.config.checks"] <= {"explab.errors"}
+    for path in (p for part in ("agents", "intrinsic", "envs", "nets") for p in (PACKAGE / part).rglob("*.py")):
+        text = path.read_text()
+        assert "    from explab.config import check_" not in text, f"{path}: import the checks at module level"
+    for component in ("explab.intrinsic.rnd", "explab.agents.ppo"):
+        assert "explab.config.checks" in graph[component]
 
 
 def test_no_import_cycles():

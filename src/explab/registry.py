@@ -17,10 +17,13 @@ from __future__ import annotations
 import difflib
 import importlib
 import importlib.util
+import re
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
+
+import gymnasium as gym
 
 from explab.errors import ConfigError
 
@@ -152,3 +155,41 @@ def _import_file(path: Path) -> None:
     except BaseException:
         del sys.modules[name]
         raise
+
+
+#: the one rule for env ids, as errors state it (README.md, "Using it", says the same)
+ENV_ID_RULE = ("suite:EnvId (minigrid:MiniGrid-DoorKey-5x5-v0, gym:CartPole-v1, vizdoom:MyWayHome-Sparse), "
+               "or an id Gymnasium knows without the prefix (CartPole-v1; MiniGrid- and BabyAI- ids "
+               "are minigrid's)")
+#: the shape of a Gymnasium id: [namespace/]Name-vN
+_GYM_ID = re.compile(r"(?:[\w.-]+/)?[\w.:-]+-v\d+")
+
+
+def split_env_id(env_id: str) -> tuple[str, str]:
+    """``"minigrid:MiniGrid-Empty-5x5-v0"`` -> ``("minigrid", "MiniGrid-Empty-5x5-v0")``. A
+    bare id is read as Gymnasium reads it: a MiniGrid or BabyAI one is minigrid's, any other
+    that Gymnasium's registry holds is gym's (``CartPole-v1`` -> ``("gym", "CartPole-v1")``)."""
+    load_components()
+    if ":" in env_id:
+        suite, name = env_id.split(":", 1)
+    elif env_id.startswith(("MiniGrid-", "BabyAI-")):
+        suite, name = "minigrid", env_id
+    elif env_id in gym.registry:
+        suite, name = "gym", env_id
+    else:
+        owners = [f"'{n}:{env_id}'" for n, cls in SUITES.items() if env_id in cls().ids()]
+        hint = f" Did you mean {' or '.join(owners)}?" if owners else ""
+        raise ConfigError(
+            f"config key 'env.id': '{env_id}' has no suite prefix, and Gymnasium knows no such id.{hint} "
+            f"Write it as {ENV_ID_RULE}; suites: {', '.join(SUITES)} (`explab list envs`)"
+        )
+    if suite not in SUITES:
+        raise ConfigError("config key 'env.id': " + did_you_mean("suite", suite, SUITES))
+    return suite, name
+
+
+def looks_like_env_id(word: str) -> bool:
+    """Whether ``word`` (given where a preset was expected) reads as an env id: a suite's
+    prefix, a Gymnasium id's ``Name-vN`` shape, or an id Gymnasium knows."""
+    load_components()
+    return word.split(":", 1)[0] in SUITES or bool(_GYM_ID.fullmatch(word)) or word in gym.registry

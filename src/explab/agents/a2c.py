@@ -12,6 +12,7 @@ from torch import nn
 
 from explab.agents.base import ActorCriticLearner
 from explab.agents.policy import State
+from explab.config.checks import check_positive, check_range, check_unit
 from explab.core.optim import adam
 from explab.core.rollout import RolloutBuffer
 from explab.registry import LEARNERS
@@ -42,8 +43,6 @@ class A2CConfig:
     norm_adv: bool = False
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive, check_range, check_unit
-
         check_positive({"a2c.num_steps": self.num_steps, "a2c.max_grad_norm": self.max_grad_norm})
         check_range({"a2c.lr": self.lr}, 0, hint="0 trains nothing")
         check_range({"a2c.ent_coef": self.ent_coef, "a2c.vf_coef": self.vf_coef}, 0)

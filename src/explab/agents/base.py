@@ -40,7 +40,7 @@ class Learner(ABC):
     warm_keys: ClassVar[tuple[str, ...] | None] = None
     #: An on-policy actor-critic with the :class:`ActorCritic` policy (what
     #: :class:`ActorCriticLearner` is): ``model.separate_critic``, ``model.freeze_actor_layers``
-    #: and ``normalize_reward`` apply to it. ``config.py`` reads this, importing no learner.
+    #: and ``normalize_reward`` apply to it. ``explab.config.assemble`` reads this, importing no learner.
     actor_critic: ClassVar[bool] = False
     #: the context of the gradient passes: fp32 until the trainer gives the run's ``precision``
     amp: Precision = FP32

@@ -27,6 +27,7 @@ from torch import nn
 
 from explab.agents.base import Extras, Learner
 from explab.agents.policy import State
+from explab.config.checks import check_positive, check_range, check_unit
 from explab.core.noise import make_noise
 from explab.core.optim import adam, rmsprop
 from explab.core.replay import ReplayBuffer
@@ -75,8 +76,6 @@ class DDPGConfig:
     max_grad_norm: float | None = None
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive, check_range, check_unit
-
         check_positive({"ddpg.num_steps": self.num_steps, "ddpg.gradient_steps": self.gradient_steps,
                         "ddpg.batch_size": self.batch_size, "ddpg.buffer_size": self.buffer_size,
                         "ddpg.max_grad_norm": self.max_grad_norm, "ddpg.noise_theta": self.noise_theta,

@@ -16,6 +16,7 @@ from torch import nn
 
 from explab.agents.base import Extras, Learner
 from explab.agents.policy import State
+from explab.config.checks import check_positive, check_range, check_unit
 from explab.core.optim import adam
 from explab.core.replay import ReplayBuffer
 from explab.core.rollout import RolloutBuffer
@@ -59,8 +60,6 @@ class DQNConfig:
     max_grad_norm: float = 10.0
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive, check_range, check_unit
-
         check_positive({"dqn.num_steps": self.num_steps, "dqn.gradient_steps": self.gradient_steps,
                         "dqn.batch_size": self.batch_size, "dqn.buffer_size": self.buffer_size,
                         "dqn.target_update_every": self.target_update_every,

@@ -23,6 +23,7 @@ from torch import nn
 
 from explab.agents.base import ActorCriticLearner
 from explab.agents.policy import State
+from explab.config.checks import check_positive, check_range, check_unit
 from explab.core.optim import make_optimizer
 from explab.core.rollout import RolloutBuffer
 from explab.errors import ConfigError
@@ -75,8 +76,6 @@ class PPOConfig:
     optimizer: Literal["adam", "rmsprop"] = "adam"
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive, check_range, check_unit
-
         check_positive({"ppo.num_steps": self.num_steps, "ppo.epochs": self.epochs,
                         "ppo.num_minibatches": self.num_minibatches, "ppo.clip_coef": self.clip_coef,
                         "ppo.kl_stop_factor": self.kl_stop_factor, "ppo.target_kl": self.target_kl,

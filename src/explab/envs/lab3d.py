@@ -90,6 +90,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
+from explab.config.checks import check_range
 from explab.core.stopping import shielded
 from explab.envs import lab3d_maps as M
 from explab.envs.probe import PositionProbe, Probe
@@ -538,8 +539,6 @@ class Lab3DConfig(VizDoomConfig):
     mazes_per_engine: int = 64
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_range
-
         check_range({f"lab3d.{k}": getattr(self, k) for k in
                      ("frame_skip", "obs_size", "frame_stack", "episode_tics", "mazes_per_engine")},
                     1)

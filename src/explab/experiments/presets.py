@@ -90,9 +90,9 @@ THESIS_AGENTS["rnd-tuned"]["ppo"]["ent_coef"] = 0.01
 
 def thesis_preset(env_id: str, agent: str, steps: int) -> dict[str, Any]:
     """A thesis agent on one of its environments, as a preset."""
-    from explab.config import _deep_merge
+    from explab.config import deep_merge
 
-    preset = _deep_merge(copy.deepcopy(_THESIS_ENV), copy.deepcopy(THESIS_AGENTS[agent]))
+    preset = deep_merge(copy.deepcopy(_THESIS_ENV), copy.deepcopy(THESIS_AGENTS[agent]))
     preset["total_steps"] = steps
     preset.setdefault("env", {})["id"] = env_id
     return preset

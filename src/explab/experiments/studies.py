@@ -250,10 +250,10 @@ def study_rnd_double_spiral() -> Study:
 
 
 def _generalisation(hidden: list[int], freeze: int, rnd_lr: float) -> dict:
-    from explab.config import _deep_merge
+    from explab.config import deep_merge
     from explab.experiments.presets import THESIS_AGENTS
 
-    return _deep_merge(copy.deepcopy(THESIS_AGENTS["rnd"]), {
+    return deep_merge(copy.deepcopy(THESIS_AGENTS["rnd"]), {
         "model": {"hidden": hidden, "freeze_actor_layers": freeze},
         "intrinsic": {"ext_coef": 0.98, "int_coef": 0.02, "rnd": {"lr": rnd_lr, "hidden": hidden}}})
 

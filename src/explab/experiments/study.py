@@ -204,9 +204,9 @@ class Study:
 
     def config_dict(self, cell: Cell, steps: int, root: str | Path) -> dict[str, Any]:
         """The cell's config: the base, the method's fragment, then its env, seed and place."""
-        from explab.config import _deep_merge
+        from explab.config import deep_merge
 
-        data = _deep_merge(copy.deepcopy(self.base), copy.deepcopy(cell.method.preset))
+        data = deep_merge(copy.deepcopy(self.base), copy.deepcopy(cell.method.preset))
         data.setdefault("env", {})["id"] = cell.group.env_id
         data.update(name=cell.method.key, seed=cell.seed, total_steps=steps,
                     run_root=str(Path(root) / self.name / cell.group.key))
@@ -472,7 +472,7 @@ def sweep(
     at the budget are done, and each run is archived there at every checkpoint and when it
     finishes (:mod:`explab.experiments.archive`); a Ray run, whose node may not see it, only
     when it finishes."""
-    from explab.config import _deep_merge, build_config, parse_overrides
+    from explab.config import build_config, deep_merge, parse_overrides
     from explab.experiments.archive import archived
 
     if jobs < 1:
@@ -484,7 +484,7 @@ def sweep(
     stale: list[str] = []
     for cell in cells:
         steps = study.budget(budget, cell.group, budget_scale)
-        data = _deep_merge(scaled_eval(study.config_dict(cell, steps, root), budget_scale),
+        data = deep_merge(scaled_eval(study.config_dict(cell, steps, root), budget_scale),
                            parse_overrides(list(overrides)))
         if jobs > 1 or ray_address is not None:  # a core per run: no workers, no collector
             data.setdefault("env", {})["vectorization"] = "sync"

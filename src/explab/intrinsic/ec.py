@@ -74,6 +74,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from explab.config.checks import check_positive, check_range
 from explab.core.optim import adam
 from explab.core.precision import fp32_out
 from explab.core.rollout import Transitions
@@ -132,8 +133,6 @@ class ECConfig:
     pair_buffer: int = 10_000
 
     def check(self, cfg: Any = None) -> None:
-        from explab.config import check_positive, check_range
-
         check_range({"intrinsic.ec.pretrain_fraction": self.pretrain_fraction}, 0, 1, high_open=True)
         check_range({"intrinsic.ec.similarity_threshold": self.similarity_threshold}, 0, 1,
                     hint="a similarity, the comparator's probability of reaching")

@@ -37,6 +37,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from explab.config.checks import check_positive, check_range, check_unit
 from explab.core.optim import make_optimizer
 from explab.core.precision import fp32_out
 from explab.core.rollout import Transitions
@@ -75,8 +76,6 @@ class ICMConfig:
     optimizer: Literal["adam", "rmsprop"] = "adam"
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive, check_range, check_unit
-
         check_positive({"intrinsic.icm.lr": self.lr, "intrinsic.icm.epochs": self.epochs,
                         "intrinsic.icm.num_minibatches": self.num_minibatches,
                         "intrinsic.icm.feature_dim": self.feature_dim,

@@ -16,10 +16,12 @@ import numpy as np
 import torch
 from torch import nn
 
+from explab.config.checks import check_positive, check_range
 from explab.core.normalize import RunningMeanStd
 from explab.core.optim import adam
 from explab.core.precision import fp32_out
 from explab.core.rollout import Transitions
+from explab.errors import ConfigError
 from explab.intrinsic.base import IntrinsicReward
 from explab.nets import layer_init, mlp
 
@@ -43,8 +45,6 @@ class RNDConfig:
     obs_clip: float = 5.0
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_positive, check_range
-
         if self.update_proportion is None:
             self.update_proportion = min(1.0, REFERENCE_KEPT_ENVS / cfg.env.num_envs)
         check_range({"intrinsic.rnd.update_proportion": self.update_proportion}, 0, 1, low_open=True,
@@ -108,8 +108,11 @@ class RND(IntrinsicReward):
         pixels: bool = False, device: str | torch.device = "cpu",
     ) -> None:
         super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
-        if cfg.update_proportion is None:  # built outside a validated config
-            cfg.update_proportion = min(1.0, REFERENCE_KEPT_ENVS / num_envs)
+        if cfg.update_proportion is None:  # resolved once, by RNDConfig.check
+            raise ConfigError(
+                "intrinsic.rnd.update_proportion is unset: build RND from a validated config "
+                "(explab.config.build_config, or RNDConfig.check(cfg)), or give it a value"
+            )
         shape = tuple(obs_space.shape)
         self.obs_rms = RunningMeanStd(shape)
         self.target = RNDNet(shape, cfg.hidden, cfg.embed_dim, predictor=False, pixels=pixels)

@@ -76,6 +76,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from explab.config.checks import check_positive, check_range
 from explab.core.normalize import RunningMeanStd
 from explab.core.optim import adam
 from explab.core.precision import fp32_out
@@ -144,8 +145,6 @@ class SGEMConfig:
     def check(self, cfg: Any = None) -> None:
         """One :class:`ConfigError` naming the first bad key, through the config's range
         checks as every section's."""
-        from explab.config import check_positive, check_range
-
         key = "intrinsic.sgem."
         ints = ("delta", "epochs", "lstm_hidden", "z_dim", "target_dim", "feature_dim", "action_embed",
                 "bonus_samples")
