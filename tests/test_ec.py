@@ -337,11 +337,11 @@ def test_pretraining_can_be_left_out_of_the_step_count(overrides):
 
 def test_a_long_pretraining_is_announced_with_its_time(overrides, monkeypatch, capsys):
     """Nothing is logged until EC's pre-training ends (30 min at the paper's 0.6M steps)."""
-    import explab.training.trainer as trainer_mod
+    import explab.training.warmup as warmup_mod
 
     cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64", "total_steps=256"))
     for threshold, said in ((65, False), (64, True)):
-        monkeypatch.setattr(trainer_mod, "WARMUP_NOTE_STEPS", threshold)
+        monkeypatch.setattr(warmup_mod, "WARMUP_NOTE_STEPS", threshold)
         tr = Trainer(cfg)
         try:
             tr.warmup()
@@ -358,11 +358,11 @@ def test_a_long_pretraining_is_announced_with_its_time(overrides, monkeypatch, c
 def test_a_long_pretraining_logs_its_progress_for_the_sweeps_line(overrides, monkeypatch):
     """A sweep's progress line read 0 steps for the 25 min of lab3d EC's pre-training: the
     warm-up's notes carry its step, and live_progress reads them before the first row."""
-    import explab.training.trainer as trainer_mod
+    import explab.training.warmup as warmup_mod
     from explab.experiments.progress import live_progress, run_progress
 
-    monkeypatch.setattr(trainer_mod, "WARMUP_NOTE_STEPS", 64)
-    monkeypatch.setattr(trainer_mod, "WARMUP_NOTES", 4)  # 16 steps per env: a note every 4
+    monkeypatch.setattr(warmup_mod, "WARMUP_NOTE_STEPS", 64)
+    monkeypatch.setattr(warmup_mod, "WARMUP_NOTES", 4)  # 16 steps per env: a note every 4
     cfg = build_config(overrides=overrides(*TINY, "intrinsic.ec.pretrain_steps=64", "total_steps=256",
                                            "ppo.num_steps=8"))  # pre-trained in chunks of 8 steps
     tr = Trainer(cfg)

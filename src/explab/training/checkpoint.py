@@ -12,6 +12,9 @@ separate files (never hard links), so that damage to one leaves the other: if ``
 is missing or unreadable, loading falls back to the newest step file that reads, and says so
 in one line.
 
+Capture and restore: :func:`capture` is what goes into a trainer's checkpoint, everything its
+run needs to go on exactly where it stopped; :func:`restore` puts it back.
+
 Best: ``best.pt`` (:func:`write_checkpoint`, outside the history) holds the payload of the
 evaluation that scored best so far; the trainer writes it and ``explab.load(which="best")``,
 ``explab eval --checkpoint best`` read it.
@@ -27,13 +30,20 @@ import sys
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
+import yaml
 
-from explab.core.atomic import atomic_write
-from explab.errors import CheckpointError
+from explab.config import load_yaml
+from explab.core.atomic import atomic_write, atomic_write_text
+from explab.core.safe_pickle import safe_loads
+from explab.core.seeding import rng_state, set_rng_state
+from explab.errors import CheckpointError, ExplabError
+
+if TYPE_CHECKING:
+    from explab.training.trainer import Trainer
 
 #: 2: arrays stored tagged and read with weights_only (1 held pickled numpy objects).
 FORMAT_VERSION = 2
@@ -289,3 +299,99 @@ def _same_file(a: Path, b: Path) -> bool:
         return os.path.samefile(a, b)
     except OSError:  # one of them is missing
         return False
+
+
+# ------------------------------------------------------------------- a trainer's state
+def capture(tr: Trainer) -> dict[str, Any]:
+    """Everything ``tr``'s run needs to go on exactly from this moment: weights, optimisers,
+    normalisers, RNGs, the envs' own state where the suite can save it, the recurrent state,
+    the episode counters and the exploration maps."""
+    snapshot = tr.suite.snapshot(tr.cfg)
+    return {
+        "global_step": tr.global_step,
+        "update_idx": tr.update_idx,
+        "eval_round": tr.eval_round,
+        "warmed_up": tr.warmed_up,
+        "algo": tr.cfg.algo,
+        "learner": tr.learner.state_dict(),
+        "intrinsic": tr.intrinsic.state_dict() if tr.intrinsic is not None else None,
+        "int_norm": tr.int_norm.state_dict(),
+        "ext_norm": tr.ext_norm.state_dict() if tr.ext_norm is not None else None,
+        "rng": rng_state(),
+        "env_states": list(tr.envs.get_attr("state")) if snapshot else None,
+        "obs": tr.obs.clone(),
+        "starts": tr.starts.clone(),
+        "state": tr.state,
+        "episodes": tr.episodes.state_dict(),
+        "visits": tr.visits.state_dict() if tr.visits is not None else None,
+        "last_eval": dict(tr.last_eval),
+        "success_seen": tr.success_seen,
+        "best": tr.best,
+        "actor_rng": None if tr.actor is tr.learner else tr.actor.policy.actor.generator.get_state(),
+        "config": tr.cfg.to_dict(),
+    }
+
+
+def restore(tr: Trainer, ck: dict[str, Any]) -> None:
+    """Put ``ck`` (a :func:`capture`) back into ``tr``, built from the same config. Envs
+    that cannot be saved go on from fresh episodes, with a note."""
+    if ck.get("algo", "ppo") != tr.cfg.algo:
+        raise ExplabError(f"the checkpoint was trained with algo={ck.get('algo')}; the config asks for {tr.cfg.algo}")
+    tr.global_step = ck["global_step"]
+    tr.update_idx = ck["update_idx"]
+    tr.eval_round = ck["eval_round"]
+    tr.warmed_up = ck["warmed_up"]
+    tr.learner.load_state_dict(ck["learner"])
+    if tr.intrinsic is not None:
+        if ck["intrinsic"] is None:
+            raise ExplabError("the checkpoint was trained without an intrinsic method; the config asks for one")
+        tr.intrinsic.load_state_dict(ck["intrinsic"])
+    tr.int_norm.load_state_dict(ck["int_norm"])
+    if tr.ext_norm is not None:
+        if ck.get("ext_norm") is None:
+            raise ExplabError("the checkpoint was trained without normalize_reward; the config asks for it")
+        tr.ext_norm.load_state_dict(ck["ext_norm"])
+    set_rng_state(ck["rng"])
+    states = ck["env_states"]
+    if states is None or all(state is None for state in states):
+        # Envs that cannot be saved (envpool, ViZDoom, MuJoCo): go on from the fresh
+        # reset, as new episodes; the run continues, but not bit for bit as an unbroken
+        # one would.
+        tr.episodes.reset()
+        tr.note(f"resumed at step {tr.global_step} from fresh episodes: {tr.cfg.env.id}'s "
+                "environments cannot be saved, so their episodes restart")
+    else:
+        for blob in states:  # refused here, as one clear error, before any worker sees it
+            safe_loads(blob, tr.suite.state_modules)
+        tr.envs.set_attr("state", states)
+        tr.obs, tr.starts, tr.state = ck["obs"], ck["starts"], ck["state"]
+        tr.episodes.load_state_dict(ck["episodes"])
+    if tr.visits is not None and ck["visits"] is not None:
+        tr.visits.load_state_dict(ck["visits"])
+    tr.last_eval = ck["last_eval"]
+    # a checkpoint from before the flag: an evaluation with a success column had seen it
+    tr.success_seen = bool(ck.get("success_seen", "eval/success" in tr.last_eval))
+    tr.best = ck.get("best")
+    if tr.actor is not tr.learner and ck.get("actor_rng") is not None:
+        tr.actor.policy.actor.generator.set_state(ck["actor_rng"])
+
+
+def record_resumed_budget(tr: Trainer) -> None:
+    """A resume that has nothing left to train says so; one that trains to another
+    total_steps records it in config.yaml (the run's budget from now on; the other keys a
+    resume may change say how this process runs it, not what the run is)."""
+    total = tr.cfg.total_steps
+    if tr.update_idx >= tr.num_updates:
+        if tr.final_step < tr.global_step:  # not a total the run rounded up to
+            tr.note(f"total_steps={total:,} is below the {tr.global_step:,} steps this run has "
+                    "trained: nothing to train, and the run is kept as it is. To extend it, pass a "
+                    f"total_steps above {tr.global_step:,}")
+        else:
+            tr.note(f"the run has trained its {tr.global_step:,} steps (total_steps={total:,}): "
+                    "nothing to train. To extend it, resume with a larger total_steps=")
+        return
+    path = tr.run_dir / "config.yaml"
+    saved = load_yaml(path) if path.is_file() else None
+    if saved is not None and saved.get("total_steps") != total:
+        atomic_write_text(path, yaml.safe_dump({**saved, "total_steps": total}, sort_keys=False))
+        tr.note(f"config.yaml now says total_steps={total:,} (it said {saved.get('total_steps')})")

@@ -94,3 +94,15 @@ class EpisodeStats:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.ret, self.length = state["ret"].copy(), state["length"].copy()
 
+
+def episode_row(finished: list[Episode], success_seen: bool = False) -> dict[str, float]:
+    """The training row's episode columns: return, success where the suite defines it (every
+    episode counted once the env has reported it, ``success_seen``), how many ended, and the
+    means of the suite's own per-episode numbers."""
+    stats: dict[str, float] = {}
+    if finished:
+        stats["train/episode_return"] = float(np.mean([e.ret for e in finished]))
+        stats.update(success_means(finished, "train", success_seen))
+        stats["train/episodes"] = float(len(finished))
+        stats.update(extras_means(finished, "train", taken=list(stats)))
+    return stats

@@ -134,3 +134,26 @@ class MetricsLogger:
         if self.tb is not None:
             self.tb.flush()
             self.tb.close()
+
+
+class ProgressBar:
+    """The terminal's progress bar of a run (tqdm): steps, the last logged speed, the last
+    evaluation's return and success."""
+
+    def __init__(self, total: int, initial: int, name: str | None, position: int = 0) -> None:
+        from tqdm.auto import tqdm  # a terminal's concern: imported only where a bar is shown
+
+        self.bar = tqdm(total=total, initial=initial, unit="step", unit_scale=True, desc=name,
+                        dynamic_ncols=True, position=position)
+
+    def update(self, steps: int, sps: float, last_eval: dict[str, float]) -> None:
+        self.bar.update(steps)
+        post = {"sps": f"{sps:.0f}"}
+        if last_eval:
+            post["eval_return"] = f"{last_eval['eval/return']:.3f}"
+            if "eval/success" in last_eval:
+                post["success"] = f"{last_eval['eval/success']:.2f}"
+        self.bar.set_postfix(post, refresh=False)
+
+    def close(self) -> None:
+        self.bar.close()

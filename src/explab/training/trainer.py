@@ -1,19 +1,20 @@
-"""The trainer: the collection loop, the intrinsic bonus, the learner's update, evaluation,
-logging, checkpoints and signals.
+"""The trainer: the loop of a run. ``collect`` fills a rollout (a segment, for off-policy
+learners) with the learner's actions, ``learn`` scores it with the bonus and hands it to the
+learner, and ``train`` schedules the two with evaluation, logging, checkpoints and signals.
 
-Read it top to bottom: ``collect`` fills a rollout (a segment, for off-policy learners) with
-the learner's actions, ``learn`` scores it with the intrinsic method and hands it to the
-learner, and ``train`` schedules the two with evaluation and checkpoints. Everything a run
-needs to go on exactly where it stopped (weights, optimisers, normalisers, RNGs, the
-environments' own state where the suite can save it, the recurrent state and the
-exploration maps) goes into one checkpoint.
+Its parts are built elsewhere, each in a room of its own: the learner, the bonus, the
+buffers and the evaluator from the config (:mod:`~explab.training.build`), the bonus model's
+warm-up (:mod:`~explab.training.warmup`), how the bonus enters a rollout
+(:mod:`~explab.training.bonus`), and what a checkpoint holds, everything a run needs to go
+on exactly where it stopped (:func:`~explab.training.checkpoint.capture` and ``restore``).
+A ``Trainer`` is a context manager: ``with Trainer(cfg) as tr: tr.train()`` closes its envs,
+logs and lock however the block ends.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
-import re
+import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -21,40 +22,36 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 
-from explab.config import Config, save_config
-from explab.core.normalize import DiscountedReturnNormalizer
-from explab.core.precision import Precision
+from explab.config import Config, load_yaml, resume_overrides, save_config, validate
 from explab.core.rollout import RolloutBuffer
 from explab.core.runlock import RunLock
-from explab.core.seeding import rng_state, seed_everything, set_rng_state
-from explab.core.stopping import GracefulStop, Stopped, shielded
+from explab.core.seeding import seed_everything
+from explab.core.stopping import GracefulStop, shielded
 from explab.envs import get_suite
 from explab.errors import DivergenceError, ExplabError
-from explab.intrinsic import make_intrinsic
-from explab.nets.heads import action_layout, random_actions
-from explab.registry import LEARNERS, load_components
-from explab.training.checkpoint import load_checkpoint, save_checkpoint, write_checkpoint
-from explab.training.episodes import (
-    Episode,
-    EpisodeStats,
-    extras_means,
-    reports_success,
-    success_means,
+from explab.registry import load_components
+from explab.training.bonus import add_bonus
+from explab.training.build import build_parts, default_name, default_run_dir
+from explab.training.checkpoint import (
+    capture,
+    load_checkpoint,
+    record_resumed_budget,
+    restore,
+    save_checkpoint,
+    write_checkpoint,
 )
+from explab.training.episodes import Episode, EpisodeStats, episode_row, reports_success
 from explab.training.evaluation import Evaluator
 from explab.training.exploration import VisitTracker
-from explab.training.metrics import MetricsLogger
-from explab.training.overlap import Collector, Rollout, acting_copy, sync_weights
+from explab.training.metrics import MetricsLogger, ProgressBar
+from explab.training.overlap import Collector, Rollout, sync_weights
+from explab.training.warm_start import warm_start
+from explab.training.warmup import warm_up, warmup_per_env
 
 CHECKPOINT = Path("checkpoints") / "latest.pt"
 #: the checkpoint of the best evaluation so far (:func:`eval_score`); a resume reads latest.pt
 BEST = Path("checkpoints") / "best.pt"
-#: a warm-up this long (all envs' steps) is announced: no metrics row is logged until it ends
-WARMUP_NOTE_STEPS = 10_000
-#: an announced warm-up notes its progress this many times (a sweep's progress line reads it)
-WARMUP_NOTES = 10
 
 
 def eval_score(row: dict[str, float]) -> tuple[float, float]:
@@ -62,29 +59,6 @@ def eval_score(row: dict[str, float]) -> tuple[float, float]:
     counts as 0 where the env reported none, so an env without success ranks by return)."""
     success = row.get("eval/success", 0.0)
     return (0.0 if math.isnan(success) else success, row["eval/return"])
-
-
-def default_name(cfg: Config) -> str:
-    """A run's name where the config gives none: its env, learner and bonus, in lower case
-    (``gym:CartPole-v1``, ppo -> ``cartpole-v1-ppo``; with RND ``cartpole-v1-ppo-rnd``)."""
-    from explab.envs.suite import split_env_id
-
-    parts = [split_env_id(cfg.env.id)[1], cfg.algo]
-    if cfg.intrinsic.method != "none":
-        parts.append(cfg.intrinsic.method)
-    return re.sub(r"[^a-z0-9.]+", "-", "-".join(parts).lower()).strip("-")
-
-
-def default_run_dir(cfg: Config) -> Path:
-    """``run_root/name/seed_<seed>``. A config without a name is given :func:`default_name`,
-    numbered (``-2``, ``-3``, ...) while that name's run of this seed exists: a second run of
-    the same command is a new run, not one refused for its directory. Seeds of one command
-    share a name, so that ``explab plot`` averages them."""
-    if cfg.name is None:
-        base, root = default_name(cfg), Path(cfg.run_root)
-        names = itertools.chain([base], (f"{base}-{k}" for k in itertools.count(2)))
-        cfg.name = next(n for n in names if not (root / n / f"seed_{cfg.seed}").exists())
-    return Path(cfg.run_root) / cfg.name / f"seed_{cfg.seed}"
 
 
 class Trainer:
@@ -118,8 +92,6 @@ class Trainer:
             if self.evaluator is not None:
                 self.evaluator.close()
             if created:  # a run that never started leaves no directory behind (only its lock)
-                import shutil
-
                 shutil.rmtree(self.run_dir, ignore_errors=True)
             raise
 
@@ -128,57 +100,18 @@ class Trainer:
         self.num_envs = N = cfg.env.num_envs
         self.obs_space = self.envs.single_observation_space
         self.action_space = self.envs.single_action_space
-        pixels = self.suite.pixels(cfg)
-        self.intrinsic = make_intrinsic(
-            cfg.intrinsic.method, self.obs_space, self.action_space, N, cfg.intrinsic,
-            pixels=pixels, device=cfg.device,
-        )
-        # An episodic bonus (EC's) has an episodic return: its GAE and its normaliser's
-        # discounted return both restart at episode ends; RND's, ICM's and SGEM's run on.
-        self.int_episodic = bool(self.intrinsic is not None and (
-            self.intrinsic.episodic if cfg.intrinsic.episodic is None else cfg.intrinsic.episodic))
-        self.learner = LEARNERS.get_or_raise(cfg.algo)(
-            self.obs_space, self.action_space, cfg, pixels, use_intrinsic=self.intrinsic is not None,
-            int_episodic=self.int_episodic,
-        )
-        self.policy = getattr(self.learner, "policy", None)
-        if self.intrinsic is not None:  # SGEM's embed=policy reads the policy's features
-            self.intrinsic.share_encoder(getattr(self.policy, "encoder", None))
-        self.precision = Precision(cfg.precision, cfg.device)
-        self.learner.amp = self.precision
-        if self.intrinsic is not None:
-            self.intrinsic.amp = self.precision
-        self.int_norm = DiscountedReturnNormalizer(N, cfg.intrinsic.gamma)
-        self.ext_norm = (DiscountedReturnNormalizer(N, self.learner.section.gamma)
-                         if cfg.normalize_reward else None)
-        act_shape, act_dtype = action_layout(self.action_space)
-        self.buffer = RolloutBuffer(
-            self.learner.num_steps, N, self.obs_space.shape,
-            torch.from_numpy(np.zeros(0, self.obs_space.dtype)).dtype,
-            action_shape=act_shape, action_dtype=act_dtype,
-        )
-        # overlap: a second buffer, filled while the learner trains on the first, by a copy of
-        # the policy (explab/training/overlap.py)
-        self.actor = self.learner
-        self.spare_buffer: RolloutBuffer | None = None
-        if cfg.overlap:
-            self.actor = acting_copy(self.learner, cfg.seed + 7_919)
-            self.spare_buffer = RolloutBuffer(
-                self.learner.num_steps, N, self.obs_space.shape,
-                torch.from_numpy(np.zeros(0, self.obs_space.dtype)).dtype,
-                action_shape=act_shape, action_dtype=act_dtype,
-            )
+        self.evaluator = None
+        parts = build_parts(cfg, self.obs_space, self.action_space, self.suite.pixels(cfg))
+        for name, part in parts.items():
+            setattr(self, name, part)
         self.steps_per_update = N * self.learner.num_steps
-        self.warmup_per_env = self._warmup_per_env()
+        self.warmup_per_env = warmup_per_env(self.intrinsic, cfg)
         # A warm-up that counts (EC's pre-training) spends part of the run's steps budget.
         self.warmup_counted = (
             self.warmup_per_env * N if self.warmup_per_env and self.intrinsic.warmup_counts else 0
         )
         # Whole updates, rounded up: a run trains at least the total_steps it was asked for.
         self.num_updates = max(1, -(-(cfg.total_steps - self.warmup_counted) // self.steps_per_update))
-        # eval.episodes=0: no evaluation at all (a task without reward has nothing to measure)
-        if cfg.eval.episodes > 0:
-            self.evaluator = Evaluator(cfg, cfg.eval.num_envs, seed=cfg.seed + 100_000)
 
         obs, info = self.envs.reset(seed=cfg.seed)
         self.probe = self.suite.probe(cfg, self.envs)
@@ -212,13 +145,11 @@ class Trainer:
 
         resume_step = None
         if resume:
-            self._load(load_checkpoint(self.run_dir / CHECKPOINT, note=self.note))
+            restore(self, load_checkpoint(self.run_dir / CHECKPOINT, note=self.note))
             resume_step = self.global_step
-            self._resumed_budget()
+            record_resumed_budget(self)
         else:
             if cfg.init_from is not None:  # a resumed run has its weights already
-                from explab.training.warm_start import warm_start
-
                 self.note(warm_start(cfg, self.run_dir, self.learner, self.intrinsic))
             save_config(cfg, self.run_dir / "config.yaml")
         self.logger = MetricsLogger(self.run_dir, resume_step, tensorboard=cfg.tensorboard)
@@ -228,30 +159,6 @@ class Trainer:
             self.note(f"total_steps={cfg.total_steps:,} is not a whole number of updates of "
                       f"{self.steps_per_update:,} steps ({N} envs x {self.learner.num_steps}): "
                       f"{self.num_updates:,} updates run, to step {self.final_step:,}")
-
-    def _resumed_budget(self) -> None:
-        """A resume that has nothing left to train says so; one that trains to another
-        total_steps records it in config.yaml (the run's budget from now on; the other keys a
-        resume may change say how this process runs it, not what the run is)."""
-        from explab.config import load_yaml
-
-        total = self.cfg.total_steps
-        if self.update_idx >= self.num_updates:
-            if self.final_step < self.global_step:  # not a total the run rounded up to
-                self.note(f"total_steps={total:,} is below the {self.global_step:,} steps this run has "
-                          "trained: nothing to train, and the run is kept as it is. To extend it, pass a "
-                          f"total_steps above {self.global_step:,}")
-            else:
-                self.note(f"the run has trained its {self.global_step:,} steps (total_steps={total:,}): "
-                          "nothing to train. To extend it, resume with a larger total_steps=")
-            return
-        path = self.run_dir / "config.yaml"
-        saved = load_yaml(path) if path.is_file() else None
-        if saved is not None and saved.get("total_steps") != total:
-            from explab.core.atomic import atomic_write_text
-
-            atomic_write_text(path, yaml.safe_dump({**saved, "total_steps": total}, sort_keys=False))
-            self.note(f"config.yaml now says total_steps={total:,} (it said {saved.get('total_steps')})")
 
     @property
     def final_step(self) -> int:
@@ -266,67 +173,9 @@ class Trainer:
             fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} step {self.global_step}: {text}\n")
 
     # ----------------------------------------------------------------------------- rollout
-    def _warmup_per_env(self, wanted_only: bool = True) -> int:
-        """Random-action steps per env of the warm-up: the method's own number, else
-        ``intrinsic.warmup_steps``; 0 (with ``wanted_only``) for a method that wants none."""
-        if self.intrinsic is None or (wanted_only and not self.intrinsic.needs_warmup):
-            return 0
-        wanted = self.intrinsic.warmup_steps_per_env(self.num_envs)
-        return int(self.cfg.intrinsic.warmup_steps) if wanted is None else int(wanted)
-
     def warmup(self) -> None:
-        """Random-action steps for the bonus model before training: Burda et al.'s M steps
-        that initialise RND's observation normaliser (they count no training steps), or EC's
-        R-network pre-training (they do, where the method says ``warmup_counts``: then they
-        are added to ``global_step``, as the EC paper shifts its curves by them)."""
-        steps = self._warmup_per_env(wanted_only=False)
-        counts = bool(self.intrinsic is not None and self.intrinsic.warmup_counts)
-        if counts and self.warmup_counted >= self.cfg.total_steps:
-            self.note(f"the warm-up's {self.warmup_counted} counted steps are not below total_steps="
-                      f"{self.cfg.total_steps}: one update follows it")
-        announce = steps * self.num_envs >= WARMUP_NOTE_STEPS  # minutes before the first logged row
-        if announce:
-            self.note(f"warm-up: {steps * self.num_envs:,} random-action steps for the bonus model "
-                      f"before the first update{' (counted in total_steps)' if counts else ''}")
-        t0 = time.monotonic()
-        rng = np.random.default_rng(self.cfg.seed + 1)
-        chunk: list[torch.Tensor] = []
-        starts: list[torch.Tensor] = []
-        every = max(1, steps // WARMUP_NOTES) if announce else 0
-        total = steps * self.num_envs
-        # A stop here cannot be saved: the bonus model's half-trained state and its pairs
-        # are not checkpointed, so the user is told the run will start over.
-        stop = GracefulStop().install()
-        try:
-            for t in range(steps):
-                if stop.requested:
-                    self.note(f"stopped in the warm-up at {t * self.num_envs:,} of {total:,} steps: a "
-                              "warm-up keeps no checkpoint (the first one is written after it), so "
-                              "the run will start again from step 0")
-                    raise Stopped(stop.signum, saved=False)
-                obs, _, term, trunc, _ = self.envs.step(random_actions(self.action_space, rng, self.num_envs))
-                self.obs = torch.from_numpy(obs)
-                self.starts = torch.from_numpy((term | trunc).astype(np.float32))
-                chunk.append(self.obs)
-                starts.append(self.starts)
-                if counts:
-                    self.global_step += self.num_envs
-                if len(chunk) == self.learner.num_steps or t == steps - 1:
-                    self.intrinsic.warmup_rollout(torch.stack(chunk), torch.stack(starts))
-                    chunk, starts = [], []
-                if every and (t + 1) % every == 0 and t + 1 < steps:
-                    took = time.monotonic() - t0
-                    self.note(f"warm-up: {(t + 1) * self.num_envs:,} of {total:,} steps in "
-                              f"{took / 60:.1f} min, about {took * (steps - t - 1) / (t + 1) / 60:.1f} min left")
-        finally:
-            stop.restore()
-        self.episodes.reset()
-        self.warmed_up = True
-        took = time.monotonic() - t0
-        if counts:
-            self.warmup_span = (steps * self.num_envs, took)
-        if announce:
-            self.note(f"warm-up done in {took:.0f} s")
+        """The bonus model's random-action warm-up (:mod:`explab.training.warmup`)."""
+        warm_up(self)
 
     def collect(self, buf: RolloutBuffer | None = None, actor: Any = None) -> dict[str, float]:
         """Fill ``buf`` (the trainer's buffer) with ``actor``'s actions (the learner's;
@@ -391,23 +240,8 @@ class Trainer:
         if self.ext_norm is not None:
             buf.rewards = self.ext_norm(buf.rewards, dones=buf.dones, clip=10.0)
         if self.intrinsic is not None:
-            bonus, m = self.intrinsic.score(buf.transitions())
-            metrics.update(m)
-            raw, valid = bonus.values, bonus.valid
-            self._check_finite("the intrinsic bonus", raw)
-            if valid is None or bool(valid.any()):
-                metrics["intrinsic/raw_mean"] = float(raw.mean() if valid is None else raw[valid.bool()].mean())
-            buf.int_valid = torch.ones_like(raw) if valid is None else valid.to(raw.dtype)
-            if cfg.intrinsic.normalize:
-                buf.int_rewards = self.int_norm(raw, valid,
-                                                dones=buf.dones if self.int_episodic else None)
-            else:
-                buf.int_rewards = raw if valid is None else raw * valid
-                if self.ext_norm is not None:
-                    # An unnormalised bonus adds to the reward as if the env paid it: it is
-                    # scaled by the reward's own std, so eta keeps its weight against it.
-                    buf.int_rewards = (buf.int_rewards / self.ext_norm.scale).to(raw.dtype)
-            metrics["intrinsic/norm_mean"] = float(buf.int_rewards.mean())
+            metrics.update(add_bonus(buf, self.intrinsic, self.int_norm, self.ext_norm,
+                                     cfg.intrinsic.normalize, self.int_episodic, self._check_finite))
         metrics.update(self.learner.learn(buf, rollout.obs, rollout.starts, rollout.state,
                                           rollout.state0, progress=self.update_idx / self.num_updates))
         for key, value in metrics.items():
@@ -444,14 +278,7 @@ class Trainer:
         cfg = self.cfg
         if self.intrinsic is not None and self.intrinsic.needs_warmup and not self.warmed_up:
             self.warmup()
-        bar = None
-        if cfg.progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=self.final_step,
-                       initial=self.global_step,
-                       unit="step", unit_scale=True, desc=cfg.name, dynamic_ncols=True,
-                       position=bar_position)
+        bar = ProgressBar(self.final_step, self.global_step, cfg.name, bar_position) if cfg.progress else None
         sps = math.nan  # steps/s of the last logged row, for the progress bar
         stop = GracefulStop().install()
         # overlap: the next rollout is collected in a forked process while this one learns
@@ -501,13 +328,7 @@ class Trainer:
                 if checkpoint:
                     self._checkpoint(on_checkpoint)
                 if bar is not None:
-                    bar.update(self.global_step - before - (0 if pending is None else self.steps_per_update))
-                    post = {"sps": f"{sps:.0f}"}
-                    if self.last_eval:
-                        post["eval_return"] = f"{self.last_eval['eval/return']:.3f}"
-                        if "eval/success" in self.last_eval:
-                            post["success"] = f"{self.last_eval['eval/success']:.2f}"
-                    bar.set_postfix(post, refresh=False)
+                    bar.update(self.global_step - before - self.in_flight, sps, self.last_eval)
         finally:
             if collector is not None:
                 collector.close()
@@ -572,31 +393,7 @@ class Trainer:
 
     # ------------------------------------------------------------------------ persistence
     def _payload(self) -> dict[str, Any]:
-        """Everything a run needs to go on exactly from this moment."""
-        snapshot = self.suite.snapshot(self.cfg)
-        return {
-            "global_step": self.global_step,
-            "update_idx": self.update_idx,
-            "eval_round": self.eval_round,
-            "warmed_up": self.warmed_up,
-            "algo": self.cfg.algo,
-            "learner": self.learner.state_dict(),
-            "intrinsic": self.intrinsic.state_dict() if self.intrinsic is not None else None,
-            "int_norm": self.int_norm.state_dict(),
-            "ext_norm": self.ext_norm.state_dict() if self.ext_norm is not None else None,
-            "rng": rng_state(),
-            "env_states": list(self.envs.get_attr("state")) if snapshot else None,
-            "obs": self.obs.clone(),
-            "starts": self.starts.clone(),
-            "state": self.state,
-            "episodes": self.episodes.state_dict(),
-            "visits": self.visits.state_dict() if self.visits is not None else None,
-            "last_eval": dict(self.last_eval),
-            "success_seen": self.success_seen,
-            "best": self.best,
-            "actor_rng": None if self.actor is self.learner else self.actor.policy.actor.generator.get_state(),
-            "config": self.cfg.to_dict(),
-        }
+        return capture(self)
 
     def save(self) -> None:
         """One atomic checkpoint plus the exploration arrays of this moment."""
@@ -611,48 +408,11 @@ class Trainer:
         if hook is not None:
             hook(self)
 
-    def _load(self, ck: dict[str, Any]) -> None:
-        if ck.get("algo", "ppo") != self.cfg.algo:
-            raise ExplabError(f"the checkpoint was trained with algo={ck.get('algo')}; the config asks for {self.cfg.algo}")
-        self.global_step = ck["global_step"]
-        self.update_idx = ck["update_idx"]
-        self.eval_round = ck["eval_round"]
-        self.warmed_up = ck["warmed_up"]
-        self.learner.load_state_dict(ck["learner"])
-        if self.intrinsic is not None:
-            if ck["intrinsic"] is None:
-                raise ExplabError("the checkpoint was trained without an intrinsic method; the config asks for one")
-            self.intrinsic.load_state_dict(ck["intrinsic"])
-        self.int_norm.load_state_dict(ck["int_norm"])
-        if self.ext_norm is not None:
-            if ck.get("ext_norm") is None:
-                raise ExplabError("the checkpoint was trained without normalize_reward; the config asks for it")
-            self.ext_norm.load_state_dict(ck["ext_norm"])
-        set_rng_state(ck["rng"])
-        states = ck["env_states"]
-        if states is None or all(state is None for state in states):
-            # Envs that cannot be saved (envpool, ViZDoom, MuJoCo): go on from the fresh
-            # reset, as new episodes; the run continues, but not bit for bit as an unbroken
-            # one would.
-            self.episodes.reset()
-            self.note(f"resumed at step {self.global_step} from fresh episodes: {self.cfg.env.id}'s "
-                      "environments cannot be saved, so their episodes restart")
-        else:
-            from explab.core.safe_pickle import safe_loads
+    def __enter__(self) -> Trainer:  # noqa: PYI034
+        return self
 
-            for blob in states:  # refused here, as one clear error, before any worker sees it
-                safe_loads(blob, self.suite.state_modules)
-            self.envs.set_attr("state", states)
-            self.obs, self.starts, self.state = ck["obs"], ck["starts"], ck["state"]
-            self.episodes.load_state_dict(ck["episodes"])
-        if self.visits is not None and ck["visits"] is not None:
-            self.visits.load_state_dict(ck["visits"])
-        self.last_eval = ck["last_eval"]
-        # a checkpoint from before the flag: an evaluation with a success column had seen it
-        self.success_seen = bool(ck.get("success_seen", "eval/success" in self.last_eval))
-        self.best = ck.get("best")
-        if self.actor is not self.learner and ck.get("actor_rng") is not None:
-            self.actor.policy.actor.generator.set_state(ck["actor_rng"])
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def close(self) -> None:
         self.logger.close()
@@ -662,23 +422,8 @@ class Trainer:
         self.lock.release()
 
 
-def episode_row(finished: list[Episode], success_seen: bool = False) -> dict[str, float]:
-    """The training row's episode columns: return, success where the suite defines it (every
-    episode counted once the env has reported it, ``success_seen``), how many ended, and the
-    means of the suite's own per-episode numbers."""
-    stats: dict[str, float] = {}
-    if finished:
-        stats["train/episode_return"] = float(np.mean([e.ret for e in finished]))
-        stats.update(success_means(finished, "train", success_seen))
-        stats["train/episodes"] = float(len(finished))
-        stats.update(extras_means(finished, "train", taken=list(stats)))
-    return stats
-
-
 def resume_config(run_dir: str | Path, overrides: list[str] | None = None) -> Config:
     """The run's saved config, with only the overrides that leave what is computed alone."""
-    from explab.config import load_yaml, resume_overrides, validate
-
     path = Path(run_dir) / "config.yaml"
     if not path.is_file():
         raise ExplabError(f"'{run_dir}' is not a run directory (no config.yaml). Pass the directory `explab train` printed")
