@@ -11,7 +11,7 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-from explab.config import _deep_merge
+from explab.config import deep_merge
 from explab.errors import ConfigError
 from explab.registry import did_you_mean
 
@@ -92,7 +92,7 @@ THESIS_AGENTS["rnd-tuned"]["ppo"]["ent_coef"] = 0.01
 
 def thesis_preset(env_id: str, agent: str, steps: int) -> dict[str, Any]:
     """A thesis agent on one of its environments, as a preset."""
-    preset = _deep_merge(copy.deepcopy(_THESIS_ENV), copy.deepcopy(THESIS_AGENTS[agent]))
+    preset = deep_merge(copy.deepcopy(_THESIS_ENV), copy.deepcopy(THESIS_AGENTS[agent]))
     preset["total_steps"] = steps
     preset.setdefault("env", {})["id"] = env_id
     return preset

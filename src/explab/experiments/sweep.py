@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from explab.config import _deep_merge, build_config, parse_overrides
+from explab.config import build_config, deep_merge, parse_overrides
 from explab.core.runlock import refuse_if_locked
 from explab.envs import usable_cores
 from explab.errors import ConfigError
@@ -75,7 +75,7 @@ def sweep(
     ``progress_every`` seconds, and as each run ends, one line says how many runs are done,
     running and left, and about how long the rest will take. With ``archive``, cells it holds
     at the budget are done, and each run is archived there at every checkpoint and when it
-    finishes (:mod:`explab.experiments.archive`); a Ray run, whose node may not see it, only
+    finishes (:mod:`explab.study.archive`); a Ray run, whose node may not see it, only
     when it finishes."""
     if jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {jobs}")
@@ -86,7 +86,7 @@ def sweep(
     stale: list[str] = []
     for cell in cells:
         steps = study.budget(budget, cell.group, budget_scale)
-        data = _deep_merge(scaled_eval(study.config_dict(cell, steps, root), budget_scale),
+        data = deep_merge(scaled_eval(study.config_dict(cell, steps, root), budget_scale),
                            parse_overrides(list(overrides)))
         if jobs > 1 or ray_address is not None:  # a core per run: no workers, no collector
             data.setdefault("env", {})["vectorization"] = "sync"

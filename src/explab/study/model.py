@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from explab.config import _deep_merge
+from explab.config import deep_merge
 from explab.errors import ConfigError
 from explab.registry import did_you_mean
 
@@ -200,7 +200,7 @@ class Study:
 
     def config_dict(self, cell: Cell, steps: int, root: str | Path) -> dict[str, Any]:
         """The cell's config: the base, the method's fragment, then its env, seed and place."""
-        data = _deep_merge(copy.deepcopy(self.base), copy.deepcopy(cell.method.preset))
+        data = deep_merge(copy.deepcopy(self.base), copy.deepcopy(cell.method.preset))
         data.setdefault("env", {})["id"] = cell.group.env_id
         data.update(name=cell.method.key, seed=cell.seed, total_steps=steps,
                     run_root=str(Path(root) / self.name / cell.group.key))
