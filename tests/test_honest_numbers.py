@@ -92,7 +92,7 @@ def test_success_means_the_same_in_training_evaluation_and_eval_of_a_checkpoint(
 
 
 def test_a_report_counts_the_episodes_before_the_first_reported_success_as_failures(tmp_path: Path) -> None:
-    from explab.analysis.report import success_curve
+    from explab.analysis.success import success_curve
 
     (tmp_path / "metrics.csv").write_text(
         "step,train/episodes,train/success\n100,4,\n200,4,0.5\n")
@@ -164,7 +164,7 @@ def test_loading_the_best_checkpoint_refuses_clearly_where_there_is_none(tmp_pat
 
 # ----------------------------------------------------------------------------- item 3
 def test_a_report_page_names_the_command_and_commit_that_wrote_it(tmp_path: Path) -> None:
-    from explab.analysis.report import provenance, report_command
+    from explab.analysis.pages import provenance, report_command
     from explab.experiments import get_study
 
     study = get_study("rnd-multiroom")
@@ -193,8 +193,10 @@ def test_report_figures_mark_curves_of_few_points(tmp_path: Path, monkeypatch: p
     """One evaluation per run: the curves are a point each, drawn as a marker (an even grid
     of 200 copies of one point drew nothing)."""
     from explab.analysis import plots
-    from explab.analysis.report import collect, plot_study_figure
-    from explab.analysis.return_report import collect_runs, plot_returns
+    from explab.analysis.report import plot_study_figure
+    from explab.analysis.return_report import plot_returns
+    from explab.analysis.returns import collect_runs
+    from explab.analysis.success import collect
     from explab.experiments import get_study
 
     drawn = []

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 import torch
 
-from explab.analysis.report import steps_to_full_success, success_curve, write_report
+from explab.analysis.report import write_report
+from explab.analysis.success import steps_to_full_success, success_curve
 from explab.errors import ConfigError, ExplabError
 from explab.experiments.sweep import sweep
 from explab.study.model import Figure, Group, Method, Milestone, Study, get_study
@@ -681,7 +682,7 @@ def test_double_spiral_report_measures_detachment_per_run(tmp_path: Path) -> Non
         assert r.split("|")[6].strip() == "no" and r.split("|")[9].strip() == "yes"
     assert (tmp_path / "img" / "spiral" / "spiral_random_seed_0.png").stat().st_size > 0
     # the probe saved the spirals with the run; a run archived before it did has them from its env
-    from explab.analysis.return_report import _spiral_masks_from_env, spiral_masks
+    from explab.analysis.spirals import _spiral_masks_from_env, spiral_masks
 
     visits = run / "exploration" / "visits.npz"
     with np.load(visits) as data:
@@ -1092,7 +1093,7 @@ def test_a_windowed_milestone_weighs_rows_by_their_episodes_and_waits_for_a_full
     the last N episodes, each row weighted by its episodes, it is what the episodes say."""
     import math
 
-    from explab.analysis.return_report import column_curve, episode_window_curve, first_reached
+    from explab.analysis.returns import column_curve, episode_window_curve, first_reached
 
     rows = [(20_000, 0.25, 40), (20_320, 1.0, 1), (40_000, 0.5, 40), (60_000, 0.9, 40),
             (80_000, 0.95, 40), (80_320, "", 0), (100_000, 0.9, 20)]

@@ -16,7 +16,7 @@ import numpy as np
 from explab.analysis import plots
 
 if TYPE_CHECKING:
-    from explab.analysis.report import CellResult
+    from explab.analysis.success import CellResult
     from explab.study.model import Study
 
 #: the exploration columns of the table, with their headings

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -27,151 +25,32 @@ from explab.analysis.pages import (
     run_sources,
     time_per_seed,
 )
-from explab.config import load_yaml
-from explab.study.archive import archived, seed_dirs, training_time
+from explab.analysis.returns import (
+    Runs,
+    budget_step,
+    collect_runs,
+    column_curve,
+    first_reached,
+    last_step,
+    row_gap,
+    seeds_under_way,
+    training_s_of,
+)
+from explab.analysis.spirals import spiral_masks, spiral_metrics
 from explab.study.model import Milestone, Study
-from explab.study.progress import run_progress
 from explab.study.status import reached, under_way
-from explab.training.metrics import read_csv
 
 #: a run solved its task when this share of its last evaluation's episodes reached the goal
 SOLVED = 0.9
 
 
-@dataclass
-class EvalCurve:
-    steps: np.ndarray
-    returns: np.ndarray
-    success: np.ndarray  # nan where the suite defines no success
-
-    def at(self, step: int) -> tuple[float, float]:
-        """Return and success of the last evaluation at or before ``step``."""
-        idx = np.flatnonzero(self.steps <= step)
-        if not len(idx):
-            return math.nan, math.nan
-        return float(self.returns[idx[-1]]), float(self.success[idx[-1]])
-
-
-def column_curve(run_dir: Path, column: str, window: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(steps, values) of one logged column, rows without it left out: ``eval/...`` from
-    eval.csv, anything else from metrics.csv. ``window`` > 0: a per-episode training mean
-    (``train/success``) over the last ``window`` episodes (:func:`episode_window_curve`)."""
-    if window > 0:
-        steps, values, _ = episode_window_curve(run_dir, column, window)
-        return steps, values
-    rows = read_csv(run_dir / ("eval.csv" if column.startswith("eval/") else "metrics.csv"))
-    pairs = [(r["step"], r[column]) for r in rows
-             if math.isfinite(r.get("step", math.nan)) and math.isfinite(r.get(column, math.nan))]
-    if not pairs:
-        return np.zeros(0), np.zeros(0)
-    steps, values = zip(*pairs)
-    return np.asarray(steps, np.float64), np.asarray(values, np.float64)
-
-
-def episode_window_curve(run_dir: Path, column: str, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(steps, values, full): ``column``, a mean over the episodes each training row logs
-    (``train/episodes`` of them), averaged over the rows that hold the last ``window``
-    episodes at each row, each row weighted by its episodes; ``full`` where ``window``
-    episodes had ended. A row's value alone can rest on one episode (the short row a
-    checkpoint closes), which is noise, not a success ratio."""
-    steps, values, full = [], [], []
-    kept: deque[tuple[float, float]] = deque()  # (value * episodes, episodes), oldest first
-    episodes = 0.0  # theirs: whole numbers, so the running sum is exact
-    for r in read_csv(run_dir / "metrics.csv"):
-        step, v, n = r.get("step", math.nan), r.get(column, math.nan), r.get("train/episodes", math.nan)
-        if not (math.isfinite(step) and math.isfinite(v) and math.isfinite(n) and n > 0):
-            continue
-        kept.append((v * n, n))
-        episodes += n
-        while len(kept) > 1 and episodes - kept[0][1] >= window:  # the newer rows still cover it
-            episodes -= kept.popleft()[1]
-        steps.append(step)
-        # summed afresh, not kept running: subtracting old rows leaves a -1e-16 where all are 0
-        values.append(math.fsum(w for w, _ in kept) / episodes)
-        full.append(episodes >= window)
-    return np.asarray(steps, np.float64), np.asarray(values, np.float64), np.asarray(full, bool)
-
-
-def first_reached(run_dir: Path, column: str, threshold: float, window: int = 0) -> float:
-    """The first logged step at which ``column`` is at least ``threshold`` (nan: never);
-    with ``window``, its mean over the last ``window`` training episodes, once that many
-    have ended."""
-    if window > 0:
-        steps, values, full = episode_window_curve(run_dir, column, window)
-        values = np.where(full, values, -np.inf)
-    else:
-        steps, values = column_curve(run_dir, column)
-    hit = np.flatnonzero(values >= threshold - 1e-9)
-    return float(steps[hit[0]]) if len(hit) else math.nan
-
-
-def eval_curve(run_dir: Path) -> EvalCurve:
-    rows = read_csv(run_dir / "eval.csv") if (run_dir / "eval.csv").is_file() else []
-    steps, rets, succ = [], [], []
-    for row in rows:
-        step, ret = row.get("step", math.nan), row.get("eval/return", math.nan)
-        if math.isfinite(step) and math.isfinite(ret):
-            steps.append(step)
-            rets.append(ret)
-            succ.append(row.get("eval/success", math.nan))
-    return EvalCurve(np.asarray(steps), np.asarray(rets), np.asarray(succ, dtype=np.float64))
-
-
-@dataclass
-class Runs:
-    cell_key: str
-    dirs: list[Path]
-    seeds: list[int]
-    curves: list[EvalCurve]
-
-
-def collect_runs(study: Study, root: str | Path, archive: str | Path | None = None) -> dict[str, Runs]:
-    """Every cell with a seed directory that has logged, whatever seeds were run, under
-    ``root`` or in ``archive``."""
-    roots = [Path(root)] + ([Path(archive)] if archive is not None else [])
-    out: dict[str, Runs] = {}
-    for key in dict.fromkeys(c.key for c in study.cells()):
-        for seed, seed_dir in seed_dirs(Path(study.name) / key, roots):
-            runs = out.setdefault(key, Runs(key, [], [], []))
-            runs.dirs.append(seed_dir)
-            runs.seeds.append(seed)
-            runs.curves.append(eval_curve(seed_dir))
-    return out
-
-
-def _last_step(run_dir: Path) -> int:
-    mark = archived(run_dir)
-    return int(mark["step"]) if mark is not None else run_progress(run_dir)
-
-
-def _row_gap(run_dir: Path) -> int:
-    """Steps between the training log's last two rows: one update (or a thinned log's row)."""
-    steps = column_curve(run_dir, "step")[0]
-    return int(steps[-1] - steps[-2]) if len(steps) > 1 else 0
-
-
-def _going(res: Runs, budget: int) -> list[bool]:
-    """Per seed: whether it is still under way, short of ``budget`` by a logged row or more."""
-    return [under_way(_last_step(d), _row_gap(d), budget) for d in res.dirs]
-
-
-def _budget_step(run_dir: Path, budget: int) -> int:
-    """The step a run is read at for ``budget``: a run ends on a whole number of updates, up
-    to one past the budget (1.7M over 320-step updates, EC's counted warm-up), and its last
-    evaluation there is the budget's, not the one before it."""
-    return budget + _row_gap(run_dir)
-
-
-def _training_s(run_dir: Path) -> float:
-    mark = archived(run_dir)
-    return float(mark["training_s"]) if mark is not None else training_time(run_dir)
 
 
 def _time_per_seed(res: Runs, budget: int) -> str:
     seeds = []
     for seed, d in zip(res.seeds, res.dirs):
-        last = _last_step(d)
-        seeds.append((seed, _training_s(d), f"{last:,}", under_way(last, _row_gap(d), budget)))
+        last = last_step(d)
+        seeds.append((seed, training_s_of(d), f"{last:,}", under_way(last, row_gap(d), budget)))
     return time_per_seed(seeds, unit="min")
 
 
@@ -209,57 +88,6 @@ def plot_returns(study: Study, runs: dict[str, Runs], fig_key: str, steps_of: di
                                 linewidth=0)
         plots.ratio_panel(ax, study.group(gkey).label, ylabel if i == 0 else None, ratio=in_unit)
     return plots.save_figure(fig, out, spec.title)
-
-
-def spiral_masks(run_dir: Path) -> tuple[tuple[np.ndarray, np.ndarray], tuple[Any, Any]] | None:
-    """The two spirals' cells and centres of the run's env, if it has them (the double
-    spiral); None for any other env. The run's exploration probe saves them in
-    ``visits.npz`` (``spiral_cells``, ``spiral_centres``); a run archived before it did has
-    them from its env, built again (:func:`_spiral_masks_from_env`)."""
-    with np.load(run_dir / "exploration" / "visits.npz") as data:
-        if "spiral_cells" in data.files and "spiral_centres" in data.files:
-            cells, centres = data["spiral_cells"], data["spiral_centres"]
-            return ((np.asarray(cells[0], bool), np.asarray(cells[1], bool)),
-                    tuple(tuple(int(v) for v in c) for c in centres))
-    return _spiral_masks_from_env(run_dir)
-
-
-def _spiral_masks_from_env(run_dir: Path) -> tuple[tuple[np.ndarray, np.ndarray], tuple[Any, Any]] | None:
-    """:func:`spiral_masks` for a run whose ``visits.npz`` predates them: its env made from
-    its config (MiniGrid, imported only here) and asked."""
-    from explab.envs.minigrid import make_minigrid
-    from explab.envs.suite import split_env_id
-
-    try:
-        saved = load_yaml(run_dir / "config.yaml")
-        suite, env_id = split_env_id(saved["env"]["id"])
-    except Exception:  # noqa: BLE001  (a run without a readable config has no spirals to show)
-        return None
-    if suite != "minigrid":
-        return None
-    env = make_minigrid(env_id)
-    try:
-        base = env.unwrapped
-        cells, centres = getattr(base, "spiral_cells", None), getattr(base, "spiral_centres", None)
-        if cells is None or centres is None:
-            return None
-        return (np.asarray(cells[0], bool), np.asarray(cells[1], bool)), tuple(centres)
-    finally:
-        env.close()
-
-
-def spiral_metrics(run_dir: Path, masks: tuple[np.ndarray, np.ndarray],
-                   centres: tuple[Any, Any]) -> dict[str, float]:
-    """The share of each spiral's cells the run visited and whether it reached each centre:
-    the detachment problem as numbers (a run that explores one spiral to its centre and
-    little of the other is detached)."""
-    with np.load(run_dir / "exploration" / "visits.npz") as data:
-        visited = data["first_visit"] >= 0
-    out: dict[str, float] = {}
-    for side, mask, centre in zip(("left", "right"), masks, centres):
-        out[f"{side}_explored"] = float((visited & mask).sum() / max(1, mask.sum()))
-        out[f"{side}_centre"] = float(visited[tuple(centre)])
-    return out
 
 
 def _num(v: float, digits: int = 2) -> str:
@@ -351,10 +179,10 @@ def _return_table(page: _Page) -> list[str]:
 def _return_cell(res: Runs, step: int) -> str | None:
     """A cell's return and runs solved at ``step``; a sweep under way: the finished seeds'
     returns, not averaged with another's middle."""
-    ends = [_last_step(d) for d in res.dirs]
-    done = [not g for g in _going(res, step)]
+    ends = [last_step(d) for d in res.dirs]
+    done = [not g for g in seeds_under_way(res, step)]
     mixed = any(done) and not all(done)
-    vals = [c.at(_budget_step(d, step)) for c, d, ok in zip(res.curves, res.dirs, done)
+    vals = [c.at(budget_step(d, step)) for c, d, ok in zip(res.curves, res.dirs, done)
             if len(c.steps) and (ok or not mixed)]
     if not vals:
         return None
@@ -384,10 +212,10 @@ def _milestone(page: _Page, ms: Milestone) -> list[str]:
         if not any(len(column_curve(d, ms.column)[0]) for d in res.dirs):
             continue
         firsts = [first_reached(d, ms.column, ms.threshold, ms.window) for d in res.dirs]
-        going = _going(res, page.steps_of[gkey])
+        going = seeds_under_way(res, page.steps_of[gkey])
         # a seed under way that has not got there yet is not a miss: not yet, and not counted
         each = ", ".join(_steps(f) if math.isfinite(f) else
-                         f"not yet (at {_steps(_last_step(d))})" if g else "never"
+                         f"not yet (at {_steps(last_step(d))})" if g else "never"
                          for f, d, g in zip(firsts, res.dirs, going))
         hit = [f for f in firsts if math.isfinite(f)]
         decided = sum(1 for f, g in zip(firsts, going) if math.isfinite(f) or not g)
@@ -417,7 +245,7 @@ def _final_columns(page: _Page) -> list[str]:
         if res is None:
             continue
         step = page.steps_of[gkey]
-        going = _going(res, step)
+        going = seeds_under_way(res, step)
         # a sweep under way: the finished seeds' last evaluations, as in the table above
         dirs = [d for d, g in zip(res.dirs, going) if not g] if not all(going) else res.dirs
         cells_text = [_last_value(dirs, col, step) for col, _ in study.final_columns]
@@ -440,7 +268,7 @@ def _last_value(dirs: list[Path], col: str, step: int) -> str:
     vals = []
     for d in dirs:
         steps, values = column_curve(d, col)
-        idx = np.flatnonzero(steps <= _budget_step(d, step))
+        idx = np.flatnonzero(steps <= budget_step(d, step))
         if len(idx):
             vals.append(values[idx[-1]])
     return "–" if not vals else f"{_num(float(np.mean(vals)))} ± {_num(float(np.std(vals)))}"
@@ -524,7 +352,7 @@ def _runs_table(page: _Page) -> list[str]:
              "| cell | seeds | steps (least) | budget | training time per seed |",
              "|---|---|---:|---:|---:|"]
     for key, res in page.runs.items():
-        least = min(_last_step(d) for d in res.dirs)
+        least = min(last_step(d) for d in res.dirs)
         budget_steps = page.steps_of[key.split('/')[0]]
         lines.append(f"| {key} | {', '.join(map(str, res.seeds))} | {least:,} | "
                      f"{budget_steps:,} | {_time_per_seed(res, budget_steps)} |")
