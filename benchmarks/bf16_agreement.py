@@ -3,7 +3,7 @@
     python benchmarks/bf16_agreement.py [--world vizdoom|minigrid] [--passes 5] [--seed 0]
 
 Each registered method is built and trained in fp32 on the bonus-health check's familiar
-stream (explab.intrinsic.health: the world's warm-up, then ``--passes`` passes), so that its
+stream (explab.experiments.health: the world's warm-up, then ``--passes`` passes), so that its
 familiar bonus is small, the case where rounding matters most. Then the same weights score
 the check's stitched probes (familiar and novel continuations) twice, fp32 and bf16, each
 from a copy of the method (EC's scoring writes its memory). Per transition, the error is
@@ -24,8 +24,8 @@ import numpy as np
 import torch
 
 from explab.core.precision import Precision
+from explab.experiments.health import World, _warm_up, build_method, stitch
 from explab.intrinsic.base import Bonus, IntrinsicReward
-from explab.intrinsic.health import World, _warm_up, build_method, stitch
 
 
 def _score(method: IntrinsicReward, batch: Any, precision: str) -> np.ndarray:
@@ -74,8 +74,8 @@ def agreement(method: IntrinsicReward, world: World, passes: int) -> dict[str, f
 
 
 def main() -> None:
+    from explab.experiments.health import minigrid_world, vizdoom_world
     from explab.experiments.presets import DOOM_METHODS
-    from explab.intrinsic.health import minigrid_world, vizdoom_world
     from explab.registry import METHODS, load_components
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

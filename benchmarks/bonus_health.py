@@ -1,5 +1,5 @@
 """The bonus-health check's table: every registered method (and SGEM's variants) trained on a
-familiar stream and scored on familiar and novel continuations (explab.intrinsic.health):
+familiar stream and scored on familiar and novel continuations (explab.experiments.health):
 
     python benchmarks/bonus_health.py [--world vizdoom|minigrid] [--seeds 0] [--out FILE.md]
 
@@ -22,14 +22,14 @@ from pathlib import Path
 
 import torch
 
-from explab.experiments.presets import DOOM_METHODS
-from explab.intrinsic.health import (
+from explab.experiments.health import (
     Health,
     build_method,
     check_health,
     minigrid_world,
     vizdoom_world,
 )
+from explab.experiments.presets import DOOM_METHODS
 from explab.intrinsic.sgem import LEGACY
 from explab.registry import METHODS, load_components
 

@@ -34,7 +34,7 @@ Gymnasium's own envs, the same network and settings on both sides.
   at 1,000 random steps (the preset's 10,000 would only lengthen the untimed warm-up).
 
 Both sides step a vector of the same envs, built by the suite's ``make_env`` (for ``gym:``,
-``explab.envs.gym_suite.make_gym``)
+``explab.envs.gym.make_gym``)
 (explab: Gymnasium's ``SyncVectorEnv``, SB3: its ``DummyVecEnv``). The modes are those of the
 MiniGrid cases: ``same`` puts both on ``--threads`` torch threads, ``fast`` puts explab on
 ``--fast-threads`` and SB3 on torch's default. Classic control has no faster env path in

@@ -1,4 +1,4 @@
-"""explab.envs.fast_obs against minigrid's own gen_obs, in alternating rounds in one process.
+"""explab.envs.minigrid.fast_obs against minigrid's own gen_obs, in alternating rounds in one process.
 
     PYTHONPATH=src python benchmarks/fast_obs_speed.py --rounds 5
 
@@ -19,8 +19,8 @@ import time
 import numpy as np
 from minigrid.minigrid_env import MiniGridEnv
 
-from explab.envs.fast_obs import gen_obs as fast_gen_obs
 from explab.envs.minigrid import make_minigrid
+from explab.envs.minigrid.fast_obs import gen_obs as fast_gen_obs
 
 
 def _states(env_id: str, n: int, seed: int) -> list[MiniGridEnv]:

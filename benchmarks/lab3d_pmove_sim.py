@@ -17,8 +17,8 @@ import argparse
 
 import numpy as np
 
-from explab.envs import lab3d as L
-from explab.envs import lab3d_maps as M
+from explab.envs.lab3d import env as L
+from explab.envs.lab3d import maps as M
 
 HALF = 15.0  # Quake's player box and items: 15 units each side
 

@@ -273,7 +273,7 @@ def write_json(path: Path | None, samples: dict[str, list[float]], med: dict[str
 
 def _unpinned(fn: Callable[[], dict[str, Any]]) -> Callable[[], dict[str, Any]]:
     def run() -> dict[str, Any]:
-        from explab.envs.vizdoom import unpin
+        from explab.envs.vector import unpin
 
         unpin()
         return fn()

@@ -26,7 +26,8 @@ import numpy as np
 
 from explab.config import Config
 from explab.envs import make_vector_env
-from explab.envs.vizdoom import ACTIONS, VizDoomEnv, pin_to_core, unpin
+from explab.envs.doom.env import ACTIONS, VizDoomEnv
+from explab.envs.vector import pin_to_core, unpin
 
 
 def main(argv: list[str] | None = None) -> None:

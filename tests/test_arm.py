@@ -17,7 +17,7 @@ from explab.config import build_config
 from explab.core.safe_pickle import safe_loads
 from explab.envs import get_suite, list_env_ids
 from explab.envs.arm import ACTION_BOUND, HOME, OBS_EE, REACH_WEIGHTS, TASKS, ArmEnv, ArmSuite
-from explab.envs.arm_model import (
+from explab.envs.arm.model import (
     BASE_HEIGHT,
     FOREARM,
     HAND,

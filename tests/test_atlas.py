@@ -14,8 +14,8 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from minigrid.wrappers import FullyObsWrapper, RGBImgObsWrapper, RGBImgPartialObsWrapper
 
-from explab.envs.atlas import AtlasPixels, TileAtlas
 from explab.envs.minigrid import make_minigrid
+from explab.envs.minigrid.atlas import AtlasPixels, TileAtlas
 
 TILE = 8
 

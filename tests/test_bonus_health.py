@@ -1,4 +1,4 @@
-"""The bonus-health check (explab.intrinsic.health), fast version: MiniGrid FourRooms, familiar
+"""The bonus-health check (explab.experiments.health), fast version: MiniGrid FourRooms, familiar
 top-left room, novel bottom-right room (purple floor, balls). Every registered method must
 pass it; the first SGEM, a bonus that never learns and a collapsed posterior must not. The
 full ViZDoom table is benchmarks/bonus_health.py (docs/results/bonus-health.md)."""
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from explab.intrinsic.health import (
+from explab.experiments.health import (
     Stream,
     build_method,
     check_health,

@@ -13,7 +13,7 @@ envpool = pytest.importorskip("envpool")
 
 from explab.config import Config
 from explab.envs import make_vector_env
-from explab.envs.envpool_backend import EnvpoolMiniGrid, layout_is_fixed, registered_ids
+from explab.envs.minigrid.envpool_backend import EnvpoolMiniGrid, layout_is_fixed, registered_ids
 
 EMPTY5 = "MiniGrid-Empty-5x5-v0"
 STILL = np.array([0, 1, 3, 4, 5, 6])  # actions that never move the agent
@@ -319,7 +319,7 @@ def test_state_is_not_snapshotted():
 
 
 def test_atlas_pixels_on_top():
-    from explab.envs.atlas import AtlasPixels
+    from explab.envs.minigrid.atlas import AtlasPixels
 
     env = AtlasPixels(make(n=2, max_episode_steps=3), tile_size=8)
     try:

@@ -1,4 +1,4 @@
-"""explab.envs.fast_obs: the same observations as minigrid's gen_obs, step by step."""
+"""explab.envs.minigrid.fast_obs: the same observations as minigrid's gen_obs, step by step."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from minigrid.core.world_object import Box, Door, Key
 from minigrid.envs import EmptyEnv
 from minigrid.minigrid_env import MiniGridEnv
 
-from explab.core.safe_pickle import MINIGRID_MODULES, safe_loads
-from explab.envs.fast_obs import FastGenObs, install_fast_obs
-from explab.envs.minigrid import _register, make_minigrid
+from explab.core.safe_pickle import safe_loads
+from explab.envs.minigrid.env import STATE_MODULES, _register, make_minigrid
+from explab.envs.minigrid.fast_obs import FastGenObs, install_fast_obs
 
 _register()
 
@@ -146,7 +146,7 @@ def test_snapshot_round_trip_keeps_the_fast_obs_and_its_observations():
         env.step(_act(env.unwrapped, rng))
     blob = env.state
     # what the allowlisted unpickler admits (the trainer checks every blob with it)
-    restored = safe_loads(blob, MINIGRID_MODULES)
+    restored = safe_loads(blob, STATE_MODULES)
     assert isinstance(vars(restored.unwrapped)["gen_obs"], FastGenObs)
 
     other = make_minigrid("MiniGrid-SequentialRooms-v0", layout_seed=None)

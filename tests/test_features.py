@@ -9,7 +9,7 @@ from torch import nn
 
 from explab.config import build_config
 from explab.envs import get_suite
-from explab.envs.features import FrozenFeatures, ThesisCNN
+from explab.envs.minigrid.features import FrozenFeatures, ThesisCNN
 from explab.errors import ConfigError, ExplabError
 from explab.nets.encoders import FlatEncoder
 from explab.training import Trainer

@@ -15,8 +15,9 @@ pytest.importorskip("labmaze")
 
 from explab.config import build_config
 from explab.envs import get_suite, list_env_ids
-from explab.envs import lab3d as L
-from explab.envs import lab3d_maps as M
+from explab.envs.lab3d import env as L
+from explab.envs.lab3d import maps as M
+from explab.envs.lab3d import suite as LS
 from explab.errors import ConfigError
 
 # the dmlab action set (EC's DEFAULT_ACTION_SET): fire is a no-op
@@ -272,7 +273,7 @@ def test_the_stairway_map_has_its_steps_and_the_engine_climbs_24_units_but_not_6
     """The writer makes a raised sector a step (two-sided lines) that ViZDoom's player climbs
     up to 24 units high, while a 64-unit rise blocks, as the stairs' 16-unit steps rely on."""
 
-    from explab.envs.vizdoom import parse_udmf
+    from explab.envs.doom.udmf import parse_udmf
 
     lay = L.stairway()
     assert {s.floor for s in lay.grid.sectors} == {16 * k for k in range(16)}
@@ -490,7 +491,7 @@ def test_headless_frames_are_not_blank_and_the_colour_render_matches_them():
 
 
 def test_the_wad_holds_maps_without_nodes_and_the_stairway_is_cached_atomically(tmp_path, monkeypatch):
-    from explab.envs.vizdoom import read_lumps
+    from explab.envs.doom.wad import read_lumps
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     path = L.stairway_wad()
@@ -507,7 +508,7 @@ def test_lines_leave_the_floor_on_their_front_and_merge_into_runs():
     cells = np.full((4, 3), -1)
     cells[1:3, 1] = 0  # a 2 x 1 room
     grid = M.GridMap(cells, 10.0, [M.Sector()])
-    from explab.envs.vizdoom import parse_udmf
+    from explab.envs.doom.udmf import parse_udmf
 
     udmf = parse_udmf(M.udmf_text(grid))
     xy = [(v["x"], v["y"]) for v in udmf["vertex"]]
@@ -526,10 +527,10 @@ def test_the_probe_maps_the_floor_with_the_start_and_melon_reachable():
     free = L.stairway().grid.cells >= 0  # 64-unit cells under 32-unit probe cells
     np.testing.assert_array_equal(probe.reachable, np.repeat(np.repeat(free, 2, 0), 2, 1))
     assert list(bg["extent"]) == [-512.0, 512.0, -512.0, 512.0]
-    old = L.make_probe(STAIRWAY, 32, "v1")
+    old = LS.make_probe(STAIRWAY, 32, "v1")
     assert old.shape == (22, 30)
     np.testing.assert_array_equal(old.reachable, L.stairway("v1").grid.cells >= 0)
-    coarse = L.make_probe(STAIRWAY, 64, "v1")  # a cell that any floor overlaps is reachable
+    coarse = LS.make_probe(STAIRWAY, 64, "v1")  # a cell that any floor overlaps is reachable
     assert coarse.shape == (11, 15) and coarse.reachable[6, 0] and coarse.reachable.sum() == 96
     for x, y in np.vstack([bg["spawns"], bg["goals"]]):
         cx, cy = probe.cells(None, {"position": np.asarray([[x, y]])})[0]
@@ -537,7 +538,7 @@ def test_the_probe_maps_the_floor_with_the_start_and_melon_reachable():
     maze = get_suite(_cfg(EXPLORE)).probe(_cfg(EXPLORE), None)
     assert maze.shape == (22, 22) and maze.reachable.sum() == 18 * 18  # 50-unit cells of 100-unit ones
     assert list(maze.background()["extent"]) == [0.0, 1100.0, 0.0, 1100.0]
-    assert L.make_probe(EXPLORE, 64, "v1").background()["extent"][1] == 1408.0
+    assert LS.make_probe(EXPLORE, 64, "v1").background()["extent"][1] == 1408.0
 
 
 def test_ids_bad_settings_and_a_missing_package_are_one_clear_error(monkeypatch):

@@ -22,6 +22,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = SRC / "explab"
 
 # the table of docs/architecture.md: the first part of a module's name below explab -> its layer
+# (envs: a thin core, ``envs.{suite,probe,vector,workers}``, and a package per suite)
 LAYERS = {
     "cli": 5,
     "experiments": 4, "analysis": 4,
@@ -172,6 +173,81 @@ def test_the_graph_sees_lazy_and_from_imports():
     assert "explab.config" in graph["explab.envs.suite"]  # under TYPE_CHECKING: a layer edge,
     assert "explab.config" not in import_graph(type_checking=False)["explab.envs.suite"]  # no cycle
     assert "explab.envs" not in graph["explab.envs.workers"]  # its own package
+    assert "explab.envs.doom.env" in graph["explab.envs.lab3d.env"]  # a suite package's module
+
+
+# envs/: the core, and the suites (a package, or gym's one module); a suite imports the core
+# and none of the others but those it builds on
+ENVS_CORE = {"explab.envs.suite", "explab.envs.probe", "explab.envs.vector", "explab.envs.workers"}
+SUITE_HOMES = {"minigrid": "explab.envs.minigrid", "vizdoom": "explab.envs.doom", "lab3d": "explab.envs.lab3d",
+               "arm": "explab.envs.arm", "gym": "explab.envs.gym"}
+SUITE_BUILDS_ON = {"explab.envs.lab3d": {"explab.envs.doom"}}  # lab3d's env is a ViZDoom env
+# where a suite may be named outside its home: the registries (registry.py, and envs/__init__,
+# which imports the built-in suites to register them), and layer 4's catalogues of studies on
+# named suites (presets, studies, their pages)
+NAMING_SUITES = ("explab.registry", "explab.envs", "explab.experiments", "explab.analysis")  # modules, packages
+# suite names the core keeps on purpose, each with why (keep this short)
+KNOWN_SUITE_MENTIONS: dict[tuple[str, str], str] = {
+    ("explab.envs.suite", "minigrid"): "the id scheme: a bare MiniGrid- or BabyAI- id is minigrid's",
+    ("explab.envs.suite", "gym"): "the id scheme: any other bare id Gymnasium knows is gym's",
+    ("explab.core.safe_pickle", "explab.envs.minigrid.envpool_backend"):
+        "the unpickler's denylist, which must hold whichever suite's allowlist admits explab.envs",
+}
+
+
+def home_of(module: str) -> str | None:
+    """The suite home (``SUITE_HOMES``) that ``module`` lies in, or None."""
+    return next((h for h in SUITE_HOMES.values() if module == h or module.startswith(h + ".")), None)
+
+
+def test_the_suite_homes_are_the_registered_suites():
+    from explab.registry import SUITES, load_components
+
+    load_components()
+    assert {n: home_of(c.__module__) for n, c in SUITES.items()} == SUITE_HOMES
+
+
+def test_the_envs_core_imports_no_suite_and_suites_only_what_they_build_on():
+    bad = []
+    for src, targets in import_graph().items():
+        if src in ENVS_CORE:
+            bad += [f"{src} (the envs core) imports {t}" for t in sorted(targets) if home_of(t)]
+        own = home_of(src)
+        if own is not None:
+            bad += [f"{src} ({own}) imports {t}" for t in sorted(targets)
+                    if home_of(t) not in (None, own, *SUITE_BUILDS_ON.get(own, ()))]
+    assert not bad, "\n".join(bad)
+
+
+def suite_mentions(name: str, path: Path) -> set[str]:
+    """What in ``name``'s source names a suite: an import of a suite's module, a string that is
+    a suite's name or a suite module's dotted name (``cfg.get("minigrid")``, ``sys.modules[...]``),
+    an attribute named after a suite (``cfg.minigrid``). Words inside longer text (an error
+    message's ``minigrid.obs=rgb``) are not counted."""
+    names, homes = set(SUITE_HOMES), set(SUITE_HOMES.values())
+    found = {t for t in imports_of(name, path, set(modules())) if home_of(t)}
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if node.value in names or any(node.value == h or node.value.startswith(h + ".") for h in homes):
+                found.add(node.value)
+        elif isinstance(node, ast.Attribute) and node.attr in names:
+            found.add(node.attr)
+    return found
+
+
+def test_no_suite_is_named_outside_its_package_and_the_registry():
+    bad, used = [], set()
+    for name, path in modules().items():
+        if home_of(name) or name in ENTRY_POINTS or name in NAMING_SUITES[:2] \
+                or any(name == n or name.startswith(n + ".") for n in NAMING_SUITES[2:]):
+            continue
+        for what in sorted(suite_mentions(name, path)):
+            if (name, what) in KNOWN_SUITE_MENTIONS:
+                used.add((name, what))
+            else:
+                bad.append(f"{name} names the suite '{what}'")
+    assert not bad, "suite knowledge outside the suite (make it a Suite hook):\n" + "\n".join(bad)
+    assert used == set(KNOWN_SUITE_MENTIONS), f"no longer needed: {set(KNOWN_SUITE_MENTIONS) - used}"
 
 
 def test_no_import_cycles():

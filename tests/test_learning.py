@@ -87,7 +87,7 @@ def _thesis_rnd_small_rooms(tmp_path, name: str):
     from explab.experiments.presets import get_preset
 
     if SMALL_ROOMS not in gym.registry:
-        gym.register(id=SMALL_ROOMS, entry_point="explab.envs.thesis_grids:SequentialRoomsEnv",
+        gym.register(id=SMALL_ROOMS, entry_point="explab.envs.minigrid.thesis_grids:SequentialRoomsEnv",
                      kwargs={"room_size": 3})
     cfg = build_config(get_preset("thesis-seqrooms-rnd"), overrides=[
         f"env.id=minigrid:{SMALL_ROOMS}", "minigrid.obs=full", "minigrid.features=none",

@@ -83,7 +83,7 @@ def test_each_bonus_under_bf16_matches_fp32(method, agreement, bf16_units):
     novel/familiar 2.39 both ways, RND's 39.5 and 39.4; on ViZDoom frames see
     docs/performance.md. The bounds are 5x the worst measured. EC scores in fp32 by design
     (its memory's insertions turn on a threshold), so its bonus is the same bits."""
-    from explab.intrinsic.health import build_method, minigrid_world
+    from explab.experiments.health import build_method, minigrid_world
 
     world = minigrid_world(seed=0)
     r = agreement.agreement(build_method(world, method), world, passes=5)

@@ -11,8 +11,9 @@ import pytest
 import torch
 
 from explab.cli import main
-from explab.core.safe_pickle import MINIGRID_MODULES, UnsafePickleError, safe_loads
+from explab.core.safe_pickle import UnsafePickleError, safe_loads
 from explab.envs.minigrid import make_minigrid
+from explab.envs.minigrid.env import STATE_MODULES
 from explab.errors import CheckpointError, ExplabError
 from explab.training.checkpoint import FORMAT_VERSION, load_checkpoint, save_checkpoint
 
@@ -123,7 +124,7 @@ def test_crafted_env_state_is_refused(tmp_path, kind):
         marker.unlink()
 
     with pytest.raises(UnsafePickleError) as info:
-        safe_loads(blob, MINIGRID_MODULES)
+        safe_loads(blob, STATE_MODULES)
     assert isinstance(info.value, CheckpointError) and isinstance(info.value, ExplabError)
     assert "refused to unpickle global" in str(info.value)
 
@@ -138,7 +139,7 @@ def test_crafted_env_state_is_refused(tmp_path, kind):
 def test_refusal_names_the_global(tmp_path):
     blob = pickle.dumps(RunsCommand(f"touch {tmp_path / 'ran'}"))
     with pytest.raises(UnsafePickleError, match=r"'(posix|nt)\.system'"):
-        safe_loads(blob, MINIGRID_MODULES)
+        safe_loads(blob, STATE_MODULES)
 
 
 @pytest.mark.parametrize(
@@ -148,7 +149,7 @@ def test_refusal_names_the_global(tmp_path):
 def test_side_effect_classes_under_allowed_prefixes_are_refused(tmp_path, module, name):
     target = tmp_path / "created"
     with pytest.raises(UnsafePickleError, match=f"'{module}.{name}'"):
-        safe_loads(_call(module, name, str(target)), MINIGRID_MODULES)
+        safe_loads(_call(module, name, str(target)), STATE_MODULES)
     assert not target.exists()
 
 

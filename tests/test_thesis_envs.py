@@ -16,10 +16,11 @@ from minigrid.core.world_object import Door, Goal, Wall
 from minigrid.minigrid_env import MiniGridEnv
 
 from explab.config import Config, build_config
-from explab.core.safe_pickle import MINIGRID_MODULES, safe_loads
+from explab.core.safe_pickle import safe_loads
 from explab.envs import make_vector_env
 from explab.envs.minigrid import make_minigrid, registered_ids
-from explab.envs.thesis_grids import IDS
+from explab.envs.minigrid.env import STATE_MODULES
+from explab.envs.minigrid.thesis_grids import IDS
 from explab.training.trainer import Trainer
 
 SEQ, SPIRAL, N4 = "MiniGrid-SequentialRooms-v0", "MiniGrid-DoubleSpiral-v0", "MiniGrid-MultiRoom-N4-Pretrain-v0"
@@ -107,7 +108,7 @@ def test_ids_are_registered_and_listed_by_the_suite():
     # In a fresh process the suite's id list alone registers them (this file imported them).
     code = (
         "import sys; from explab.envs.minigrid import registered_ids; "
-        "assert 'explab.envs.thesis_grids' not in sys.modules; "
+        "assert 'explab.envs.minigrid.thesis_grids' not in sys.modules; "
         f"assert set({sorted(IDS)!r}) <= set(registered_ids())"
     )
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
@@ -285,7 +286,7 @@ def test_snapshot_roundtrip_through_the_safe_unpickler(env_id):
         env.step(int(a))
     copy = make_minigrid(env_id, obs="rgb", layout_seed=1)
     copy.reset()
-    restored = safe_loads(env.state, MINIGRID_MODULES)
+    restored = safe_loads(env.state, STATE_MODULES)
     assert type(restored.unwrapped) is type(env.unwrapped)
     copy.state = env.state
     for a in rng.integers(0, 7, 30):

@@ -12,15 +12,18 @@ pytest.importorskip("vizdoom")
 
 from explab.config import build_config
 from explab.envs import get_suite, list_env_ids
-from explab.envs import vizdoom as V
-from explab.envs.suite import vectorize
+from explab.envs import vector as VEC
+from explab.envs.doom import env as E
+from explab.envs.doom import udmf as U
+from explab.envs.doom import wad as W
+from explab.envs.vector import vectorize
 from explab.errors import ConfigError
 
-GOAL = np.asarray(V.GOAL)
+GOAL = np.asarray(W.GOAL)
 FORWARD, LEFT = 1, 2
 
 
-def _angle(env: V.VizDoomEnv) -> float:
+def _angle(env: E.VizDoomEnv) -> float:
     import vizdoom
 
     return float(env.game.get_game_variable(vizdoom.GameVariable.ANGLE))
@@ -32,7 +35,7 @@ def _cfg(env_id: str, *extra: str):
 
 @pytest.fixture(scope="module")
 def sparse():
-    env = V.VizDoomEnv("MyWayHome-Sparse", cheats=True)
+    env = E.VizDoomEnv("MyWayHome-Sparse", cheats=True)
     yield env
     env.close()
 
@@ -40,7 +43,7 @@ def sparse():
 @pytest.mark.parametrize("name,pos,angle", [("MyWayHome-Sparse", (240, -176), 0.0),
                                             ("MyWayHome-VerySparse", (544, -672), 180.0)])
 def test_the_sparse_variants_always_start_on_their_spot_and_facing(name, pos, angle):
-    env = V.VizDoomEnv(name)
+    env = E.VizDoomEnv(name)
     try:
         for seed in range(3):
             obs, info = env.reset(seed=seed)
@@ -52,9 +55,9 @@ def test_the_sparse_variants_always_start_on_their_spot_and_facing(name, pos, an
 
 
 def test_dense_starts_on_many_mapspots_and_a_seed_fixes_the_episode():
-    spots = {tid: np.asarray(xy) for tid, xy in V.map_geometry().spots.items()}
+    spots = {tid: np.asarray(xy) for tid, xy in U.map_geometry().spots.items()}
     assert sorted(spots) == list(range(10, 27))
-    env = V.VizDoomEnv("MyWayHome-Dense")
+    env = E.VizDoomEnv("MyWayHome-Dense")
     try:
         hit, angles = set(), set()
         for seed in range(12):
@@ -94,7 +97,7 @@ def test_the_armour_gives_one_and_ends_the_episode_as_a_success(sparse):
 
 
 def test_the_time_limit_truncates_without_success():
-    env = V.VizDoomEnv("MyWayHome-Sparse", max_episode_steps=6)
+    env = E.VizDoomEnv("MyWayHome-Sparse", max_episode_steps=6)
     try:
         env.reset(seed=0)
         for t in range(6):
@@ -116,8 +119,8 @@ def test_the_default_limit_is_2100_tics_and_max_episode_steps_overrides_it():
 
 
 def test_frame_stack_and_the_colour_render_give_the_same_pixels():
-    plain = V.VizDoomEnv("MyWayHome-Dense", frame_stack=3)
-    coloured = V.VizDoomEnv("MyWayHome-Dense", frame_stack=3, render_mode="rgb_array")
+    plain = E.VizDoomEnv("MyWayHome-Dense", frame_stack=3)
+    coloured = E.VizDoomEnv("MyWayHome-Dense", frame_stack=3, render_mode="rgb_array")
     try:
         a, _ = plain.reset(seed=3)
         b, _ = coloured.reset(seed=3)
@@ -136,38 +139,38 @@ def test_frame_stack_and_the_colour_render_give_the_same_pixels():
 
 
 def test_the_patched_wads_differ_from_the_original_only_in_the_spots_and_the_angle():
-    original = V.source_wad().read_bytes()
-    offset, _size = V.read_lumps(original)["BEHAVIOR"]
-    where = V.locate(original[offset:offset + _size])
+    original = W.source_wad().read_bytes()
+    offset, _size = W.read_lumps(original)["BEHAVIOR"]
+    where = W.locate(original[offset:offset + _size])
     intended = set(range(offset + where.spots_at, offset + where.spots_at + 8))
     intended |= set(range(offset + where.angle_at, offset + where.angle_at + 8))
-    for name, spot, angle in (("MyWayHome-Sparse", 10, V.EAST), ("MyWayHome-VerySparse", 15, V.WEST)):
-        patched = V.variant_wad(name).read_bytes()
+    for name, spot, angle in (("MyWayHome-Sparse", 10, W.EAST), ("MyWayHome-VerySparse", 15, W.WEST)):
+        patched = W.variant_wad(name).read_bytes()
         assert len(patched) == len(original)
         diff = {i for i, (x, y) in enumerate(zip(original, patched)) if x != y}
         assert diff and diff <= intended
         code = patched[offset:offset + _size]
-        ops = V.disassemble(code, where.angle_at, 4)
+        ops = W.disassemble(code, where.angle_at, 4)
         assert [(op, arg) for _, op, arg in ops] == [
-            (V.PUSHBYTE, b"\x00"), (V.PUSHNUMBER, angle.to_bytes(4, "little")), (V.DUP, b""),
-            (V.RANDOM, b"")]
+            (W.PUSHBYTE, b"\x00"), (W.PUSHNUMBER, angle.to_bytes(4, "little")), (W.DUP, b""),
+            (W.RANDOM, b"")]
         assert int.from_bytes(code[where.spots_at:where.spots_at + 4], "little") == spot
-    assert V.variant_wad("MyWayHome-Dense") == V.source_wad()
+    assert W.variant_wad("MyWayHome-Dense") == W.source_wad()
     with pytest.raises(ConfigError, match="not MyWayHome"):
-        V.locate(original[offset:offset + _size].replace(b"\x39\xf0\x24", b"\x39\xf0\x25"))
+        W.locate(original[offset:offset + _size].replace(b"\x39\xf0\x24", b"\x39\xf0\x25"))
 
 
 def test_the_patched_wad_is_cached_once_under_xdg_cache_home(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    path = V.variant_wad("MyWayHome-VerySparse")
+    path = W.variant_wad("MyWayHome-VerySparse")
     assert path.parent == tmp_path / "explab" / "vizdoom" and "VerySparse" in path.name
     stamp = path.stat().st_mtime_ns
-    assert V.variant_wad("MyWayHome-VerySparse") == path and path.stat().st_mtime_ns == stamp
+    assert W.variant_wad("MyWayHome-VerySparse") == path and path.stat().st_mtime_ns == stamp
     assert [p.name for p in path.parent.iterdir()] == [path.name]  # no temporary left
 
 
 def test_split_workers_give_what_sync_gives():
-    fns = [lambda: V.VizDoomEnv("MyWayHome-Dense", max_episode_steps=15)] * 3
+    fns = [lambda: E.VizDoomEnv("MyWayHome-Dense", max_episode_steps=15)] * 3
     sync, split = vectorize(fns, "sync"), vectorize(fns, "split", num_workers=1)
     try:
         rng = np.random.default_rng(0)
@@ -200,10 +203,10 @@ def _engines(pid: int) -> list[int]:
 def test_pin_cores_puts_each_stepping_process_and_its_engines_on_a_core_of_its_own():
     import os
 
-    assert V.process_index(4, "split", 1) == [0, 0, 1, 1]
-    assert V.process_index(3, "sync", None) == [0, 0, 0]
-    assert V.process_index(3, "async", None) == [1, 2, 3]
-    if len(V._CORES) < 2:
+    assert VEC.process_index(4, "split", 1) == [0, 0, 1, 1]
+    assert VEC.process_index(3, "sync", None) == [0, 0, 0]
+    assert VEC.process_index(3, "async", None) == [1, 2, 3]
+    if len(VEC._CORES) < 2:
         pytest.skip("needs two cores")
     before, running = os.sched_getaffinity(0), set(_engines(os.getpid()))
     cfg = _cfg("MyWayHome-Sparse", "env.num_envs=4", "env.vectorization=split",
@@ -211,7 +214,7 @@ def test_pin_cores_puts_each_stepping_process_and_its_engines_on_a_core_of_its_o
     envs = get_suite(cfg).make_vector_env(cfg, 4)
     try:
         envs.reset(seed=0)
-        first, second = {V._CORES[0]}, {V._CORES[1]}
+        first, second = {VEC._CORES[0]}, {VEC._CORES[1]}
         assert os.sched_getaffinity(0) == first
         worker = envs.procs[0].pid
         assert os.sched_getaffinity(worker) == second
@@ -221,24 +224,24 @@ def test_pin_cores_puts_each_stepping_process_and_its_engines_on_a_core_of_its_o
         assert all(os.sched_getaffinity(k) == second for k in theirs)
     finally:
         envs.close()
-        V.unpin()  # the rest of the session runs unpinned
+        VEC.unpin()  # the rest of the session runs unpinned
     assert os.sched_getaffinity(0) == before
 
 
 def test_unpin_gives_a_pinned_thread_every_core_back():
     import os
 
-    if len(V._CORES) < 2:
+    if len(VEC._CORES) < 2:
         pytest.skip("needs two cores")
     try:
-        V.pin_to_core(1)
-        assert os.sched_getaffinity(0) == {V._CORES[1]}
+        VEC.pin_to_core(1)
+        assert os.sched_getaffinity(0) == {VEC._CORES[1]}
     finally:
-        V.unpin()
-    assert os.sched_getaffinity(0) == set(V._CORES)
+        VEC.unpin()
+    assert os.sched_getaffinity(0) == set(VEC._CORES)
 
 
-@pytest.mark.parametrize("name", list(V.VARIANTS))
+@pytest.mark.parametrize("name", list(W.VARIANTS))
 def test_the_probe_maps_the_maze_with_spawns_and_goal_reachable(name):
     cfg = _cfg(name)
     probe = get_suite(cfg).probe(cfg, None)
@@ -327,10 +330,10 @@ def test_a_short_run_maps_exploration_and_resumes_from_fresh_episodes(tmp_path):
 
 
 def test_the_box_filter_gives_each_pixel_the_mean_of_its_area():
-    w = V.box_weights(160, 42)
+    w = E.box_weights(160, 42)
     np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-6)
     assert ((w > 0).sum(axis=1) <= 5).all()
-    env = V.VizDoomEnv("MyWayHome-Dense")
+    env = E.VizDoomEnv("MyWayHome-Dense")
     try:
         env.reset(seed=1)
         frame = env.game.get_state().screen_buffer
@@ -342,9 +345,9 @@ def test_the_box_filter_gives_each_pixel_the_mean_of_its_area():
     big = np.repeat(np.repeat(frame.astype(np.float64), 7, axis=0), 21, axis=1)
     exact = big.reshape(42, 20, 42, 80).mean(axis=(1, 3))
     assert np.abs(ours - exact).max() <= 0.5 + 1e-3
-    dense = V.box_weights(120, 42) @ frame.astype(np.float32) @ V.box_weights(160, 42).T
+    dense = E.box_weights(120, 42) @ frame.astype(np.float32) @ E.box_weights(160, 42).T
     assert np.abs(ours - dense).max() < 0.5 + 1e-3  # one period at a time = the whole at once
-    odd = V.BoxFilter(120, 160, 41)(frame)  # no common period: one dense product each way
+    odd = E.BoxFilter(120, 160, 41)(frame)  # no common period: one dense product each way
     assert odd.shape == (41, 41) and abs(float(odd.mean()) - float(frame.mean())) < 1.0
 
 
@@ -353,7 +356,7 @@ def test_explab_list_envs_shows_the_ids(capsys):
 
     main(["list", "envs"])
     out = capsys.readouterr().out
-    for name in V.VARIANTS:
+    for name in W.VARIANTS:
         assert f"  vizdoom:{name}\n" in out
 
 

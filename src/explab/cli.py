@@ -158,7 +158,6 @@ def _cmd_plot(args: argparse.Namespace) -> None:
 
 
 def _cmd_list(args: argparse.Namespace) -> None:
-    from explab.config import Config
     from explab.envs import list_env_ids
     from explab.experiments.presets import DESCRIPTIONS
     from explab.registry import LEARNERS, METHODS, SUITES, load_components
@@ -178,16 +177,8 @@ def _cmd_list(args: argparse.Namespace) -> None:
             for reason, env_ids in blocked.items():
                 print(f"  not trainable ({reason}):")
                 print(textwrap.fill(", ".join(env_ids), 100, initial_indent="    ", subsequent_indent="    "))
-            if name != "minigrid":
-                continue
-            try:
-                cfg = Config()
-                cfg.minigrid.backend = "envpool"
-                n = len(list_env_ids("minigrid", cfg))
-                print(f"  ({n} MiniGrid ids also run on minigrid.backend=envpool, in C++, symbolic view; "
-                      "the `explab[envpool]` extra)")
-            except ExplabError:
-                print("  (minigrid.backend=envpool needs `pip install 'explab[envpool]'`)")
+            for note in suite().list_notes():
+                print(f"  ({note})")
     if what in ("all", "algos"):
         print("algorithms (algo=):")
         for name, cls in LEARNERS.items():

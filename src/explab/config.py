@@ -674,12 +674,13 @@ def validate(cfg: Config) -> Config:
             f"config key 'overlap' is for on-policy actor-critic learners (ppo, a2c); algo={cfg.algo} "
             "has no rollout to collect while it learns. Set overlap=false"
         )
-    if cfg.overlap and (cfg.env.vectorization != "worker"
-                        or getattr(cfg.sections.get("minigrid"), "backend", None) == "envpool"):
+    # the suite says which of its settings keeps its envs out of worker processes
+    blocker = suite().overlap_unsupported(cfg) if cfg.overlap else None
+    if cfg.overlap and (cfg.env.vectorization != "worker" or blocker is not None):
         raise ConfigError(
             "config key 'overlap' needs every env in a worker process, which the collector and the "
             "learner both reach: set env.vectorization=worker, or overlap=false (got "
-            + ("minigrid.backend=envpool)" if cfg.env.vectorization == "worker"
+            + (f"{blocker})" if cfg.env.vectorization == "worker"
                else f"env.vectorization={cfg.env.vectorization})")
         )
     ic = cfg.intrinsic

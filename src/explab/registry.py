@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import importlib.abc
 import importlib.util
 import sys
 from collections.abc import Callable, Iterable
@@ -70,6 +71,53 @@ class Registry(dict[str, Any]):
         return {n: c.config_class for n, c in self.items() if getattr(c, "config_class", None)}
 
 
+#: Where modules that moved now live, old dotted name -> new (the suite packages, issue 43).
+#: Runs made before a move name the old modules: pickled env states inside checkpoints (a
+#: class by its module, which :mod:`explab.core.safe_pickle` maps through this before its
+#: checks) and a config's ``imports``. Importing an old name gives the new module, without a
+#: warning, so user code written against the old paths keeps working.
+MOVED_MODULES: dict[str, str] = {
+    "explab.envs.vizdoom": "explab.envs.doom",
+    "explab.envs.gym_suite": "explab.envs.gym",
+    "explab.envs.arm_model": "explab.envs.arm.model",
+    "explab.envs.lab3d_maps": "explab.envs.lab3d.maps",
+    "explab.envs.atlas": "explab.envs.minigrid.atlas",
+    "explab.envs.envpool_backend": "explab.envs.minigrid.envpool_backend",
+    "explab.envs.fast_obs": "explab.envs.minigrid.fast_obs",
+    "explab.envs.features": "explab.envs.minigrid.features",
+    "explab.envs.grid_layout": "explab.envs.minigrid.grid_layout",
+    "explab.envs.thesis_grids": "explab.envs.minigrid.thesis_grids",
+}
+
+
+def current_module(name: str) -> str:
+    """``name``, or where it moved (:data:`MOVED_MODULES`; a submodule of a moved module too)."""
+    for old, new in MOVED_MODULES.items():
+        if name == old or name.startswith(old + "."):
+            return new + name[len(old):]
+    return name
+
+
+class _MovedModules(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Imports an old module name (:data:`MOVED_MODULES`) as the module it moved to: the same
+    module object under both names, so its classes keep their new ``__module__``."""
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
+        if current_module(fullname) == fullname:
+            return None
+        return importlib.util.spec_from_loader(fullname, self)
+
+    def create_module(self, spec: Any) -> Any:
+        return importlib.import_module(current_module(spec.name))
+
+    def exec_module(self, module: Any) -> None:
+        pass  # already run under its new name
+
+
+if not any(isinstance(f, _MovedModules) for f in sys.meta_path):
+    sys.meta_path.append(_MovedModules())
+
+
 SUITES = Registry("suite")
 LEARNERS = Registry("algorithm", key="algo")
 METHODS = Registry("intrinsic method", key="intrinsic.method")
@@ -113,6 +161,7 @@ def import_module(module: str) -> list[str]:
             path = Path(module).expanduser().resolve()
             _import_file(path)
             return [str(path)]
+        module = current_module(module)
         importlib.import_module(module)
     except ImportError as err:
         raise ConfigError(

@@ -26,9 +26,7 @@ import sys
 from typing import Any
 
 from explab.errors import CheckpointError
-
-#: Packages whose classes a MiniGrid env's pickle holds (see tests/test_safety.py).
-MINIGRID_MODULES: tuple[str, ...] = ("minigrid", "gymnasium", "numpy", "explab.envs")
+from explab.registry import current_module
 
 #: Exact ``(module, name)`` globals admitted whatever the prefixes; each is harmless to call
 #: with any arguments, since every callable it could be handed was itself admitted.
@@ -79,7 +77,7 @@ DENIED_MODULES: tuple[str, ...] = (
     "minigrid.manual_control",
     "minigrid.benchmark",
     "explab.envs.workers",
-    "explab.envs.envpool_backend",
+    "explab.envs.minigrid.envpool_backend",
 )
 
 #: Classes that numpy re-exports under ``numpy`` (their ``__module__``), so the module check
@@ -115,6 +113,9 @@ class _AllowlistUnpickler(pickle.Unpickler):
             module, name = _compat_pickle.NAME_MAPPING[(module, name)]
         elif module in _compat_pickle.IMPORT_MAPPING:
             module = _compat_pickle.IMPORT_MAPPING[module]
+        # A module of explab's that has moved since the blob was written (registry.MOVED_MODULES),
+        # named where it is now, so the checks below see the module that would be imported.
+        module = current_module(module)
         if (module, name) in self.names:
             return super().find_class(module, name)
         if not _under(module, self.allowed):

@@ -1,20 +1,24 @@
-"""Environment suites behind one id scheme, ``suite:EnvId``; importing this registers the
-built-in ones (``minigrid:``, ``gym:``, ``vizdoom:``, ``arm:``, ``lab3d:``)."""
+"""Environment suites behind one id scheme, ``suite:EnvId``: a thin core (``suite``, ``probe``,
+``vector``, ``workers``) and a package per built-in suite, which importing this registers
+(``minigrid:``, ``gym:``, ``vizdoom:`` in ``doom``, ``arm:``, ``lab3d:``)."""
 
 from __future__ import annotations
 
 import os
 from typing import TYPE_CHECKING
 
-import gymnasium as gym
-
-# vizdoom, lab3d and arm import vizdoom (labmaze) and mujoco only when an env is made, so explab
+# the suite packages import vizdoom (labmaze) and mujoco only when an env is made, so explab
 # imports without them
-from explab.envs import arm, gym_suite, lab3d, minigrid, vizdoom  # noqa: F401  (register the suites)
+# this order is the suites' order in the registry (and `explab list envs`'s)
+# isort: off
+from explab.envs import arm, gym, lab3d, minigrid, doom  # noqa: F401  (register the suites)
+# isort: on
 from explab.envs.suite import Suite, get_suite, split_env_id
 from explab.registry import SUITES
 
 if TYPE_CHECKING:
+    import gymnasium
+
     from explab.config import Config
 
 
@@ -31,7 +35,7 @@ def is_pixel_obs(cfg: Config) -> bool:
     return get_suite(cfg).pixels(cfg)
 
 
-def make_vector_env(cfg: Config, num_envs: int | None = None, mode: str | None = None) -> gym.vector.VectorEnv:
+def make_vector_env(cfg: Config, num_envs: int | None = None, mode: str | None = None) -> gymnasium.vector.VectorEnv:
     return get_suite(cfg).make_vector_env(cfg, num_envs or cfg.env.num_envs, mode)
 
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium as gym
 
+from explab.envs.vector import ObsVectorWrapper, vectorize  # noqa: F401  (their old place)
 from explab.errors import ConfigError
 from explab.registry import SUITES, did_you_mean
 
@@ -63,20 +64,6 @@ def looks_like_env_id(word: str) -> bool:
 
     load_components()
     return word.split(":", 1)[0] in SUITES or bool(_GYM_ID.fullmatch(word)) or word in gym.registry
-
-
-class ObsVectorWrapper(gym.vector.VectorWrapper):
-    """A vector wrapper that changes only observations: ``call``, ``get_attr`` and
-    ``set_attr`` reach the envs inside (the probe's ``layout``, the envs' saved ``state``)."""
-
-    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
-        return self.env.call(name, *args, **kwargs)
-
-    def get_attr(self, name: str) -> tuple[Any, ...]:
-        return self.env.get_attr(name)
-
-    def set_attr(self, name: str, values: Any) -> None:
-        return self.env.set_attr(name, values)
 
 
 class Suite(ABC):
@@ -134,21 +121,21 @@ class Suite(ABC):
         """What maps a step to a cell of the exploration maps; None: no maps for this env."""
         return None
 
+    def list_notes(self) -> list[str]:
+        """Lines that `explab list envs` prints, in brackets, after this suite's ids."""
+        return []
+
+    def overlap_unsupported(self, cfg: Config) -> str | None:
+        """The setting (``key=value``) that keeps this suite's envs out of worker processes,
+        where ``overlap=true`` needs every env, or None: ``validate`` names it in its error."""
+        return None
+
+    def warm_start_mismatch(self, theirs: dict[str, Any], ours: dict[str, Any]) -> str | None:
+        """Why a run of this suite cannot take the weights of a run whose resolved config
+        (as a dict) is ``theirs``, beyond what the weights' shapes show (a fixed network
+        between the env and the agent, say), or None: ``init_from`` names it in its error."""
+        return None
+
 
 def get_suite(cfg: Config) -> Suite:
     return SUITES.get_or_raise(cfg.suite)()
-
-
-def vectorize(fns: list[Any], mode: str, num_workers: int | None = None) -> gym.vector.VectorEnv:
-    """Gymnasium's vector envs (or explab's split workers) in same-step autoreset mode, so the
-    observation after a done is the next episode's first and the true last observation is in
-    ``info["final_obs"]``: truncations can bootstrap from it."""
-    from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
-
-    if mode == "async":
-        return AsyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP, context="fork")
-    if mode in ("split", "worker"):
-        from explab.envs.workers import SplitVectorEnv
-
-        return SplitVectorEnv(fns, num_workers=num_workers, local=mode == "split")
-    return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)

@@ -47,7 +47,7 @@ Deviations from the paper, and what it leaves open:
 * The KL term is ``β·max(KL, free_nats)`` (free nats, as in Dreamer): with β = 0.1 and no
   floor the posterior collapsed online (KL 35 → 0.4 nats within 64k steps) and the bonus rose
   toward the predict-the-mean value. The defaults (``beta``, ``free_nats``) are set by the
-  bonus-health check (:mod:`explab.intrinsic.health`, ``benchmarks/bonus_health.py``).
+  bonus-health check (:mod:`explab.experiments.health`, ``benchmarks/bonus_health.py``).
 * ``embed=policy`` is the paper's partial sharing of the observation embedding: ``LSTM_o``
   reads the policy's encoder output, with the gradient stopped there, so the policy's loss
   alone trains it and SGEM's update skips a conv stack's forward and backward (the ViZDoom

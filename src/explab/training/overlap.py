@@ -27,7 +27,6 @@ import copy
 import multiprocessing as mp
 import os
 import signal
-import sys
 import traceback
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -37,6 +36,7 @@ import torch
 from explab.agents.base import Learner
 from explab.core.rollout import RolloutBuffer
 from explab.core.stopping import die_with_parent, shielded
+from explab.envs.vector import initial_cores
 
 if TYPE_CHECKING:
     from explab.training.trainer import Trainer
@@ -99,14 +99,14 @@ class _CellSink:
 
 def _placement(envs: Any) -> tuple[set[int], set[int]] | None:
     """(the collector's cores, the learner's) where the env workers are pinned to some of the
-    cores (``vizdoom.pin_cores`` with ``vectorization=worker``): the collector joins them (it
+    cores (a suite's ``pin_cores``, :func:`explab.envs.vector.pin_to_core`, with
+    ``vectorization=worker``): the collector joins them (it
     acts while they wait, and waits while they step) and the learner gets the rest. None:
     nothing is pinned, the OS places the processes."""
     procs = getattr(envs, "procs", None)
     if not procs or not hasattr(os, "sched_getaffinity"):
         return None
-    pins = sys.modules.get("explab.envs.vizdoom")  # what pins processes (vizdoom.pin_cores)
-    every = set(pins._CORES) if pins is not None else set(range(os.cpu_count() or 1))
+    every = set(initial_cores())  # the cores before any pin
     try:
         env_cores = set().union(*(os.sched_getaffinity(p.pid) for p in procs))
     except OSError:  # a worker gone: the error comes at its first step

@@ -23,6 +23,7 @@ from typing import Any, NoReturn
 import numpy as np
 import torch
 
+from explab.envs.suite import get_suite
 from explab.errors import CheckpointError, ExplabError
 from explab.training.checkpoint import load_checkpoint
 
@@ -82,13 +83,6 @@ def _copy_weights(component: Any, what: str, saved: dict[str, Any],
     return tuple(keys)
 
 
-def _features(cfg: dict[str, Any]) -> tuple[str, int | None]:
-    mg = cfg.get("minigrid") or {}
-    kind = mg.get("features", "none")
-    seed = mg.get("features_seed")
-    return kind, (None if kind == "none" else int(cfg.get("seed", 0) if seed is None else seed))
-
-
 def warm_start(cfg: Any, run_dir: Path, learner: Any, intrinsic: Any | None) -> str:
     """Copy the weights of ``cfg.init_from`` into ``learner`` (and ``intrinsic``); returns
     the line to keep in the run's log."""
@@ -110,13 +104,11 @@ def warm_start(cfg: Any, run_dir: Path, learner: Any, intrinsic: Any | None) -> 
     saved_cfg = ck.get("config") or {}
     if ck.get("algo") != cfg.algo or "learner" not in ck:
         fail(f"the source was trained with algo={ck.get('algo')}, this run uses algo={cfg.algo}")
-    # The thesis CNN is part of what the weights were trained on: the same network must feed them.
-    if cfg.suite == "minigrid":
-        theirs, ours = _features(saved_cfg), _features(cfg.to_dict())
-        if theirs != ours:
-            fail(f"the source's observations went through minigrid.features={theirs[0]} (seed "
-                 f"{theirs[1]}), this run's through {ours[0]} (seed {ours[1]}); set "
-                 "minigrid.features and minigrid.features_seed as the source had them")
+    # What the suite puts between the env and the agent is part of what the weights were
+    # trained on (minigrid's fixed thesis CNN): the same must feed them here.
+    mismatch = get_suite(cfg).warm_start_mismatch(saved_cfg, cfg.to_dict())
+    if mismatch is not None:
+        fail(mismatch)
     parts = [f"learner {cfg.algo}: " + ", ".join(_copy_weights(learner, "learner", ck["learner"], fail))]
     method = cfg.intrinsic.method
     saved_method = (saved_cfg.get("intrinsic") or {}).get("method", "none")

@@ -277,7 +277,7 @@ def minigrid_stream(num_envs: int, steps: int, room: tuple[tuple[int, int], tupl
     and ICM's features learn to ignore a colour that changes no action's outcome)."""
     from minigrid.core.world_object import Ball, Floor
 
-    from explab.envs.minigrid import make_minigrid
+    from explab.envs.minigrid.env import make_minigrid
 
     rng = np.random.default_rng(seed)
     (x0, y0), (x1, y1) = room
@@ -363,7 +363,8 @@ def vizdoom_stream(num_envs: int, steps: int, spots: Sequence[int], seed: int,
     """Random walks of very-sparse MyWayHome's 42x42 frames (action repeat 4), each env's
     player warped to one of ``spots`` at its start (and again after the armour ends an
     episode, or the time limit)."""
-    from explab.envs.vizdoom import VizDoomEnv, map_geometry
+    from explab.envs.doom.env import VizDoomEnv
+    from explab.envs.doom.udmf import map_geometry
 
     rng = np.random.default_rng(seed)
     where = map_geometry().spots

@@ -1,123 +1,22 @@
-"""Gymnasium MiniGrid as an explab suite: observation modes, fixed layouts, positions, state."""
+"""The ``minigrid:`` suite and its ``minigrid.`` section: Gymnasium MiniGrid and BabyAI ids
+(and the thesis's own), with envpool's C++ MiniGrid as a second backend."""
 
 from __future__ import annotations
 
-import pickle
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
+from types import SimpleNamespace
 from typing import Any, Literal
 
 import gymnasium as gym
-import numpy as np
 
+from explab.envs.minigrid.env import STATE_MODULES, make_minigrid, registered_ids
 from explab.envs.probe import GridProbe, Probe
-from explab.envs.suite import Suite, split_env_id, vectorize
-from explab.errors import ConfigError
+from explab.envs.suite import Suite, split_env_id
+from explab.envs.vector import vectorize
+from explab.errors import ConfigError, ExplabError
 from explab.registry import SUITES
-
-OBS_MODES = ("symbolic", "rgb", "full", "full_rgb")
-
-
-def _register() -> None:
-    import minigrid  # noqa: F401  (registers the MiniGrid-* ids)
-
-    import explab.envs.thesis_grids  # noqa: F401  (registers the thesis's own MiniGrid-* ids)
-
-
-def registered_ids() -> list[str]:
-    _register()
-
-    return sorted(k for k in gym.registry if k.startswith(("MiniGrid-", "BabyAI-")))
-
-
-class MiniGridAdapter(gym.Wrapper):
-    """Adds what exploration research needs on top of a MiniGrid env.
-
-    - ``layout_seed`` resets every episode with one seed, so the layout never changes.
-    - ``info["agent_pos"]`` is the agent's cell after every reset and step.
-    - ``info["is_success"]`` marks an episode that ended by reaching the goal (reward > 0).
-    - ``state`` pickles the whole inner env, which makes an interrupted run resume exactly.
-    """
-
-    def __init__(self, env: gym.Env, layout_seed: int | None) -> None:
-        super().__init__(env)
-        self.layout_seed = layout_seed
-
-    def _pos(self) -> np.ndarray:
-        return np.asarray(self.env.unwrapped.agent_pos, dtype=np.int64)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict]:
-        if self.layout_seed is not None:
-            seed = self.layout_seed
-        obs, info = self.env.reset(seed=seed, options=options)
-        info["agent_pos"] = self._pos()
-        return obs, info
-
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        info["agent_pos"] = self._pos()
-        if terminated or truncated:
-            info["is_success"] = bool(terminated and reward > 0)
-        return obs, float(reward), terminated, truncated, info
-
-    @property
-    def state(self) -> bytes:
-        return pickle.dumps(self.env)
-
-    @state.setter
-    def state(self, blob: bytes) -> None:
-        # A checkpoint may come from anywhere: unpickle with an allowlist, so a crafted blob
-        # is refused (CheckpointError naming the global) instead of running its code.
-        from explab.core.safe_pickle import MINIGRID_MODULES, safe_loads
-        from explab.envs.fast_obs import install_fast_obs
-        from explab.errors import CheckpointError
-
-        env = safe_loads(blob, MINIGRID_MODULES)
-        if not isinstance(env, gym.Env):
-            raise CheckpointError(f"a saved env state holds a {type(env).__name__}, not a Gymnasium env")
-        install_fast_obs(env)  # a state saved before explab had it
-        self.env = env
-
-    def layout(self, tile_size: int = 16) -> dict[str, Any]:
-        """The current layout: walls, start, goal and a top-down picture, for exploration maps."""
-        from explab.envs.grid_layout import grid_layout
-
-        base = self.env.unwrapped
-        return grid_layout(base.grid, base.agent_pos, tile_size)
-
-
-def make_minigrid(
-    env_id: str,
-    obs: str = "symbolic",
-    layout_seed: int | None = 1,
-    max_episode_steps: int | None = None,
-    tile_size: int = 8,
-    render_mode: str | None = None,
-) -> gym.Env:
-    _register()  # also in worker processes, which build envs from this function alone
-    from minigrid.wrappers import (
-        FullyObsWrapper,
-        ImgObsWrapper,
-        RGBImgObsWrapper,
-        RGBImgPartialObsWrapper,
-    )
-
-    from explab.envs.fast_obs import install_fast_obs
-
-    kwargs: dict[str, Any] = {} if max_episode_steps is None else {"max_steps": max_episode_steps}
-    if render_mode is not None:
-        kwargs["render_mode"] = render_mode
-    env = gym.make(env_id, **kwargs)
-    install_fast_obs(env)  # the same symbolic view as minigrid's gen_obs, faster (tested)
-    if obs == "rgb":
-        env = RGBImgPartialObsWrapper(env, tile_size=tile_size)
-    elif obs == "full":
-        env = FullyObsWrapper(env)
-    elif obs == "full_rgb":
-        env = RGBImgObsWrapper(env, tile_size=tile_size)
-    env = ImgObsWrapper(env)
-    return MiniGridAdapter(env, layout_seed=layout_seed)
 
 
 @dataclass
@@ -136,7 +35,7 @@ class MiniGridConfig:
     render: Literal["minigrid", "atlas"] = "atlas"
     tile_size: int = 8
     # "thesis_cnn": the agents see the pixels through the RND thesis's fixed, untrained CNN
-    # (conv 32x8/4, conv 64x4/2, ReLUs, flatten; explab.envs.features) as flat float32
+    # (conv 32x8/4, conv 64x4/2, ReLUs, flatten; explab.envs.minigrid.features) as flat float32
     # features. Needs obs rgb or full_rgb.
     features: Literal["none", "thesis_cnn"] = "none"
     # The seed of that network's weights; None: the run's seed.
@@ -174,20 +73,24 @@ def env_factory(cfg: Any, render_mode: str | None = None, obs: str | None = None
     )
 
 
+#: what ``ids`` reads of a config, for the envpool backend's ids
+_ENVPOOL = SimpleNamespace(minigrid=SimpleNamespace(backend="envpool"))
+
+
 @SUITES.register()
 class MiniGridSuite(Suite):
     """Gymnasium MiniGrid and BabyAI; envpool's C++ MiniGrid as a second backend."""
 
     name = "minigrid"
     config_class = MiniGridConfig
-    state_modules = ("minigrid", "gymnasium", "numpy", "explab.envs")
+    state_modules = STATE_MODULES
     description = "any Gymnasium MiniGrid / BabyAI id"
 
     def ids(self, cfg: Any = None) -> list[str]:
         backend = cfg.minigrid.backend if cfg is not None else "gymnasium"
         if backend == "envpool":
             try:
-                from explab.envs.envpool_backend import registered_ids as envpool_ids
+                from explab.envs.minigrid.envpool_backend import registered_ids as envpool_ids
             except ImportError:
                 raise ConfigError(
                     "config key 'minigrid.backend': envpool is not installed. Install it with "
@@ -212,7 +115,7 @@ class MiniGridSuite(Suite):
         # painted from it in one gather (the same pixels as minigrid's renderer, tested).
         atlas = mg.render == "atlas" and mg.obs == "rgb"
         if mg.backend == "envpool":
-            from explab.envs.envpool_backend import EnvpoolMiniGrid
+            from explab.envs.minigrid.envpool_backend import EnvpoolMiniGrid
 
             # envpool runs its own C++ threads: env.vectorization does not apply.
             venv: gym.vector.VectorEnv = EnvpoolMiniGrid(
@@ -223,11 +126,11 @@ class MiniGridSuite(Suite):
             fn = env_factory(cfg, obs="symbolic" if atlas else None)
             venv = vectorize([fn] * num_envs, mode or cfg.env.vectorization, cfg.env.num_workers)
         if atlas:
-            from explab.envs.atlas import AtlasPixels
+            from explab.envs.minigrid.atlas import AtlasPixels
 
             venv = AtlasPixels(venv, tile_size=mg.tile_size, view="partial")
         if mg.features == "thesis_cnn":
-            from explab.envs.features import FrozenFeatures, features_seed
+            from explab.envs.minigrid.features import FrozenFeatures, features_seed
 
             venv = FrozenFeatures(venv, seed=features_seed(cfg))
         return venv
@@ -235,10 +138,39 @@ class MiniGridSuite(Suite):
     def make_env(self, cfg: Any, render_mode: str | None = None) -> gym.Env:
         env = env_factory(cfg, render_mode=render_mode)()
         if cfg.minigrid.features == "thesis_cnn":
-            from explab.envs.features import FrozenFeaturesObs, features_seed
+            from explab.envs.minigrid.features import FrozenFeaturesObs, features_seed
 
             env = FrozenFeaturesObs(env, seed=features_seed(cfg))
         return env
 
     def probe(self, cfg: Any, envs: gym.vector.VectorEnv) -> Probe | None:
         return GridProbe(envs.call("layout")[0])
+
+    def list_notes(self) -> list[str]:
+        try:
+            n = len(self.ids(_ENVPOOL))
+        except ExplabError:
+            return ["minigrid.backend=envpool needs `pip install 'explab[envpool]'`"]
+        return [(f"{n} MiniGrid ids also run on minigrid.backend=envpool, in C++, symbolic view; "
+                 "the `explab[envpool]` extra")]
+
+    def overlap_unsupported(self, cfg: Any) -> str | None:
+        # envpool steps its envs in its own C++ threads, in this process
+        return "minigrid.backend=envpool" if cfg.minigrid.backend == "envpool" else None
+
+    def warm_start_mismatch(self, theirs: dict[str, Any], ours: dict[str, Any]) -> str | None:
+        # The thesis CNN is part of what the weights were trained on: the same network must feed them.
+        t, o = _features(theirs), _features(ours)
+        if t == o:
+            return None
+        return (f"the source's observations went through minigrid.features={t[0]} (seed "
+                f"{t[1]}), this run's through {o[0]} (seed {o[1]}); set "
+                "minigrid.features and minigrid.features_seed as the source had them")
+
+
+def _features(cfg: dict[str, Any]) -> tuple[str, int | None]:
+    """The fixed network between the env and the agent in a resolved config (a dict), and its seed."""
+    mg = cfg.get("minigrid") or {}
+    kind = mg.get("features", "none")
+    seed = mg.get("features_seed")
+    return kind, (None if kind == "none" else int(cfg.get("seed", 0) if seed is None else seed))

@@ -45,7 +45,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorEnv
 
-from explab.envs.suite import ObsVectorWrapper
+from explab.envs.vector import ObsVectorWrapper
 
 N_OBJECTS = 11  # minigrid OBJECT_TO_IDX: unseen..agent
 N_COLORS = 6  # COLOR_TO_IDX

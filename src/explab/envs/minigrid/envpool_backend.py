@@ -115,7 +115,7 @@ def _layout(state: Any, tile_size: int) -> dict[str, Any]:
     """The Gymnasium backend's ``layout`` dict, computed by its own code from a debug state."""
     from minigrid.core.grid import Grid
 
-    from explab.envs.grid_layout import grid_layout
+    from explab.envs.minigrid.grid_layout import grid_layout
 
     grid, _ = Grid.decode(_grid(state))
     return grid_layout(grid, tuple(state.agent_pos), tile_size)

@@ -23,7 +23,7 @@ import torch
 from gymnasium.vector import VectorEnv
 from torch import nn
 
-from explab.envs.suite import ObsVectorWrapper
+from explab.envs.vector import ObsVectorWrapper
 
 
 class ThesisCNN(nn.Module):
