@@ -61,7 +61,7 @@ class IntrinsicReward(ABC):
     warm_keys: ClassVar[tuple[str, ...] | None] = None
     #: Logged metrics that must stay at or above a floor for the bonus to be alive (SGEM's
     #: KL: a collapsed posterior predicts the mean frame); the bonus-health check
-    #: (:mod:`explab.intrinsic.health`) fails a method whose last update falls below one.
+    #: (:mod:`explab.experiments.health`) fails a method whose last update falls below one.
     health_floors: ClassVar[dict[str, float]] = {}
     #: the context of the model's passes: fp32 until the trainer gives the run's ``precision``
     #: (:mod:`explab.core.precision`); a method computes its error in fp32 from them
@@ -82,7 +82,7 @@ class IntrinsicReward(ABC):
     @property
     def bonus_floor(self) -> float:
         """The lowest bonus the method can give (0 for a prediction error): the bonus-health
-        check measures bonuses from it (:mod:`explab.intrinsic.health`)."""
+        check measures bonuses from it (:mod:`explab.experiments.health`)."""
         return 0.0
 
     def share_encoder(self, encoder: nn.Module | None) -> None:
