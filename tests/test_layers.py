@@ -167,7 +167,7 @@ def test_every_module_has_a_layer():
 
 def test_the_graph_sees_lazy_and_from_imports():
     graph = import_graph()
-    assert "explab.registry" in graph["explab.config"]  # module level
+    assert "explab.registry" in graph["explab.config.schema"]  # module level
     assert "explab.training.loading" in graph["explab"]  # inside a function
     assert "explab.envs.minigrid" in graph["explab.envs"]  # ``from explab.envs import minigrid``
     assert "explab.config" in graph["explab.envs.suite"]  # under TYPE_CHECKING: a layer edge,
@@ -188,8 +188,6 @@ SUITE_BUILDS_ON = {"explab.envs.lab3d": {"explab.envs.doom"}}  # lab3d's env is 
 NAMING_SUITES = ("explab.registry", "explab.envs", "explab.experiments", "explab.analysis")  # modules, packages
 # suite names the core keeps on purpose, each with why (keep this short)
 KNOWN_SUITE_MENTIONS: dict[tuple[str, str], str] = {
-    ("explab.envs.suite", "minigrid"): "the id scheme: a bare MiniGrid- or BabyAI- id is minigrid's",
-    ("explab.envs.suite", "gym"): "the id scheme: any other bare id Gymnasium knows is gym's",
     ("explab.core.safe_pickle", "explab.envs.minigrid.envpool_backend"):
         "the unpickler's denylist, which must hold whichever suite's allowlist admits explab.envs",
 }
@@ -248,6 +246,24 @@ def test_no_suite_is_named_outside_its_package_and_the_registry():
                 bad.append(f"{name} names the suite '{what}'")
     assert not bad, "suite knowledge outside the suite (make it a Suite hook):\n" + "\n".join(bad)
     assert used == set(KNOWN_SUITE_MENTIONS), f"no longer needed: {set(KNOWN_SUITE_MENTIONS) - used}"
+
+
+def test_config_is_the_ground_floor():
+    """The config's modules stand on the registry, the errors and the core alone: the envs'
+    id scheme is the registry's, so config and envs do not reach each other; and the range
+    checks are a leaf that the components import at module level."""
+    graph = import_graph()
+    below = ("explab.config", "explab.registry", "explab.errors", "explab.core")
+    for name, targets in graph.items():
+        if name == "explab.config" or name.startswith("explab.config."):
+            up = sorted(t for t in targets if not t.startswith(below))
+            assert not up, f"{name} imports {up}, above the config's floor"
+    assert graph["explab.config.checks"] <= {"explab.errors"}
+    for path in (p for part in ("agents", "intrinsic", "envs", "nets") for p in (PACKAGE / part).rglob("*.py")):
+        text = path.read_text()
+        assert "    from explab.config import check_" not in text, f"{path}: import the checks at module level"
+    for component in ("explab.intrinsic.rnd", "explab.agents.ppo"):
+        assert "explab.config.checks" in graph[component]
 
 
 def test_no_import_cycles():

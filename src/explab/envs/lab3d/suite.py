@@ -11,6 +11,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
+from explab.config.checks import check_range
 from explab.envs.doom.engine import INSTALL, require_vizdoom
 from explab.envs.doom.suite import VizDoomConfig, VizDoomSuite
 from explab.envs.lab3d import maps as M
@@ -98,8 +99,6 @@ class Lab3DConfig(VizDoomConfig):
     mazes_per_engine: int = 64
 
     def check(self, cfg: Any) -> None:
-        from explab.config import check_range
-
         check_range({f"lab3d.{k}": getattr(self, k) for k in
                      ("frame_skip", "obs_size", "frame_stack", "episode_tics", "mazes_per_engine")},
                     1)
