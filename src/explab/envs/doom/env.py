@@ -5,7 +5,7 @@ the ``vizdoom`` package bundles; no WAD ships with explab. Its ENTER script puts
 on a random MapSpot (TIDs 10-26) facing a random way: that is ``MyWayHome-Dense``. The sparse
 variants start every episode on one far spot with one facing; they are made by patching two
 map variables and the angle of that script in the compiled ACS (``BEHAVIOR``), checked byte
-for byte against the bundled original first, and cached (see :func:`variant_wad`).
+for byte against the bundled original first, and cached (:mod:`explab.envs.doom.wad`).
 
 Observations are ``obs_size`` x ``obs_size`` grayscale frames (HWC, ``frame_stack``
 channels), area-filtered down from a small native render; actions are no-op, forward, turn
@@ -36,7 +36,7 @@ ACTIONS: tuple[list[float], ...] = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0,
 RESOLUTIONS = ("160x120", "320x240", "640x480")
 
 
-# -------------------------------------------------------------------------------- the env
+# ----------------------------------------------------------------------------- the frames
 
 
 def box_weights(n_in: int, n_out: int) -> np.ndarray:
@@ -68,6 +68,9 @@ class BoxFilter:
         y = self.rows @ x.astype(np.float32)  # [n / gr, gr * w]: every period's rows at once
         y = y.reshape(n // gr, gr, w).transpose(1, 0, 2).reshape(n * gc, w // gc)
         return ((y @ self.cols).reshape(n, n) + 0.5).astype(np.uint8)
+
+
+# -------------------------------------------------------------------------------- the env
 
 
 class VizDoomEnv(gym.Env):
