@@ -8,10 +8,11 @@ import pickle
 
 import numpy as np
 import pytest
-import torch
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless, before MuJoCo picks its GL backend
 mujoco = pytest.importorskip("mujoco")
+
+from helpers import assert_resume_matches, state_of
 
 from explab.config import build_config
 from explab.core.safe_pickle import safe_loads
@@ -392,37 +393,20 @@ def test_vector_env_state_round_trip():
 
 
 def test_trainer_resume_equals_an_unbroken_run_and_renders(tmp_path, overrides):
-    from explab.training import Trainer
     from explab.training.loading import render_episodes
 
     cfg = build_config(overrides=overrides(
         "env.id=arm:Reach", "env.num_envs=2", "env.max_episode_steps=40", "total_steps=256",
         "ppo.num_steps=32", "checkpoint_every_steps=64", "arm.probe_bins=10"))
 
-    def params(tr):
-        return {k: v.detach().clone() for k, v in tr.policy.state_dict().items()}
+    def on_resume(tr):
+        assert tr.global_step == 128
 
-    full = Trainer(cfg, run_dir=tmp_path / "full")
-    try:
-        full.train()
-        p_full = params(full)
-    finally:
-        full.close()
-    first = Trainer(cfg, run_dir=tmp_path / "split")
-    try:
-        first.train(stop_at_step=128)
-    finally:
-        first.close()
-    resumed = Trainer(cfg, run_dir=tmp_path / "split", resume=True)
-    try:
-        assert resumed.global_step == 128
-        resumed.train()
-        p_res = params(resumed)
-        assert resumed.visits is not None and resumed.visits.counts.sum() > 0
-    finally:
-        resumed.close()
-    for k in p_full:
-        assert torch.equal(p_full[k], p_res[k]), k
+    def state(tr):
+        assert tr.visits is not None and tr.visits.counts.sum() > 0
+        return state_of(tr)
+
+    assert_resume_matches(cfg, tmp_path, 128, state=state, on_resume=on_resume)
     log = tmp_path / "split" / "log.txt"
     assert not log.exists() or "fresh episodes" not in log.read_text()  # the envs' states came back
     out = render_episodes(tmp_path / "split", tmp_path / "arm.gif", max_steps=5)

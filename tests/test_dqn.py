@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import eval_returns
+from helpers import assert_resume_matches
 
 from explab.agents.dqn import DQN
 from explab.config import build_config
@@ -302,25 +303,13 @@ def test_resume_keeps_the_geometric_schedule(tmp_path):
 
     cfg = _cfg("dqn.eps_decay=0.99", "dqn.eps_end=0.01", "dqn.num_steps=8", "total_steps=128",
                "eval.every_steps=0", "checkpoint_every_steps=0", f"run_root={tmp_path}")
-    full = Trainer(cfg, run_dir=tmp_path / "full")
-    try:
-        full.train()
-        eps_full = full.learner.epsilon
-    finally:
-        full.close()
-    first = Trainer(cfg, run_dir=tmp_path / "split")
-    try:
-        first.train(stop_at_step=64)
-    finally:
-        first.close()
-    resumed = Trainer(cfg, run_dir=tmp_path / "split", resume=True)
-    try:
-        assert resumed.learner.env_steps == 64
-        assert resumed.learner.epsilon == pytest.approx(0.99 ** 64)
-        resumed.train()
-        assert resumed.learner.epsilon == eps_full == pytest.approx(0.99 ** 128)
-    finally:
-        resumed.close()
+    def on_resume(tr: Trainer) -> None:
+        assert tr.learner.env_steps == 64
+        assert tr.learner.epsilon == pytest.approx(0.99 ** 64)
+
+    _, eps_resumed = assert_resume_matches(cfg, tmp_path, 64, state=lambda tr: tr.learner.epsilon,
+                                                  on_resume=on_resume)
+    assert eps_resumed == pytest.approx(0.99 ** 128)
     a = [r["dqn/epsilon"] for r in read_csv(tmp_path / "full" / "metrics.csv")]
     b = [r["dqn/epsilon"] for r in read_csv(tmp_path / "split" / "metrics.csv")]
     assert a == b and len(a) == 8

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from helpers import assert_resume_matches, state_of, trained
 from torch import nn
 
 from explab.config import build_config
@@ -137,27 +138,9 @@ def test_resume_with_features_is_exact(tmp_path, overrides):
         *FEAT, "intrinsic.method=rnd", "total_steps=384", "checkpoint_every_steps=128",
         "env.max_episode_steps=20"))
 
-    def params(tr: Trainer) -> dict[str, torch.Tensor]:
-        return {k: v.detach().clone() for k, v in tr.policy.state_dict().items()}
+    def on_resume(tr: Trainer) -> None:
+        assert tr.global_step == 128 and tr.obs.shape == (4, 1600)
 
-    full = Trainer(cfg, run_dir=tmp_path / "full")
-    try:
-        full.train()
-        p_full = params(full)
-    finally:
-        full.close()
-    first = Trainer(cfg, run_dir=tmp_path / "split")
-    try:
-        first.train(stop_at_step=128)
-        p_stop = params(first)
-    finally:
-        first.close()
-    resumed = Trainer(cfg, run_dir=tmp_path / "split", resume=True)
-    try:
-        assert resumed.global_step == 128 and resumed.obs.shape == (4, 1600)
-        resumed.train()
-        p_res = params(resumed)
-    finally:
-        resumed.close()
-    assert all(torch.equal(p_full[k], p_res[k]) for k in p_full)
+    p_full, _ = assert_resume_matches(cfg, tmp_path, 128, on_resume=on_resume)
+    p_stop = trained(cfg, tmp_path / "stopped", stop_at=128, then=state_of)
     assert any(not torch.equal(p_stop[k], p_full[k]) for k in p_full)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from helpers import assert_resume_matches, state_of
 
 from explab.core.normalize import DiscountedReturnNormalizer, RunningMeanStd
 
@@ -185,28 +186,12 @@ def test_normalize_reward_trains_on_scaled_rewards_and_resumes_exactly(tmp_path)
             "normalize_reward=true", "total_steps=256", "eval.episodes=0", "progress=false",
             "tensorboard=false", f"run_root={root}", *extra])
 
-    whole = Trainer(cfg(tmp_path / "a"))
-    try:
-        whole.train()
-        # Pendulum's rewards lie in [-16.3, 0]; scaled by a return std of tens, they shrink
-        assert float(whole.buffer.rewards.abs().max()) < 5.0
-        want = {k: v.clone() for k, v in whole.learner.policy.state_dict().items()}
-        var = whole.ext_norm.rms.var.clone()
-    finally:
-        whole.close()
-    part = Trainer(cfg(tmp_path / "b"))
-    try:
-        part.train(stop_at_step=128)
-    finally:
-        part.close()
-    resumed = Trainer(cfg(tmp_path / "b"), run_dir=part.run_dir, resume=True)
-    try:
-        resumed.train()
-        got = resumed.learner.policy.state_dict()
-        assert all(torch.equal(want[k], got[k]) for k in want)
-        assert torch.equal(var, resumed.ext_norm.rms.var)
-    finally:
-        resumed.close()
+    def state(tr: Trainer) -> tuple[dict[str, torch.Tensor], torch.Tensor, float]:
+        return state_of(tr), tr.ext_norm.rms.var.clone(), float(tr.buffer.rewards.abs().max())
+
+    (_, _, biggest), _ = assert_resume_matches(cfg(tmp_path), tmp_path, 128, state=state)
+    # Pendulum's rewards lie in [-16.3, 0]; scaled by a return std of tens, they shrink
+    assert biggest < 5.0
     with pytest.raises(ConfigError, match="normalize_reward"):
         build_config(None, None, ["env.id=gym:CartPole-v1", "algo=dqn", "normalize_reward=true"])
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from helpers import assert_resume_matches
 
 from explab.config import build_config
 from explab.errors import ConfigError
@@ -169,19 +170,7 @@ def test_critic_epochs_trains_the_critic_that_many_passes(tmp_path, critic_epoch
 def test_spinup_run_resumes_exactly(tmp_path):
     cfg = build_config(overrides=_tiny(tmp_path, *SPINUP, "model.freeze_actor_layers=1",
                                        "total_steps=512", "checkpoint_every_steps=256"))
-    full, _ = _run(cfg, run_dir=tmp_path / "full")
-    first = Trainer(cfg, run_dir=tmp_path / "split")
-    try:
-        first.train(stop_at_step=256)
-    finally:
-        first.close()
-    resumed = Trainer(cfg, run_dir=tmp_path / "split", resume=True)
-    try:
-        resumed.train()
-    finally:
-        resumed.close()
-    a, b = full.learner.policy.state_dict(), resumed.learner.policy.state_dict()
-    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert_resume_matches(cfg, tmp_path, 256)
     ck = load_checkpoint(tmp_path / "split" / CHECKPOINT)["learner"]
     assert "critic_optimizer" in ck and ck["critic_optimizer"]["state"]
 
