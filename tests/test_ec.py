@@ -16,14 +16,8 @@ from explab.config import build_config
 from explab.core.rollout import Transitions
 from explab.errors import ConfigError
 from explab.intrinsic import METHODS
-from explab.intrinsic.ec import (
-    EC,
-    ECConfig,
-    PairReservoir,
-    masked_percentile,
-    negative_gap,
-    sample_pairs,
-)
+from explab.intrinsic.ec import EC, ECConfig, masked_percentile
+from explab.intrinsic.reachability import PairReservoir, negative_gap, sample_pairs
 from explab.training import Trainer
 
 VEC = gym.spaces.Box(-100.0, 100.0, (2,), np.float32)

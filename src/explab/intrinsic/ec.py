@@ -72,16 +72,19 @@ import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torch import nn
 
 from explab.config.checks import check_positive, check_range
 from explab.core.optim import adam
-from explab.core.precision import fp32_out
 from explab.core.rollout import Transitions
 from explab.errors import ConfigError
 from explab.intrinsic.base import IntrinsicReward
-from explab.intrinsic.icm import PixelEncoder
-from explab.nets import layer_init, mlp
+from explab.intrinsic.reachability import (  # noqa: F401  (sample_pairs: part of EC's API)
+    Comparator,
+    Embedding,
+    PairReservoir,
+    negative_gap,
+    sample_pairs,
+)
 
 CHUNK = 1024  # observations per forward pass when embedding a whole rollout
 REPLACEMENTS = ("random", "fifo")
@@ -170,167 +173,6 @@ class ECConfig:
                       f"to hold a negative pair, got {self.segment_len}")
         if self.pair_buffer < self.batch_size:
             raise bad("pair_buffer", f"must hold a batch (batch_size={self.batch_size}), got {self.pair_buffer}")
-
-
-def negative_gap(k: int, gamma: float) -> int:
-    """Negatives are more than ``gamma * k`` steps apart: at least ``gap + 1``."""
-    return math.floor(gamma * k)
-
-
-# ----------------------------------------------------------------------------- pairs
-def sample_pairs(
-    length: int, k: int, gamma: float, n: int, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``n`` positive and ``n`` negative index pairs within one stretch of ``length`` steps
-    of a single episode, in random order: positives ``1..k`` steps apart, negatives more than
-    ``gamma * k``. None at all where the stretch cannot hold a negative, so that every batch
-    stays balanced. Returns ``(i, j, label)``."""
-    gap = negative_gap(k, gamma)
-    if n <= 0 or length < gap + 2:
-        empty = np.zeros(0, np.int64)
-        return empty, empty, np.zeros(0, np.float32)
-    # Positives: an anchor with a successor, then a distance within k that stays inside.
-    pi = rng.integers(0, length - 1, n)
-    reach = np.minimum(k, length - 1 - pi)
-    pj = pi + 1 + np.floor(rng.random(n) * reach).astype(np.int64)
-    # Negatives: an anchor with a partner farther than gap, then a partner uniformly.
-    anchors = np.arange(length)
-    left = np.maximum(0, anchors - gap)  # partners 0 .. i - gap - 1
-    right = np.maximum(0, length - 1 - anchors - gap)  # partners i + gap + 1 .. length - 1
-    valid = anchors[left + right > 0]
-    ni = valid[rng.integers(0, len(valid), n)]
-    u = np.floor(rng.random(n) * (left[ni] + right[ni])).astype(np.int64)
-    nj = np.where(u < left[ni], u, ni + gap + 1 + (u - left[ni]))
-    i, j = np.concatenate([pi, ni]), np.concatenate([pj, nj])
-    swap = rng.random(2 * n) < 0.5
-    i, j = np.where(swap, j, i), np.where(swap, i, j)
-    labels = np.concatenate([np.ones(n, np.float32), np.zeros(n, np.float32)])
-    return i, j, labels
-
-
-class PairReservoir:
-    """Per-env stretches of the current episode, cut into balanced pairs as they close, kept
-    in a bounded uniform reservoir of pairs (Vitter's algorithm R) that minibatches come from.
-
-    A stretch closes at an episode start (so no pair spans two episodes) or when it reaches
-    ``segment_len`` steps. Everything is saved in ``state_dict`` for an exact resume.
-    """
-
-    def __init__(self, num_envs: int, shape: tuple[int, ...], dtype: torch.dtype, cfg: ECConfig,
-                 rng: np.random.Generator) -> None:
-        self.cfg, self.rng, self.shape = cfg, rng, shape
-        self.segments = torch.zeros((num_envs, cfg.segment_len, *shape), dtype=dtype)
-        self.lengths = np.zeros(num_envs, np.int64)
-        self.x1 = torch.zeros((cfg.pair_buffer, *shape), dtype=dtype)
-        self.x2 = torch.zeros((cfg.pair_buffer, *shape), dtype=dtype)
-        self.labels = torch.zeros(cfg.pair_buffer)
-        self.size = 0
-        self.seen = 0  # pairs ever offered to the reservoir
-
-    def push(self, obs: torch.Tensor, starts: torch.Tensor | None) -> int:
-        """Append ``[T, N, ...]`` observations; returns the number of pairs drawn."""
-        T, N = obs.shape[:2]
-        st = np.zeros((T, N), bool) if starts is None else starts.cpu().numpy() > 0
-        obs = obs.cpu()
-        new = 0
-        for n in range(N):
-            t = 0
-            cuts = list(np.flatnonzero(st[:, n])) + [T]
-            for cut in cuts:
-                while t < cut:  # steps t .. cut - 1 continue the current stretch
-                    room = self.cfg.segment_len - self.lengths[n]
-                    take = min(room, cut - t)
-                    self.segments[n, self.lengths[n]:self.lengths[n] + take] = obs[t:t + take, n]
-                    self.lengths[n] += take
-                    t += take
-                    if self.lengths[n] == self.cfg.segment_len:
-                        new += self.close(n)
-                if cut < T:  # obs[cut] opens an episode
-                    new += self.close(n)
-        return new
-
-    def close(self, n: int) -> int:
-        """Draw pairs from env ``n``'s stretch and start an empty one."""
-        length = int(self.lengths[n])
-        self.lengths[n] = 0
-        count = math.floor(length * self.cfg.pairs_per_step / 2 + self.rng.random())
-        i, j, y = sample_pairs(length, self.cfg.k, self.cfg.gamma, count, self.rng)
-        seg = self.segments[n]
-        for a, b, label in zip(i.tolist(), j.tolist(), y.tolist()):
-            if self.size < self.cfg.pair_buffer:
-                slot = self.size
-                self.size += 1
-            else:
-                slot = int(self.rng.integers(0, self.seen + 1))
-            self.seen += 1
-            if slot < self.cfg.pair_buffer:
-                self.x1[slot], self.x2[slot], self.labels[slot] = seg[a], seg[b], label
-        return len(y)
-
-    def close_all(self) -> int:
-        return sum(self.close(n) for n in range(len(self.lengths)) if self.lengths[n] > 0)
-
-    def sample(self, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        idx = torch.from_numpy(self.rng.integers(0, self.size, batch))
-        return self.x1[idx], self.x2[idx], self.labels[idx]
-
-    def state_dict(self) -> dict[str, Any]:
-        s = self.size
-        return {"segments": self.segments.clone(), "lengths": self.lengths.copy(),
-                "x1": self.x1[:s].clone(), "x2": self.x2[:s].clone(), "labels": self.labels[:s].clone(),
-                "size": s, "seen": self.seen}
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        s = state["size"]
-        self.segments.copy_(state["segments"])
-        self.lengths[:] = state["lengths"]
-        self.x1[:s], self.x2[:s], self.labels[:s] = state["x1"], state["x2"], state["labels"]
-        self.size, self.seen = s, state["seen"]
-
-
-# ----------------------------------------------------------------------------- networks
-class Embedding(nn.Module):
-    """``E``: a small conv stack for pixels (HWC uint8), an MLP for anything else."""
-
-    def __init__(self, shape: tuple[int, ...], cfg: ECConfig, pixels: bool) -> None:
-        super().__init__()
-        if pixels:
-            conv = PixelEncoder(shape)
-            self.net: nn.Module = nn.Sequential(conv, layer_init(nn.Linear(conv.out_dim, cfg.embed_dim), gain=1.0))
-        else:
-            self.net = nn.Sequential(nn.Flatten(), mlp(math.prod(shape), cfg.hidden, cfg.embed_dim, act=nn.ELU))
-        self.pixels = pixels
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(obs if self.pixels else obs.float())
-
-
-class Comparator(nn.Module):
-    """``C([e_query, e_memory])`` -> logit that the two are within k steps.
-
-    The first layer ``W [q, m] + b`` is kept as two halves so that memory entries can be
-    projected once (:meth:`project_memory`) and each query once (:meth:`project_query`).
-    """
-
-    def __init__(self, embed_dim: int, hidden: list[int]) -> None:
-        super().__init__()
-        self.query = layer_init(nn.Linear(embed_dim, hidden[0]))
-        self.memory = nn.Linear(embed_dim, hidden[0], bias=False)  # the query half has the bias
-        nn.init.orthogonal_(self.memory.weight, math.sqrt(2))
-        self.rest = nn.Sequential(nn.ReLU(), mlp(hidden[0], hidden[1:], 1))
-
-    def project_query(self, e: torch.Tensor) -> torch.Tensor:
-        return self.query(e)
-
-    def project_memory(self, m: torch.Tensor) -> torch.Tensor:
-        return self.memory(m)
-
-    def head(self, h: torch.Tensor) -> torch.Tensor:
-        """Logits from summed first-layer projections ``[..., hidden[0]]``."""
-        return fp32_out(self.rest, h).squeeze(-1)  # fp32 logits under bf16 (the training's)
-
-    def forward(self, e_query: torch.Tensor, e_memory: torch.Tensor) -> torch.Tensor:
-        return self.head(self.project_query(e_query) + self.project_memory(e_memory))
 
 
 def masked_percentile(values: torch.Tensor, sizes: torch.Tensor, q: float) -> torch.Tensor:
