@@ -7,9 +7,9 @@ a contiguous block of envs, stepped there as a ``SyncVectorEnv``, and steps the 
 itself while the workers step theirs: one round trip per worker and step, and the main
 process's share costs no IPC at all. Each side polls its pipe for a moment before it blocks,
 since a blocked reader's wake-up costs tens of microseconds on a VM. On this project's 2-core
-VM it trains 1.10-1.19x faster than ``sync`` (``benchmarks/split_env.py``); a pipe round trip
-(75-300 us here, ``benchmarks/pipe_rtt.py``) and the VM's 1.6x for two cores
-(``benchmarks/two_cores.py``) keep it from 2x.
+VM it trains 1.10-1.19x faster than ``sync`` (``benchmarks/speed/split_env.py``); a pipe round trip
+(75-300 us here, ``benchmarks/archive/pipe_rtt.py``) and the VM's 1.6x for two cores
+(``benchmarks/archive/two_cores.py``) keep it from 2x.
 
 Env ``i`` is seeded ``seed + i`` and autoresets on the same step, exactly as in the
 ``SyncVectorEnv`` it replaces, so both give the same observations, rewards and infos

@@ -24,7 +24,7 @@ and SGEM's whitening) and before any warm-up that learns (EC's pre-training, whi
 ``warmup_counts``).
 
 The thresholds of each world are set from measurements written down beside them
-(:data:`WORLDS`; ``benchmarks/bonus_health.py`` measures the ViZDoom table).
+(:data:`WORLDS`; ``benchmarks/diagnoses/bonus_health.py`` measures the ViZDoom table).
 """
 
 from __future__ import annotations
@@ -277,7 +277,7 @@ def minigrid_stream(num_envs: int, steps: int, room: tuple[tuple[int, int], tupl
     and ICM's features learn to ignore a colour that changes no action's outcome)."""
     from minigrid.core.world_object import Ball, Floor
 
-    from explab.envs.minigrid import make_minigrid
+    from explab.envs.minigrid.env import make_minigrid
 
     rng = np.random.default_rng(seed)
     (x0, y0), (x1, y1) = room
@@ -316,7 +316,7 @@ def minigrid_world(num_envs: int = 8, steps: int = 384, seed: int = 0) -> World:
     """FourRooms with a fixed layout: familiar, the top-left room; novel, the bottom-right
     (purple floor, balls).
 
-    Thresholds from ``benchmarks/bonus_health.py --world minigrid`` at seeds 0-2 (see
+    Thresholds from ``benchmarks/diagnoses/bonus_health.py --world minigrid`` at seeds 0-2 (see
     docs/results/bonus-health.md): after training, novel/familiar is 35-60 for RND, 3.9-8.9
     for ICM, 4.8-5.2 for SGEM and 1.0-1.2 for EC (which passes at seed 0 only); the first
     SGEM's falls with training, 2.76 -> 2.28."""
@@ -363,7 +363,8 @@ def vizdoom_stream(num_envs: int, steps: int, spots: Sequence[int], seed: int,
     """Random walks of very-sparse MyWayHome's 42x42 frames (action repeat 4), each env's
     player warped to one of ``spots`` at its start (and again after the armour ends an
     episode, or the time limit)."""
-    from explab.envs.vizdoom import VizDoomEnv, map_geometry
+    from explab.envs.doom.env import VizDoomEnv
+    from explab.envs.doom.udmf import map_geometry
 
     rng = np.random.default_rng(seed)
     where = map_geometry().spots
@@ -393,7 +394,7 @@ def vizdoom_world(num_envs: int = 16, steps: int = 1000, probe: int = 60, seed: 
                   passes: int = 5, settings: dict[str, dict[str, Any]] | None = None) -> World:
     """Familiar: the very-sparse start rooms; novel: the rooms beside the armour.
 
-    ``min_ratio`` 2 from ``benchmarks/bonus_health.py`` (docs/results/bonus-health.md): after
+    ``min_ratio`` 2 from ``benchmarks/diagnoses/bonus_health.py`` (docs/results/bonus-health.md): after
     5 passes over 16k frames novel/familiar is 13 for RND, 11 for the fixed SGEM and 3.2 for
     ICM (Pathak's settings); the first SGEM's is 2.1, but its KL has collapsed to 1.5 nats,
     below SGEM's floor; EC's is 0.96 after this short pre-training."""
