@@ -185,9 +185,10 @@ SUITE_HOMES = {"minigrid": "explab.envs.minigrid", "vizdoom": "explab.envs.doom"
                "arm": "explab.envs.arm", "gym": "explab.envs.gym"}
 SUITE_BUILDS_ON = {"explab.envs.lab3d": {"explab.envs.doom"}}  # lab3d's env is a ViZDoom env
 # where a suite may be named outside its home: the registries (registry.py, and envs/__init__,
-# which imports the built-in suites to register them), and layer 4's catalogues of studies on
-# named suites (presets, studies, their pages)
-NAMING_SUITES = ("explab.registry", "explab.envs", "explab.experiments", "explab.analysis")  # modules, packages
+# which imports the built-in suites to register them), and the layers above training: catalogues of studies on
+# named suites (presets, studies, their pages, the demo)
+NAMING_SUITES = ("explab.registry", "explab.envs", "explab.experiments", "explab.analysis",
+                 "explab.demo")  # modules, packages
 # suite names the core keeps on purpose, each with why (keep this short)
 KNOWN_SUITE_MENTIONS: dict[tuple[str, str], str] = {
     ("explab.core.safe_pickle", "explab.envs.minigrid.envpool_backend"):
