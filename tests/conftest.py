@@ -20,11 +20,8 @@ def logged_column(base: list[str], root, name: str, *extra: str, preset: str | N
 
     cfg = build_config(get_preset(preset) if preset else None,
                        overrides=[*base, f"run_root={root}", f"name={name}", *extra])
-    trainer = Trainer(cfg)
-    try:
+    with Trainer(cfg) as trainer:
         trainer.train()
-    finally:
-        trainer.close()
     with open(trainer.run_dir / log) as fh:
         return [float(row[column]) for row in csv.DictReader(fh) if row.get(column)]
 

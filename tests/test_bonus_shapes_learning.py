@@ -212,12 +212,9 @@ def _rnd_losses(overrides, *extra) -> list[float]:
             *extra,
         )
     )
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         tr.train()
         rows = read_csv(tr.run_dir / "metrics.csv")
-    finally:
-        tr.close()
     assert len(rows) == 10
     return [r["rnd/loss"] for r in rows]
 

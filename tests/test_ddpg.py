@@ -165,8 +165,7 @@ def test_no_gradient_step_before_learning_starts(overrides, tmp_path):
     cfg = build_config(overrides=overrides(
         "algo=ddpg", "env.id=gym:Pendulum-v1", "ddpg.num_steps=4", "ddpg.learning_starts=40",
         "ddpg.batch_size=8", "ddpg.hidden=[16]", "total_steps=256"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         learner = tr.learner
         start = [p.detach().clone() for p in [*learner._online, *learner._targets]]
         for k in range(1, 4):  # 16, 32, 48 env steps (4 envs x 4 steps per segment)
@@ -181,8 +180,6 @@ def test_no_gradient_step_before_learning_starts(overrides, tmp_path):
         # The warm-up's random actions are in the replay, within Pendulum's bounds of +-2.
         a = learner.replay.actions[:40]
         assert a.shape == (40, 1) and a.abs().max() <= 2.0 and a.std() > 0.5
-    finally:
-        tr.close()
 
 
 def test_actions_never_leave_the_box():
@@ -341,8 +338,7 @@ def test_replay_holds_pendulum_transitions_with_true_successors(overrides, tmp_p
     cfg = build_config(overrides=overrides(
         "algo=ddpg", "env.id=gym:Pendulum-v1", "ddpg.num_steps=16", "ddpg.learning_starts=64",
         "ddpg.batch_size=8", "ddpg.hidden=[16]", "total_steps=256"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         for _ in range(3):
             tr.collect()
             tr.learn(None)
@@ -359,8 +355,6 @@ def test_replay_holds_pendulum_transitions_with_true_successors(overrides, tmp_p
         assert rb.terminated[:n].sum() == 0
         # 10-step episodes (env.max_episode_steps): the last segment held truncations.
         assert tr.buffer.truncated.sum() >= 4
-    finally:
-        tr.close()
 
 
 # ----------------------------------------------------------------------------- resume
@@ -368,25 +362,16 @@ def test_stopped_and_resumed_run_equals_an_unbroken_one(overrides, tmp_path):
     extra = ("algo=ddpg", "env.id=gym:MountainCarContinuous-v0", "env.max_episode_steps=30",
              "ddpg.num_steps=2", "ddpg.learning_starts=20", "ddpg.batch_size=8", "ddpg.hidden=[16]",
              "ddpg.buffer_size=64", "total_steps=200")
-    whole = Trainer(build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'a'}")))
-    try:
+    with Trainer(build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'a'}"))) as whole:
         whole.train()
         ref = whole.learner.state_dict()
-    finally:
-        whole.close()
     cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'b'}"))
-    part = Trainer(cfg)
-    try:
+    with Trainer(cfg) as part:
         part.train(stop_at_step=104)  # past the warm-up, after the replay has wrapped
-    finally:
-        part.close()
-    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
-    try:
+    with Trainer(cfg, run_dir=part.run_dir, resume=True) as resumed:
         assert resumed.learner.env_steps == 104 and len(resumed.learner.replay) == 64
         resumed.train()
         got = resumed.learner.state_dict()
-    finally:
-        resumed.close()
     for key in ("actor", "critic", "actor_target", "critic_target"):
         for name in ref[key]:
             assert torch.equal(ref[key][name], got[key][name]), (key, name)
@@ -402,11 +387,8 @@ def test_a_ddpg_run_loads_and_predicts(overrides, tmp_path):
     cfg = build_config(overrides=overrides(
         "algo=ddpg", "env.id=gym:Pendulum-v1", "ddpg.learning_starts=16", "ddpg.hidden=[16]",
         "ddpg.batch_size=8", "total_steps=64", "checkpoint_every_steps=32"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         tr.train()
-    finally:
-        tr.close()
     agent = explab.load(tr.run_dir)
     obs = np.array([1.0, 0.0, 0.5], np.float32)
     action, _ = agent.predict(obs, deterministic=True)
@@ -421,22 +403,16 @@ def test_warm_start_takes_all_four_networks_and_nothing_else(overrides, tmp_path
 
     base = ("algo=ddpg", "env.id=gym:Pendulum-v1", "ddpg.learning_starts=8", "ddpg.hidden=[16]",
             "ddpg.batch_size=8", "total_steps=64")
-    src = Trainer(build_config(overrides=overrides(*base)), run_dir=tmp_path / "src")
-    try:
+    with Trainer(build_config(overrides=overrides(*base)), run_dir=tmp_path / "src") as src:
         src.train()
-    finally:
-        src.close()
     saved = load_checkpoint(tmp_path / "src" / "checkpoints" / "latest.pt")["learner"]
-    warm = Trainer(build_config(overrides=overrides(*base, f"init_from={tmp_path / 'src'}")), run_dir=tmp_path / "warm")
-    try:
+    with Trainer(build_config(overrides=overrides(*base, f"init_from={tmp_path / 'src'}")), run_dir=tmp_path / "warm") as warm:
         learner = warm.learner
         for key in ("actor", "critic", "actor_target", "critic_target"):
             own = getattr(learner, key).state_dict()
             assert all(torch.equal(own[k], saved[key][k]) for k in own), key
         assert len(learner.replay) == 0 and learner.env_steps == 0 and learner.grad_steps == 0
         assert not learner.actor_optimizer.state and (learner.noise.x == 0).all()
-    finally:
-        warm.close()
 
 
 # ----------------------------------------------------------------------------- config

@@ -208,8 +208,7 @@ def test_replay_from_cartpole_follows_the_dynamics(tmp_path):
         "eval.every_steps=0", "checkpoint_every_steps=0", "progress=false", "tensorboard=false",
         f"run_root={tmp_path}",
     ])
-    trainer = Trainer(cfg)
-    try:
+    with Trainer(cfg) as trainer:
         for _ in range(4):
             trainer.collect()
             trainer.learn(None)
@@ -224,8 +223,6 @@ def test_replay_from_cartpole_follows_the_dynamics(tmp_path):
         out = (s2[:, 0].abs() > 2.4) | (s2[:, 2].abs() > 12 * 2 * np.pi / 360)
         assert rb.terminated[:n].sum() > 0
         assert torch.equal(out.float(), rb.terminated[:n])
-    finally:
-        trainer.close()
 
 
 # A small CartPole budget (30k steps, about 30 s on one core). Random play lasts about 22

@@ -201,10 +201,7 @@ def test_full_symbolic_obs_on_large_grid_builds_policy_and_rnd(tmp_path, env_id,
             f"run_root={tmp_path}",
         ]
     )
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         assert tr.obs.shape == (2, size, size, 3)
         tr.collect()
         tr.learn(None)
-    finally:
-        tr.close()

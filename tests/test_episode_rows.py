@@ -53,12 +53,9 @@ def _rows(path) -> list[dict[str, str]]:
 
 
 def test_suite_numbers_are_averaged_per_episode_in_training_and_evaluation(tmp_path):
-    tr = Trainer(_cfg(tmp_path))
-    try:
+    with Trainer(_cfg(tmp_path)) as tr:
         tr.train()
         train, ev = _rows(tr.run_dir / "metrics.csv"), _rows(tr.run_dir / "eval.csv")
-    finally:
-        tr.close()
     # every update of 20 steps ends 4 episodes of 5 steps, each with 0..5 steps of action 0
     lefts = [float(r["train/left"]) for r in train]
     assert all(0.0 <= x <= 5.0 for x in lefts) and len(set(lefts)) > 1
@@ -74,12 +71,9 @@ def test_suite_numbers_are_averaged_per_episode_in_training_and_evaluation(tmp_p
 def test_log_every_steps_summarises_updates_without_losing_episodes(tmp_path):
     per_update = []
     for every in (0, 60):
-        tr = Trainer(_cfg(tmp_path / str(every), f"log_every_steps={every}"))
-        try:
+        with Trainer(_cfg(tmp_path / str(every), f"log_every_steps={every}")) as tr:
             tr.train()
             per_update.append(_rows(tr.run_dir / "metrics.csv"))
-        finally:
-            tr.close()
     each, grouped = per_update
     assert [int(r["step"]) for r in each] == list(range(20, 201, 20))
     # a row when a multiple of 60 is crossed, and at the last update (the final checkpoint)
@@ -97,12 +91,9 @@ def test_log_every_steps_summarises_updates_without_losing_episodes(tmp_path):
 
 def test_log_every_steps_with_the_progress_bar(tmp_path):
     """Updates that write no row still move the bar (its speed is the last row's)."""
-    tr = Trainer(_cfg(tmp_path, "log_every_steps=60", "progress=true"))
-    try:
+    with Trainer(_cfg(tmp_path, "log_every_steps=60", "progress=true")) as tr:
         tr.train()
         assert [int(r["step"]) for r in _rows(tr.run_dir / "metrics.csv")] == [60, 120, 180, 200]
-    finally:
-        tr.close()
 
 
 def test_log_every_steps_must_not_be_negative(tmp_path):

@@ -11,8 +11,7 @@ from explab.training import Trainer
 def _train(overrides, run_dir, *extra):
     cfg = build_config(overrides=overrides("minigrid.obs=rgb", "total_steps=256", "intrinsic.method=rnd",
                                            "intrinsic.int_coef=0.5", *extra))
-    tr = Trainer(cfg, run_dir=run_dir)
-    try:
+    with Trainer(cfg, run_dir=run_dir) as tr:
         tr.warmup()
         losses = []
         for _ in range(2):
@@ -21,8 +20,6 @@ def _train(overrides, run_dir, *extra):
             losses.append(tr.learn(s0))
             tr.update_idx += 1
         return losses, {k: v.clone() for k, v in tr.policy.state_dict().items()}
-    finally:
-        tr.close()
 
 
 def test_atlas_pixels_train_exactly_like_minigrid_rendering(overrides, tmp_path):

@@ -115,8 +115,7 @@ def test_features_seed_key_and_single_env():
 
 def test_agents_see_flat_features(tmp_path, overrides):
     cfg = build_config(overrides=overrides(*FEAT, "intrinsic.method=rnd"))
-    tr = Trainer(cfg, run_dir=tmp_path / "a")
-    try:
+    with Trainer(cfg, run_dir=tmp_path / "a") as tr:
         assert tr.obs.shape == (4, 1600) and tr.obs.dtype == torch.float32
         assert isinstance(tr.learner.policy.encoder, FlatEncoder)
         assert not tr.intrinsic.target.image and not tr.intrinsic.predictor.image
@@ -124,8 +123,6 @@ def test_agents_see_flat_features(tmp_path, overrides):
         a, b = tr.envs.net.state_dict(), tr.evaluator.envs.net.state_dict()
         assert all(torch.equal(a[k], b[k]) for k in a)
         tr.save()
-    finally:
-        tr.close()
     # A warm start must see through the same network: another seed draws another one.
     other = build_config(overrides=overrides(*FEAT, "intrinsic.method=rnd", "seed=1",
                                              f"init_from={tmp_path / 'a'}"))

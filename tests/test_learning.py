@@ -24,11 +24,8 @@ OVERRIDES = [
 
 def _final_return(tmp_path, name: str) -> float:
     cfg = build_config(overrides=[*OVERRIDES, f"run_root={tmp_path}", f"name={name}"])
-    trainer = Trainer(cfg)
-    try:
+    with Trainer(cfg) as trainer:
         return trainer.train()["eval/return"]
-    finally:
-        trainer.close()
 
 
 @pytest.mark.slow
@@ -58,11 +55,8 @@ def _a2c_cartpole(tmp_path, name: str, steps: int, *extra: str) -> float:
         f"total_steps={steps}", "eval.every_steps=0", "eval.episodes=10", "eval.num_envs=5",
         "eval.deterministic=true", "progress=false", "tensorboard=false",
         "checkpoint_every_steps=0", f"run_root={tmp_path}", f"name={name}", *extra])
-    trainer = Trainer(cfg)
-    try:
+    with Trainer(cfg) as trainer:
         return trainer.train()["eval/return"]
-    finally:
-        trainer.close()
 
 
 @pytest.mark.slow

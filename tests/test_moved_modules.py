@@ -79,13 +79,10 @@ def test_a_minigrid_checkpoint_from_before_the_move_resumes_exactly(tmp_path):
     run_dir = tmp_path / "split"
     (run_dir / CHECKPOINT).parent.mkdir(parents=True)
     shutil.copy(PRE43 / "checkpoint.pt", run_dir / CHECKPOINT)
-    resumed = Trainer(cfg, run_dir=run_dir, resume=True)
-    try:
+    with Trainer(cfg, run_dir=run_dir, resume=True) as resumed:
         assert resumed.global_step == 128
         resumed.train()
         params = {k: v.detach().clone() for k, v in resumed.policy.state_dict().items()}
-    finally:
-        resumed.close()
     log = run_dir / "log.txt"  # no note of fresh episodes: the envs' states were restored
     assert not log.exists() or "fresh episodes" not in log.read_text()
     assert _digest(params) == json.loads((PRE43 / "policy_at_256.json").read_text())

@@ -207,8 +207,7 @@ def test_an_unnormalised_bonus_is_scaled_like_the_normalised_reward(tmp_path):
         "normalize_reward=true", "intrinsic.method=icm", "intrinsic.normalize=false",
         "intrinsic.icm.encoder=identity", "intrinsic.icm.beta=1", "intrinsic.icm.eta=6",
         "total_steps=64", "eval.episodes=0", "progress=false", "tensorboard=false", f"run_root={tmp_path}"])
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         seen = {}
         real = tr.intrinsic.score
 
@@ -222,5 +221,3 @@ def test_an_unnormalised_bonus_is_scaled_like_the_normalised_reward(tmp_path):
         scale = torch.sqrt(tr.ext_norm.rms.var + 1e-8)
         torch.testing.assert_close(tr.buffer.int_rewards, (seen["raw"] / scale).float())
         assert float(scale) > 2.0  # Pendulum's returns: the bonus really is scaled down
-    finally:
-        tr.close()

@@ -154,11 +154,8 @@ def test_plot_heatmap_from_real_training(tmp_path: Path) -> None:
         "ppo.num_steps=64", "eval.episodes=4", "eval.num_envs=2", "progress=false",
         "tensorboard=false", f"run_root={tmp_path}", "name=t",
     ])
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         tr.train()
-    finally:
-        tr.close()
     run = tmp_path / "t" / "seed_0"
     assert (run / "exploration" / "visits.npz").is_file()
     assert_png(plot_heatmap(run, tmp_path / "real.png"))

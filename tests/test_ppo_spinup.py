@@ -52,8 +52,7 @@ def _snapshot(module: torch.nn.Module) -> dict[str, torch.Tensor]:
 
 def test_separate_critic_has_disjoint_parameters_and_its_own_adam(tmp_path):
     cfg = build_config(overrides=_tiny(tmp_path, *SPINUP, "ppo.lr=3e-4", "total_steps=256"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         policy, learner = tr.learner.policy, tr.learner
         actor = {id(p) for p in policy.actor_parameters()}
         critic = {id(p) for p in policy.critic_parameters()}
@@ -75,8 +74,6 @@ def test_separate_critic_has_disjoint_parameters_and_its_own_adam(tmp_path):
         keys = Trainer(shared).learner.policy.state_dict().keys()
         assert not any(k.startswith("critic_encoder") for k in keys)
         assert set(policy.state_dict()) - set(keys) == {k for k in policy.state_dict() if k.startswith("critic_encoder.")}
-    finally:
-        tr.close()
 
 
 def test_critic_lr_anneals_with_the_actors(tmp_path):
@@ -115,11 +112,8 @@ def test_frozen_prefix_of_a_cnn_includes_its_convolutions(tmp_path):
     cfg = build_config(overrides=[
         "env.id=minigrid:MiniGrid-Empty-5x5-v0", "model.hidden=[16,16]", "model.freeze_actor_layers=1",
         "env.num_envs=2", "ppo.num_steps=8", "progress=false", "tensorboard=false", f"run_root={tmp_path}"])
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         frozen = [n for n, p in tr.learner.policy.named_parameters() if not p.requires_grad]
-    finally:
-        tr.close()
     assert frozen == [*(f"encoder.conv.{i}.{w}" for i in (0, 2, 4) for w in ("weight", "bias")),
                       "encoder.head.0.weight", "encoder.head.0.bias"]
 
@@ -207,11 +201,8 @@ def test_spinup_ppo_learns_cartpole(tmp_path):
         "total_steps=8000", "eval.every_steps=0", "eval.episodes=10", "eval.num_envs=5",
         "eval.deterministic=true", "progress=false", "tensorboard=false", "checkpoint_every_steps=0",
         f"run_root={tmp_path}"])
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         assert tr.train()["eval/return"] > 100
-    finally:
-        tr.close()
 
 
 def test_ppo_optimizer_rmsprop_for_actor_and_critic(tmp_path):
@@ -224,13 +215,10 @@ def test_ppo_optimizer_rmsprop_for_actor_and_critic(tmp_path):
         "ppo.optimizer=rmsprop", "model.separate_critic=true", "ppo.critic_lr=1e-3",
         "total_steps=128", "eval.episodes=0", "progress=false", "tensorboard=false",
         f"run_root={tmp_path}"])
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         opts = [tr.learner.optimizer, tr.learner.critic_optimizer]
         assert all(isinstance(o, torch.optim.RMSprop) for o in opts)
         assert [o.param_groups[0]["lr"] for o in opts] == [cfg.ppo.lr, 1e-3]
         before = [p.detach().clone() for p in tr.learner.policy.parameters()]
         tr.train()
         assert any(not torch.equal(a, b) for a, b in zip(before, tr.learner.policy.parameters()))
-    finally:
-        tr.close()

@@ -218,11 +218,8 @@ def test_trainer_resume_refuses_a_crafted_env_state(tmp_path, overrides):
 
     cfg = build_config(overrides=overrides("total_steps=128", "ppo.epochs=1"))
     run_dir = tmp_path / "run"
-    tr = Trainer(cfg, run_dir=run_dir)
-    try:
+    with Trainer(cfg, run_dir=run_dir) as tr:
         tr.train()
-    finally:
-        tr.close()
     ck = load_checkpoint(run_dir / CHECKPOINT)
     marker = tmp_path / "ran"
     ck["env_states"][1] = pickle.dumps(RunsCommand(f"touch {marker}"))

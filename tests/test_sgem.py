@@ -412,12 +412,9 @@ SMALL_OVERRIDES = tuple(f"intrinsic.sgem.{k}={v}".replace(" ", "") for k, v in S
 def test_trains_through_the_trainer(extra, overrides):
     cfg = build_config(overrides=overrides(*extra, "intrinsic.method=sgem", "intrinsic.sgem.delta=3",
                                            *SMALL_OVERRIDES, "total_steps=256"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         tr.train()
         rows = (tr.run_dir / "metrics.csv").read_text()
-    finally:
-        tr.close()
     header = rows.splitlines()[0]
     assert "sgem/loss" in header and "intrinsic/raw_mean" in header
 
@@ -465,20 +462,14 @@ def test_embed_policy_through_the_trainer_shares_the_live_encoder_and_resumes(ov
     args = overrides("algo=a2c", "a2c.num_steps=16", "model.core=lstm", "intrinsic.method=sgem",
                      "intrinsic.sgem.delta=3", "intrinsic.sgem.embed=policy", *SMALL_OVERRIDES,
                      f"run_root={tmp_path}", "name=shared", "checkpoint_every_steps=128")
-    tr = Trainer(build_config(overrides=[*args, "total_steps=128"]))
-    try:
+    with Trainer(build_config(overrides=[*args, "total_steps=128"])) as tr:
         assert tr.intrinsic.policy_encoder is tr.policy.encoder
         tr.train()
         state = tr.intrinsic.state_dict()
-    finally:
-        tr.close()
-    tr = Trainer(build_config(overrides=[*args, "total_steps=256"]), resume=True)
-    try:
+    with Trainer(build_config(overrides=[*args, "total_steps=256"]), resume=True) as tr:
         assert tr.global_step == 128 and tr.intrinsic.policy_encoder is tr.policy.encoder
         for k, v in tr.intrinsic.state_dict()["net"].items():
             assert torch.equal(v, state["net"][k]), k
         tr.train()
         header = (tr.run_dir / "metrics.csv").read_text().splitlines()[0]
-    finally:
-        tr.close()
     assert "sgem/kl" in header

@@ -52,17 +52,11 @@ def _weights(tr: Trainer) -> dict[str, torch.Tensor]:
 
 def _stopped_and_resumed(cfg: Config, stop_at: int) -> dict[str, torch.Tensor]:
     """Weights after training to ``stop_at``, closing, resuming and finishing the run."""
-    part = Trainer(cfg)
-    try:
+    with Trainer(cfg) as part:
         part.train(stop_at_step=stop_at)
-    finally:
-        part.close()
-    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
-    try:
+    with Trainer(cfg, run_dir=part.run_dir, resume=True) as resumed:
         resumed.train()
         return _weights(resumed)
-    finally:
-        resumed.close()
 
 
 @pytest.mark.parametrize("method", sorted(METHODS))
@@ -71,13 +65,10 @@ def test_every_method_trains_with_every_learner_and_resumes_exactly(method, case
     """Conformance: a new method is tested here by being registered."""
     extra = (*LEARNER_CASES[case], *_method_overrides(method), "total_steps=256")
     cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'a'}"))
-    whole = Trainer(cfg)
-    try:
+    with Trainer(cfg) as whole:
         whole.train()
         ref = _weights(whole)
         rows = whole.logger.logs["train"].path.read_text()
-    finally:
-        whole.close()
     assert "intrinsic/raw_mean" in rows
     cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'b'}"))
     got = _stopped_and_resumed(cfg, whole.steps_per_update)
@@ -88,11 +79,8 @@ def test_every_method_trains_with_every_learner_and_resumes_exactly(method, case
 
 def test_random_learner_is_evaluated_like_the_rest(overrides):
     cfg = build_config(overrides=overrides("algo=random", "total_steps=256", "eval.episodes=4"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         result = tr.train()
-    finally:
-        tr.close()
     assert result["eval/episodes"] == 4 and 0.0 <= result["eval/success"] <= 1.0
 
 
@@ -131,15 +119,12 @@ def test_box_actions_train_with_gaussian_ppo_and_icm(overrides):
         "env.id=gym:MountainCarContinuous-v0", "env.max_episode_steps=50", "total_steps=256",
         "intrinsic.method=icm", "intrinsic.icm.hidden=[32]", "intrinsic.icm.feature_dim=8",
         "intrinsic.icm.encoder_hidden=[16]"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         tr.train()
         assert tr.buffer.actions.shape == (32, 4, 1) and tr.buffer.actions.dtype == torch.float32
         assert tr.visits is not None and tr.visits.coverage > 0
         visits = np.load(tr.run_dir / "exploration" / "visits.npz")
         assert list(visits["labels"]) == ["position", "velocity"] and visits["first_visit"].shape == (40, 40)
-    finally:
-        tr.close()
 
 
 # ----------------------------------------------------------------------------- suites
@@ -163,14 +148,11 @@ def test_gym_suite_success_and_probe():
 
 def test_gym_id_without_probe_trains_without_maps(overrides):
     cfg = build_config(overrides=overrides("env.id=gym:CartPole-v1", "total_steps=256"))
-    tr = Trainer(cfg)
-    try:
+    with Trainer(cfg) as tr:
         tr.train()
         assert tr.visits is None and not (tr.run_dir / "exploration" / "visits.npz").exists()
         header = (tr.run_dir / "metrics.csv").read_text().splitlines()[0]
         assert "explore/coverage" not in header
-    finally:
-        tr.close()
 
 
 def test_minigrid_layouts_are_procedural_by_default():
@@ -225,12 +207,9 @@ def test_learners_registered():
 def test_a_gym_run_resumes_exactly(overrides, tmp_path):
     """Classic-control envs are snapshotted like MiniGrid's: through the allow-listed unpickler."""
     extra = ("env.id=gym:MountainCarContinuous-v0", "env.max_episode_steps=40", "total_steps=384")
-    whole = Trainer(build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'a'}")))
-    try:
+    with Trainer(build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'a'}"))) as whole:
         whole.train()
         ref = _weights(whole)
-    finally:
-        whole.close()
     cfg = build_config(overrides=overrides(*extra, f"run_root={tmp_path / 'b'}"))
     assert whole.suite.snapshot(cfg)
     got = _stopped_and_resumed(cfg, 128)
@@ -239,14 +218,8 @@ def test_a_gym_run_resumes_exactly(overrides, tmp_path):
 
 def test_a_suite_that_cannot_snapshot_resumes_from_fresh_episodes_and_says_so(overrides, tmp_path):
     cfg = build_config(overrides=overrides("minigrid.backend=envpool", "total_steps=256"))
-    part = Trainer(cfg)
-    try:
+    with Trainer(cfg) as part:
         part.train(stop_at_step=128)
-    finally:
-        part.close()
-    resumed = Trainer(cfg, run_dir=part.run_dir, resume=True)
-    try:
+    with Trainer(cfg, run_dir=part.run_dir, resume=True) as resumed:
         resumed.train()
-    finally:
-        resumed.close()
     assert "fresh episodes" in (part.run_dir / "log.txt").read_text()

@@ -312,15 +312,12 @@ def test_each_id_trains_through_the_trainer(env_id, overrides, tmp_path):
         f"env.id=minigrid:{env_id}", "env.max_episode_steps=40", "algo=random",
         "minigrid.obs=rgb", "minigrid.layout_seed=1", "total_steps=256",
     ))
-    tr = Trainer(cfg, run_dir=tmp_path / "run")
-    try:
+    with Trainer(cfg, run_dir=tmp_path / "run") as tr:
         result = tr.train()
         assert tr.visits is not None and tr.visits.coverage > 0
         base = gym.make(env_id).unwrapped
         assert tr.probe.shape == (base.width, base.height)  # the thesis world, not a default
         np.testing.assert_array_equal(tr.probe.reachable, tr.envs.call("layout")[0]["reachable"])
-    finally:
-        tr.close()
     assert result["eval/episodes"] == 2
 
 

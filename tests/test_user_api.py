@@ -17,11 +17,8 @@ from explab.training.metrics import read_csv
 
 
 def _train(overrides, *extra):
-    tr = Trainer(build_config(overrides=overrides("total_steps=256", *extra)))
-    try:
+    with Trainer(build_config(overrides=overrides("total_steps=256", *extra))) as tr:
         tr.train()
-    finally:
-        tr.close()
     return tr.run_dir
 
 
@@ -70,12 +67,8 @@ def test_resume_accepts_harmless_overrides_and_refuses_the_rest(overrides, capsy
 def test_divergence_stops_with_one_error_and_writes_no_nan(overrides, capsys):
     cfg = build_config(overrides=overrides("total_steps=2048", "ppo.lr=1e8", "checkpoint_every_steps=128",
                                            "ppo.max_grad_norm=1e12"))
-    tr = Trainer(cfg)
-    try:
-        with pytest.raises(DivergenceError, match="diverged at step"):
-            tr.train()
-    finally:
-        tr.close()
+    with Trainer(cfg) as tr, pytest.raises(DivergenceError, match="diverged at step"):
+        tr.train()
     for row in read_csv(tr.run_dir / "metrics.csv"):
         assert all(math.isfinite(v) for k, v in row.items() if not math.isnan(v) or k == "step")
     # Through the CLI: one line, exit 2.

@@ -303,11 +303,8 @@ def test_a_short_run_maps_exploration_and_resumes_from_fresh_episodes(tmp_path):
         "progress=false", "tensorboard=false", f"run_root={tmp_path}",
     ]
     cfg = build_config(overrides=overrides)
-    trainer = Trainer(cfg)
-    try:
+    with Trainer(cfg) as trainer:
         trainer.train()
-    finally:
-        trainer.close()
     run = trainer.run_dir
     assert len(read_csv(run / "metrics.csv")) == 4
     with np.load(run / "exploration" / "visits.npz") as v:
@@ -318,13 +315,10 @@ def test_a_short_run_maps_exploration_and_resumes_from_fresh_episodes(tmp_path):
 
     from explab.training.trainer import resume_config
 
-    trainer = Trainer(resume_config(run, ["total_steps=240"]), run_dir=run, resume=True)
-    try:
+    with Trainer(resume_config(run, ["total_steps=240"]), run_dir=run, resume=True) as trainer:
         assert trainer.global_step == 160
         trainer.train()
         assert trainer.global_step == 240
-    finally:
-        trainer.close()
     assert "from fresh episodes" in (run / "log.txt").read_text()
     assert len(read_csv(run / "metrics.csv")) == 6
 
@@ -377,11 +371,8 @@ def test_every_preset_trains_on_the_maze(preset, extra, tmp_path):
         "eval.every_steps=0", "eval.episodes=1", "eval.num_envs=1", "checkpoint_every_steps=0",
         "progress=false", "tensorboard=false", "intrinsic.warmup_steps=4",
         "intrinsic.ec.pretrain_steps=60", f"run_root={tmp_path}", *extra])
-    trainer = Trainer(cfg)
-    try:
+    with Trainer(cfg) as trainer:
         trainer.train()
-    finally:
-        trainer.close()
     rows = read_csv(trainer.run_dir / "metrics.csv")
     assert rows[-1]["step"] == trainer.global_step >= 100  # EC: its 60 pre-training steps count
     assert np.isfinite(rows[-1]["train/steps_per_s"])

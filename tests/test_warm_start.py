@@ -18,11 +18,8 @@ RND = ("intrinsic.method=rnd", "intrinsic.int_coef=0.5")
 
 
 def _train(cfg, run_dir, **kw) -> None:
-    tr = Trainer(cfg, run_dir=run_dir)
-    try:
+    with Trainer(cfg, run_dir=run_dir) as tr:
         tr.train(**kw)
-    finally:
-        tr.close()
 
 
 @pytest.fixture(scope="module")
@@ -76,14 +73,11 @@ def test_dqn_warm_start_takes_both_networks_and_an_empty_replay(tmp_path):
     ck = load_checkpoint(tmp_path / "src" / CHECKPOINT)
     # A checkpoint file works as well as a run directory.
     cfg = build_config(overrides=[*base, "total_steps=64", f"init_from={tmp_path / 'src' / CHECKPOINT}"])
-    tr = Trainer(cfg, run_dir=tmp_path / "warm")
-    try:
+    with Trainer(cfg, run_dir=tmp_path / "warm") as tr:
         assert _same(tr.learner.q.state_dict(), ck["learner"]["q"])
         assert _same(tr.learner.target.state_dict(), ck["learner"]["target"])
         assert len(tr.learner.replay) == 0 and tr.learner.env_steps == 0
         assert tr.learner.epsilon == cfg.dqn.eps_start
-    finally:
-        tr.close()
 
 
 def test_missing_or_corrupt_source_is_one_clear_error(tmp_path, overrides, source):
@@ -131,21 +125,15 @@ def test_resume_of_a_warm_started_run_is_exact(tmp_path, overrides, source):
     def params(tr: Trainer) -> dict[str, torch.Tensor]:
         return {k: v.detach().clone() for k, v in tr.policy.state_dict().items()}
 
-    full = Trainer(cfg, run_dir=tmp_path / "full")
-    try:
+    with Trainer(cfg, run_dir=tmp_path / "full") as full:
         full.train()
         p_full = params(full)
-    finally:
-        full.close()
     _train(cfg, tmp_path / "split", stop_at_step=128)
     shutil.rmtree(copy)  # a resume never reads init_from again: the run has its weights
-    resumed = Trainer(cfg, run_dir=tmp_path / "split", resume=True)
-    try:
+    with Trainer(cfg, run_dir=tmp_path / "split", resume=True) as resumed:
         resumed.train()
         p_res = params(resumed)
         rnd_res = resumed.intrinsic.predictor.state_dict()
-    finally:
-        resumed.close()
     assert _same(p_full, p_res)
     ck = load_checkpoint(tmp_path / "full" / CHECKPOINT)
     assert _same(ck["intrinsic"]["predictor"], rnd_res)
