@@ -245,7 +245,7 @@ def test_a_quick_sweep_scales_its_evaluation_with_its_budget(tmp_path: Path) -> 
 
 
 def test_heatmaps_of_a_run_without_a_probe_say_the_env_has_none(tmp_path: Path) -> None:
-    from explab.analysis.plots import plot_heatmaps
+    from explab.analysis.heatmaps import plot_heatmaps
 
     tr = _train(_cfg(tmp_path, "eval.episodes=0", "total_steps=24"))
     assert not (tr.run_dir / "exploration").exists()

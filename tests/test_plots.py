@@ -9,7 +9,8 @@ import pytest
 from matplotlib.image import imread
 
 from explab.analysis import group_runs, plot_curves, plot_heatmap, plot_heatmaps
-from explab.analysis.plots import DPI, heatmap_figure, plot_visit_counts
+from explab.analysis.heatmaps import heatmap_figure, plot_visit_counts
+from explab.analysis.plots import DPI
 from explab.errors import ExplabError
 
 TILE = 8

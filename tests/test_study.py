@@ -634,7 +634,7 @@ def test_return_report_reads_a_run_that_ends_past_the_budget_at_its_end(tmp_path
 def test_averaged_first_visits_count_unreached_cells_as_the_end(tmp_path: Path) -> None:
     import numpy as np
 
-    from explab.analysis import plots
+    from explab.analysis import heatmaps
     from explab.training.exploration import VisitTracker
 
     runs = []
@@ -646,12 +646,12 @@ def test_averaged_first_visits_count_unreached_cells_as_the_end(tmp_path: Path) 
                                                     "start": np.array([0, 0]), "goals": np.zeros((0, 2))})
         runs.append(run)
     seen: dict = {}
-    real = plots._grid_figure
-    plots._grid_figure = lambda v, head, kind: seen.update(v=v) or real(v, head, kind)
+    real = heatmaps._grid_figure
+    heatmaps._grid_figure = lambda v, head, kind: seen.update(v=v) or real(v, head, kind)
     try:
-        plots.plot_first_visits_averaged(runs, tmp_path / "m.png", end_step=100)
+        heatmaps.plot_first_visits_averaged(runs, tmp_path / "m.png", end_step=100)
     finally:
-        plots._grid_figure = real
+        heatmaps._grid_figure = real
     fv = seen["v"]["first_visit"]
     assert fv[0, 0] == 15.0  # (10 + 20) / 2
     assert fv[1, 0] == 55.0  # (20 + the end, 100) / 2: one run never got there

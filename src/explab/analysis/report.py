@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.analysis import plots
+from explab.analysis import heatmaps, plots
 from explab.analysis.diagnostics import study_section
 from explab.analysis.pages import (
     finish_page,
@@ -300,7 +300,7 @@ def _first_visits(page: _Page) -> list[str]:
             continue
         seed, run = res.lowest_seed()
         if (run / "exploration" / "visits.npz").is_file():
-            maps.append(plots.plot_heatmap(run, page.img_dir / f"{group}_{mkey}_first_visits.png",
+            maps.append(heatmaps.plot_heatmap(run, page.img_dir / f"{group}_{mkey}_first_visits.png",
                                      title=f"{study.method(mkey).label}, seed {seed}"))
     if not maps:
         return []

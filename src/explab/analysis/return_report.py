@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
-from explab.analysis import plots
+from explab.analysis import heatmaps, plots
 from explab.analysis.pages import (
     finish_page,
     provenance,
@@ -297,10 +297,10 @@ def _first_visits(page: _Page) -> list[str]:
             continue
         label = f"{study.group(gkey).label}: {study.method(mkey).label}"
         if gkey in study.per_run_maps:
-            paths = [plots.plot_heatmap(d, page.img_dir / f"{gkey}_{mkey}_{d.name}.png",
+            paths = [heatmaps.plot_heatmap(d, page.img_dir / f"{gkey}_{mkey}_{d.name}.png",
                                   title=f"{label}, {d.name.replace('_', ' ')}") for d in have]
         else:
-            paths = [plots.plot_first_visits_averaged(have, page.img_dir / f"{gkey}_{mkey}_first_visits.png",
+            paths = [heatmaps.plot_first_visits_averaged(have, page.img_dir / f"{gkey}_{mkey}_first_visits.png",
                                                 end_step=page.steps_of[gkey],
                                                 title=f"{label}, mean of {len(have)} runs")]
         maps += [f"![]({path.relative_to(page.out.parent).as_posix()})" for path in paths]
