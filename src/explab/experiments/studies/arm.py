@@ -69,5 +69,5 @@ def study_arm() -> Study:
         notes=(("The report ran each experiment once or twice on the SL simulator's Barrett WAM; "
                 "this is explab's own MuJoCo arm with WAM-like links and limits, kinematic "
                 "joint-acceleration control at 100 Hz, and balls and obstacles of its own "
-                "placing (`src/explab/envs/arm.py`), so its numbers compare in shape, not value."),),
+                "placing (`src/explab/envs/arm/`), so its numbers compare in shape, not value."),),
     )

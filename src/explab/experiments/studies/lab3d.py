@@ -46,7 +46,7 @@ def _preset_of(methods: tuple[Method, ...], key: str) -> dict:
 
 _LAB3D_NOTES = (
     ("DeepMind Lab cannot be installed here, so both levels are explab's rebuilds on ViZDoom "
-     "(`lab3d:`, `src/explab/envs/lab3d.py`): labmaze's mazes as DeepMind Lab draws them, "
+     "(`lab3d:`, `src/explab/envs/lab3d/`): labmaze's mazes as DeepMind Lab draws them, "
      "128 map units a cell, the goal a lamp; the stairway from the level's description. Same "
      "frames, actions and action repeat as the ViZDoom study; numbers compare in shape, not "
      "value. These are explab's first drawings (`lab3d.layout=v1`, `lab3d.action_set=doom4`); "
