@@ -1,7 +1,9 @@
-"""What many tests do: train a run and look at it before it closes, and check that a run
-stopped and resumed ends where the same run trained straight through ends.
+"""What many tests share: train a run and look at it before it closes; check that a run
+stopped and resumed ends where the same run trained straight through ends; the states they
+compare; the learning test's run and the tiny study the sweep and signal tests run.
 
-Import it as ``from helpers import trained`` (the tests' conftest directory is on the path)."""
+Import from it as ``from helpers import trained`` (the tests' conftest directory is on the
+path, also for the scripts that tests start). Watching processes is in ``processes.py``."""
 
 from __future__ import annotations
 
@@ -13,7 +15,38 @@ import numpy as np
 import torch
 
 from explab.config import Config
+from explab.study.model import Figure, Group, Method, Study
 from explab.training import Trainer
+
+#: the tests' directory (helpers.py, conftest.py, data/), and the repository above it
+TESTS = Path(__file__).resolve().parent
+REPO = TESTS.parent
+
+
+def learner_weights(tr: Trainer) -> dict[str, torch.Tensor]:
+    """Copies of every tensor in the learner's state dicts (its networks' and optimisers' flat
+    tensors), keyed ``part.name``: what the conformance tests compare."""
+    out = {}
+    for key, value in tr.learner.state_dict().items():
+        if isinstance(value, dict) and all(isinstance(v, torch.Tensor) for v in value.values()):
+            out.update({f"{key}.{k}": v.clone() for k, v in value.items()})
+    return out
+
+
+#: a PPO run on Empty-5x5 that a working learner solves and a broken one cannot (test_learning)
+LEARNING_OVERRIDES = [
+    "env.id=minigrid:MiniGrid-Empty-5x5-v0",
+    "env.num_envs=8",
+    "ppo.num_steps=64",
+    "ppo.lr=1e-3",
+    "total_steps=24576",
+    "eval.every_steps=0",
+    "eval.episodes=20",
+    "eval.num_envs=4",
+    "progress=false",
+    "tensorboard=false",
+    "checkpoint_every_steps=0",
+]
 
 
 def state_of(tr: Trainer) -> dict[str, torch.Tensor]:
@@ -68,3 +101,33 @@ def assert_resume_matches(cfg: Config, tmp: Path, stop_at: int,
     resumed = trained(split, tmp / "split", resume=True, before=on_resume, then=state)
     assert_same(full, resumed, "full vs resumed")
     return full, resumed
+
+
+# CartPole with a 16-step limit: an episode that balances to the limit is a success, so the
+# success ratio moves within a few hundred steps.
+TINY_STUDY_BASE = {
+    "algo": "a2c",
+    "env": {"num_envs": 2, "max_episode_steps": 16},
+    "model": {"hidden": [16]},
+    "a2c": {"num_steps": 8},
+    "eval": {"every_steps": 0, "episodes": 2, "num_envs": 1},
+    "checkpoint_every_steps": 64,
+    "progress": False,
+    "tensorboard": False,
+}
+
+
+def tiny_study() -> Study:
+    """Two CartPole-like groups, two methods and an extra: what the study and signal tests sweep."""
+    methods = (Method("a2c", "A2C"),
+               Method("rnd", "RND", {"intrinsic": {"method": "rnd", "warmup_steps": 4,
+                                                   "rnd": {"hidden": [16], "embed_dim": 4}}}))
+    return Study(
+        name="tiny", title="CartPole, two limits", paper="a test", base=TINY_STUDY_BASE,
+        groups=(Group("short", "short", "gym:CartPole-v1"), Group("acro", "acrobot", "gym:Acrobot-v1")),
+        methods=methods, budgets={"reduced": 128, "full": 256}, seeds=(0,),
+        extra=(("short", Method("a2c-big", "A2C big", {"model": {"hidden": [32]}})),),
+        figures=(Figure("f", "curves", ("short", "acro"), ("a2c", "rnd")),),
+        anchors={("short", "a2c"): 1.0, ("acro", "rnd"): 0.5},
+        speedups={("rnd", "a2c"): 2.0},
+    )

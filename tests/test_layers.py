@@ -292,3 +292,18 @@ def test_known_exceptions_are_still_needed():
     graph = import_graph()
     stale = [edge for edge in KNOWN_EXCEPTIONS if edge[1] not in graph.get(edge[0], set())]
     assert not stale, f"known layer exceptions that no longer exist: {stale}"
+
+
+def test_tests_share_through_helpers_not_each_other():
+    """What test files share lives in conftest.py, helpers.py and processes.py: a test file
+    imported by another would run its tests' module code twice and tie them together."""
+    tests = SRC.parent / "tests"
+    bad = []
+    for path in tests.rglob("test_*.py"):
+        tree = ast.parse(path.read_text(), str(path))
+        for node in ast.walk(tree):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            bad += [f"{path.relative_to(tests)} imports {n}" for n in names if n.split(".")[0].startswith("test_")]
+    assert not bad, bad
+    assert not list(tests.glob("test_*/")), "a folder of tests is named for its package, not test_*"

@@ -3,23 +3,12 @@
 from __future__ import annotations
 
 import pytest
+from helpers import LEARNING_OVERRIDES
 
 from explab.config import build_config
 from explab.training import Trainer
 
-OVERRIDES = [
-    "env.id=minigrid:MiniGrid-Empty-5x5-v0",
-    "env.num_envs=8",
-    "ppo.num_steps=64",
-    "ppo.lr=1e-3",
-    "total_steps=24576",
-    "eval.every_steps=0",
-    "eval.episodes=20",
-    "eval.num_envs=4",
-    "progress=false",
-    "tensorboard=false",
-    "checkpoint_every_steps=0",
-]
+OVERRIDES = LEARNING_OVERRIDES
 
 
 def _final_return(tmp_path, name: str) -> float:

@@ -10,7 +10,7 @@ from a copy of the method (EC's scoring writes its memory). Per transition, the 
 ``|b_bf16 - b_fp32|`` over the fp32 bonus's mean distance from the method's floor (EC's
 bonus is ``alpha * (beta - C)`` and can be 0); the table gives its median and 99th
 percentile, the rank correlation, and the novel/familiar ratio both ways. The tolerance in
-tests/test_precision.py is set from this table. ``--bf16-outputs`` runs the output layers in
+tests/core/test_precision.py is set from this table. ``--bf16-outputs`` runs the output layers in
 bf16 as well, to show what keeping them in fp32 buys.
 """
 

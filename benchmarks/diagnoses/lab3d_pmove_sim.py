@@ -1,6 +1,6 @@
 """Stairway to Melon in two dimensions with Quake III's pmove: what DeepMind Lab's own movement
 gives a uniform random policy of EC's 9 actions on the map, beside what the ViZDoom port gives
-(``tests/test_lab3d.py``'s random-play test). Issue 44's check of the port, not a level.
+(``tests/envs/test_lab3d.py``'s random-play test). Issue 44's check of the port, not a level.
 
 The map is ``lab3d_maps``' Stairway to Melon (the ring between +-512 and +-448; the platform's
 face at x = 0 blocks the north side from the ground; the steps are no obstacle: Quake steps up

@@ -166,7 +166,7 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
 
 
 #: Keys a resume may change: they leave what is computed alone (total_steps extends the run;
-#: every vectorization steps the same envs to the same observations, tests/test_workers.py),
+#: every vectorization steps the same envs to the same observations, tests/envs/test_workers.py),
 #: except overlap, whose policy lag a sweep turns off where it runs a run per core.
 RESUME_KEYS = ("progress", "tensorboard", "torch_threads", "total_steps", "env.vectorization",
                "env.num_workers", "log_every_steps", "overlap")

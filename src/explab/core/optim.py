@@ -8,7 +8,7 @@ import torch
 
 # torch's fused CPU Adam does the whole update in one kernel per parameter group instead of a
 # dozen foreach ops: 15-25 % off a small MLP's minibatch step (benchmarks/speed/levers.py), the same
-# arithmetic (tests/test_fast_paths.py). A module attribute so that the test can turn it off.
+# arithmetic (tests/training/test_fast_paths.py). A module attribute so that the test can turn it off.
 FUSED = True
 
 

@@ -13,7 +13,7 @@ VM it trains 1.10-1.19x faster than ``sync`` (``benchmarks/speed/split_env.py``)
 
 Env ``i`` is seeded ``seed + i`` and autoresets on the same step, exactly as in the
 ``SyncVectorEnv`` it replaces, so both give the same observations, rewards and infos
-(``tests/test_workers.py`` checks it). ``call``, ``get_attr`` and ``set_attr`` reach every env in
+(``tests/envs/test_workers.py`` checks it). ``call``, ``get_attr`` and ``set_attr`` reach every env in
 order, which the trainer's exact resume (pickled env states) relies on.
 
 A worker lives no longer than this process: it starts shielded from the signals a process group

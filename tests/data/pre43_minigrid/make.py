@@ -1,7 +1,7 @@
 """How tests/data/pre43_minigrid was made, with explab at commit fce1382 (before issue 43 moved
 the suites into packages): ``PYTHONPATH=<fce1382's src> python make.py OUT ROOT`` writes the
 half-way checkpoint, and policy_at_256.json holds the sha256 of each tensor of the unbroken
-run's final policy (tests/test_moved_modules.py)."""
+run's final policy (tests/envs/test_moved_modules.py)."""
 import hashlib
 import json
 import shutil

@@ -39,7 +39,7 @@ then 20.3-20.6 units a step (Quake's 7.2, 16.1, 20.4, 20.48). Doom's slide along
 less of a push into it than Quake's (17 against 23 units a step, running into one at 48
 degrees), and Doom drops a player down each step it walks off, without control in the air,
 where Quake steps down on the ground: neither is made up for, and random play climbs the
-stairway's stairs less often than Quake's pmove does on the same map (``tests/test_lab3d.py``,
+stairway's stairs less often than Quake's pmove does on the same map (``tests/envs/test_lab3d.py``,
 ``benchmarks/diagnoses/lab3d_pmove_sim.py``). ``turn4``: no-op, forward,
 look left, look right, moved the same way. ``doom4``: those four with ViZDoom's own buttons
 (32.7 units a step at speed, 14 degrees a turn), what the archived runs used. The engine

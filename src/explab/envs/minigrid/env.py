@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 OBS_MODES = ("symbolic", "rgb", "full", "full_rgb")
-#: packages whose classes a MiniGrid env's pickle holds (see tests/test_safety.py)
+#: packages whose classes a MiniGrid env's pickle holds (see tests/core/test_safety.py)
 STATE_MODULES: tuple[str, ...] = ("minigrid", "gymnasium", "numpy", "explab.envs")
 
 

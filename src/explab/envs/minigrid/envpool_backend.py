@@ -19,7 +19,7 @@
   ``None`` in the others).
 - ``call("layout")``, ``get_attr("state")``, ``set_attr("state", ...)``.
 
-What was checked against Gymnasium MiniGrid 3.2 (``tests/test_envpool.py``):
+What was checked against Gymnasium MiniGrid 3.2 (``tests/envs/test_envpool.py``):
 
 - Observations: EnvPool's obs is a dict ``{"image": (7, 7, 3) uint8, "direction": int,
   "mission": bytes}``. ``image`` has the same encoding (``OBJECT_TO_IDX``, ``COLOR_TO_IDX``,

@@ -7,7 +7,7 @@ straight out of ``grid.grid`` (a flat list) in the agent's frame, through index 
 per direction, view size and grid width; visibility is ``Grid.process_vis``'s own sweep on a
 flat see-behind list (memoised on it); and each visible cell is encoded with its own
 ``encode()``. The result (``image``, ``direction``, ``mission``) equals upstream's exactly
-(tests/test_fast_obs.py compares them step by step on many envs); gen_obs runs about 7x and
+(tests/envs/test_fast_obs.py compares them step by step on many envs); gen_obs runs about 7x and
 ``env.step`` about 6x faster (benchmarks/speed/fast_obs_speed.py).
 
 :func:`install_fast_obs` puts a :class:`FastGenObs` on the unwrapped env as its ``gen_obs``:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from helpers import TESTS, tiny_study
 
 from explab.analysis.report import write_report
 from explab.analysis.success import steps_to_full_success, success_curve
@@ -18,34 +19,6 @@ from explab.errors import ConfigError, ExplabError
 from explab.experiments.sweep import sweep
 from explab.study.model import Figure, Group, Method, Milestone, Study, get_study
 from explab.study.status import cell_status
-
-# CartPole with a 16-step limit: an episode that balances to the limit is a success, so the
-# success ratio moves within a few hundred steps.
-BASE = {
-    "algo": "a2c",
-    "env": {"num_envs": 2, "max_episode_steps": 16},
-    "model": {"hidden": [16]},
-    "a2c": {"num_steps": 8},
-    "eval": {"every_steps": 0, "episodes": 2, "num_envs": 1},
-    "checkpoint_every_steps": 64,
-    "progress": False,
-    "tensorboard": False,
-}
-
-
-def tiny_study() -> Study:
-    methods = (Method("a2c", "A2C"),
-               Method("rnd", "RND", {"intrinsic": {"method": "rnd", "warmup_steps": 4,
-                                                   "rnd": {"hidden": [16], "embed_dim": 4}}}))
-    return Study(
-        name="tiny", title="CartPole, two limits", paper="a test", base=BASE,
-        groups=(Group("short", "short", "gym:CartPole-v1"), Group("acro", "acrobot", "gym:Acrobot-v1")),
-        methods=methods, budgets={"reduced": 128, "full": 256}, seeds=(0,),
-        extra=(("short", Method("a2c-big", "A2C big", {"model": {"hidden": [32]}})),),
-        figures=(Figure("f", "curves", ("short", "acro"), ("a2c", "rnd")),),
-        anchors={("short", "a2c"): 1.0, ("acro", "rnd"): 0.5},
-        speedups={("rnd", "a2c"): 2.0},
-    )
 
 
 def test_cells_are_seed_major_and_filtered() -> None:
@@ -323,7 +296,6 @@ def test_the_vizdoom_study_has_the_papers_grid() -> None:
 SWEEP_SCRIPT = '''
 import sys
 sys.path.insert(0, {tests!r})
-from test_study import tiny_study
 from explab.experiments.sweep import sweep
 
 if __name__ == "__main__":
@@ -349,7 +321,7 @@ def test_ctrl_c_stops_a_parallel_sweep_with_checkpoints_and_it_resumes(tmp_path:
 
     budget = 10_000_000  # never reached: however loaded the machine, the runs are stopped mid-way
     script = tmp_path / "sweep.py"
-    script.write_text(SWEEP_SCRIPT.format(tests=str(Path(__file__).parent), budget=budget,
+    script.write_text(SWEEP_SCRIPT.format(tests=str(TESTS), budget=budget,
                                           root=str(tmp_path / "runs")))
     proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)

@@ -4,11 +4,11 @@ weights and state, it still learns, and a device without bf16 units falls back i
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import pytest
 import torch
 from conftest import tiny_overrides
+from helpers import REPO
 
 from explab.config import build_config
 from explab.core import precision as prec
@@ -16,7 +16,7 @@ from explab.core.precision import Precision, fp32_out
 from explab.errors import ConfigError
 from explab.training import Trainer
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "diagnoses"
+BENCH = REPO / "benchmarks" / "diagnoses"
 
 
 @pytest.fixture()
@@ -151,7 +151,7 @@ def test_sgem_carries_an_fp32_belief_and_resumes_in_fp32(tmp_path, bf16_units):
 @pytest.mark.slow
 def test_ppo_under_bf16_solves_empty_5x5(tmp_path, bf16_units):
     """test_learning's PPO case, under bf16: the same bar (0.9; a random policy scores ~0.3)."""
-    from test_learning import OVERRIDES
+    from helpers import LEARNING_OVERRIDES as OVERRIDES
 
     cfg = build_config(overrides=[*OVERRIDES, "precision=bf16", f"run_root={tmp_path}", "name=bf16"])
     trainer = Trainer(cfg)

@@ -12,11 +12,11 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from helpers import TESTS
+from processes import DEADLINE_S, alive, descendants, finish, logged_rows, start, wait_for
 
 from explab.core import stopping
 from explab.core.runlock import LOCK_NAME, RunLock, refuse_if_locked
@@ -24,7 +24,6 @@ from explab.errors import ExplabError
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux's /proc")
 
-DEADLINE_S = 300.0
 EXPLAB = [sys.executable, "-m", "explab.cli"]
 # A MiniGrid run that would go on for hours, its envs in this process and one worker, with
 # no periodic checkpoints: a checkpoint found afterwards was written by the stop.
@@ -32,60 +31,6 @@ TRAIN = ["train", "env.id=minigrid:MiniGrid-Empty-5x5-v0", "env.num_envs=4", "en
          "env.num_workers=1", "ppo.num_steps=16", "model.hidden=[16]", "total_steps=100000000",
          "checkpoint_every_steps=0", "eval.episodes=0", "progress=false", "tensorboard=false",
          "torch_threads=1", "name=sig"]
-
-
-def wait_for(condition: Callable[[], object], what: str, deadline: float = DEADLINE_S,
-             proc: subprocess.Popen | None = None) -> None:
-    """Poll ``condition`` until it holds; fail at the deadline, or at once if ``proc`` ends."""
-    end = time.monotonic() + deadline
-    while not condition():
-        if proc is not None and proc.poll() is not None:
-            out, err = proc.communicate()
-            raise AssertionError(f"the process ended (exit {proc.returncode}) before {what}:\n{out}\n{err}")
-        if time.monotonic() > end:
-            raise AssertionError(f"gave up waiting for {what}")
-        time.sleep(0.1)
-
-
-def _stat(pid: int) -> list[str] | None:
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    return text[text.rindex(")") + 2:].split()  # state, ppid, pgrp, ...
-
-
-def alive(pid: int) -> bool:
-    """Running (a zombie has ended: only its exit status waits for a parent)."""
-    st = _stat(pid)
-    return st is not None and st[0] not in ("Z", "X")
-
-
-def descendants(pid: int) -> list[int]:
-    """Every living process below ``pid``."""
-    parents: dict[int, int] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit() and (st := _stat(int(entry.name))) is not None and st[0] != "Z":
-            parents[int(entry.name)] = int(st[1])
-    out, frontier = [], [pid]
-    while frontier:
-        kids = [p for p, pp in parents.items() if pp in frontier]
-        out += kids
-        frontier = kids
-    return out
-
-
-def logged_rows(run: Path) -> int:
-    try:
-        return max(0, len((run / "metrics.csv").read_text().splitlines()) - 1)
-    except OSError:
-        return 0
-
-
-def start(args: list[str], cwd: Path) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen(args, cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
 
 
 @pytest.fixture()
@@ -97,11 +42,6 @@ def procs():
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
         proc.communicate()
-
-
-def finish(proc: subprocess.Popen) -> tuple[int, str, str]:
-    out, err = proc.communicate(timeout=DEADLINE_S)
-    return proc.returncode, out, err
 
 
 # ------------------------------------------------------------------------------ in-process
@@ -209,7 +149,7 @@ def test_a_killed_trainer_leaves_no_worker_behind(tmp_path, procs):
 SWEEP = textwrap.dedent("""
     import sys
     sys.path.insert(0, {tests!r})
-    from test_study import tiny_study
+    from helpers import tiny_study
     from explab.study import model as study
     from explab.cli import main
 
@@ -221,11 +161,11 @@ SWEEP = textwrap.dedent("""
 
 
 def _sweep(tmp_path: Path, procs: list) -> tuple[subprocess.Popen, list[Path]]:
-    from test_study import tiny_study
+    from helpers import tiny_study
 
     root = tmp_path / "runs"
     script = tmp_path / "sweep.py"
-    script.write_text(SWEEP.format(tests=str(Path(__file__).parent), root=str(root)))
+    script.write_text(SWEEP.format(tests=str(TESTS), root=str(root)))
     parent = start([sys.executable, str(script)], tmp_path)
     procs.append(parent)
     study = tiny_study()

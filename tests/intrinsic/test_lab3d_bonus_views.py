@@ -14,12 +14,14 @@ import torch
 pytest.importorskip("vizdoom")
 pytest.importorskip("labmaze")
 
+from helpers import REPO
+
 from explab.config import build_config
 from explab.core.rollout import Transitions
 from explab.errors import ExplabError
 from explab.training import Trainer
 
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "diagnoses"
+BENCH = REPO / "benchmarks" / "diagnoses"
 TINY_SGEM = ["intrinsic.sgem.lstm_hidden=16", "intrinsic.sgem.z_dim=4", "intrinsic.sgem.target_dim=8",
              "intrinsic.sgem.feature_dim=16", "intrinsic.sgem.encoder_hidden=[16]",
              "intrinsic.sgem.target_hidden=[16]", "intrinsic.sgem.action_embed=4",

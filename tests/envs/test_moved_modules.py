@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from helpers import REPO, TESTS
 
 from explab.config import Config, build_config
 from explab.core.safe_pickle import UnsafePickleError, safe_loads
@@ -23,8 +24,8 @@ from explab.training import Trainer
 from explab.training.checkpoint import load_checkpoint
 from explab.training.trainer import CHECKPOINT
 
-ROOT = Path(__file__).resolve().parents[1]
-PRE43 = Path(__file__).resolve().parent / "data" / "pre43_minigrid"
+ROOT = REPO
+PRE43 = TESTS / "data" / "pre43_minigrid"
 # what data/pre43_minigrid/make.py trained with (at commit fce1382)
 PRE43_OVERRIDES = ["env.id=minigrid:MiniGrid-SequentialRooms-v0", "minigrid.layout_seed=1", "env.num_envs=2",
                    "env.max_episode_steps=30", "ppo.num_steps=32", "ppo.epochs=1", "ppo.num_minibatches=2",

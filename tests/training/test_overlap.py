@@ -134,8 +134,7 @@ def test_a2c_with_overlap_learns_cartpole(tmp_path):
 def test_a_stopped_overlap_run_leaves_nothing_behind(tmp_path, how):
     """SIGTERM: the trainer saves and exits 143. SIGKILL: nothing is saved. Either way the
     collector and the env worker end with it."""
-    sys.path.insert(0, os.path.dirname(__file__))
-    from test_signals import DEADLINE_S, alive, descendants, finish, logged_rows, start, wait_for
+    from processes import DEADLINE_S, alive, descendants, finish, logged_rows, start, wait_for
 
     run = tmp_path / "runs" / "ov" / "seed_0"
     main = start([sys.executable, "-m", "explab.cli", "train", "env.id=minigrid:MiniGrid-Empty-5x5-v0",

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from test_spine import _weights
+from helpers import learner_weights as _weights
 
 from explab.config import build_config
 from explab.core.rollout import Transitions

@@ -13,6 +13,8 @@ import pytest
 pytest.importorskip("vizdoom")
 pytest.importorskip("labmaze")
 
+from helpers import REPO
+
 from explab.config import build_config
 from explab.envs import get_suite, list_env_ids
 from explab.envs.lab3d import env as L
@@ -452,9 +454,8 @@ def test_quakes_own_movement_on_the_map_gives_random_play_the_issues_estimate(mo
     """benchmarks/diagnoses/lab3d_pmove_sim.py: the map in two dimensions with Quake III's pmove (no
     Doom). Measured: the melon in 0.069 +- 0.006 of 2,000 episodes (seed 1: 0.063), 4.91
     apples (4.78), inside issue 44's 0.04-0.12 and 4-6; here 400 episodes: 0.055, 5.06."""
-    from pathlib import Path
 
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks" / "diagnoses"))
+    monkeypatch.syspath_prepend(str(REPO / "benchmarks" / "diagnoses"))
     import lab3d_pmove_sim
 
     result = lab3d_pmove_sim.play(400, 0)

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from helpers import learner_weights as _weights
 
 from explab.config import Config, build_config
 from explab.errors import ConfigError
@@ -40,14 +41,6 @@ def _method_overrides(method: str) -> tuple[str, ...]:
                     "intrinsic.ec.pair_buffer=64", "intrinsic.ec.batch_size=8", "intrinsic.ec.pretrain_steps=32",
                     "intrinsic.ec.pretrain_counts=false", "intrinsic.ec.online=true")}
     return (f"intrinsic.method={method}", *small.get(method, ()))
-
-
-def _weights(tr: Trainer) -> dict[str, torch.Tensor]:
-    out = {}
-    for key, value in tr.learner.state_dict().items():
-        if isinstance(value, dict) and all(isinstance(v, torch.Tensor) for v in value.values()):
-            out.update({f"{key}.{k}": v.clone() for k, v in value.items()})
-    return out
 
 
 def _stopped_and_resumed(cfg: Config, stop_at: int) -> dict[str, torch.Tensor]:
