@@ -296,6 +296,7 @@ def test_the_vizdoom_study_has_the_papers_grid() -> None:
 SWEEP_SCRIPT = '''
 import sys
 sys.path.insert(0, {tests!r})
+from helpers import tiny_study
 from explab.experiments.sweep import sweep
 
 if __name__ == "__main__":
