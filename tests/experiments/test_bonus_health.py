@@ -5,6 +5,7 @@ full ViZDoom table is benchmarks/diagnoses/bonus_health.py (docs/results/bonus-h
 
 from __future__ import annotations
 
+import contextlib
 import copy
 
 import numpy as np
@@ -12,9 +13,11 @@ import pytest
 import torch
 
 from explab.experiments.health import (
+    SEEDS,
     Stream,
     build_method,
     check_health,
+    check_seeds,
     minigrid_world,
     probe_bonus,
     stitch,
@@ -33,12 +36,42 @@ def world():
     return minigrid_world(seed=0)
 
 
-@pytest.mark.parametrize("method", REGISTERED)
+#: shipped methods this check shows to be weak, and why: tested to fail below, so that a
+#: fix (issue 45 rebuilds EC's R-network) moves them up to the test every other method passes
+KNOWN_WEAK = {"ec": "its R-network, pre-trained on 2k steps of one room, hardly tells the "
+                    "other room's frames from its own: novel/familiar 1.04-1.81 over seeds"}
+
+
+@pytest.mark.parametrize("method", [m for m in REGISTERED if m not in KNOWN_WEAK])
 def test_every_registered_bonus_falls_where_it_learned_and_not_where_it_did_not(world, method):
-    health = check_health(build_method(world, method, seed=0), world, method)
+    health = check_seeds(world, method)
     assert health.passed, health.problems
+    assert len(health.runs) == len(SEEDS)
     assert health.familiar_after < health.familiar_before
-    assert health.ratio_after >= world.min_ratio
+    assert health.ratio_spread[0] >= world.min_ratio
+
+
+@contextlib.contextmanager
+def torch_threads(n: int):
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_ecs_weakness_shows_at_one_and_at_two_threads(world, threads):
+    """One seed's verdict on EC flipped with torch's thread count (it passed at 1, the tests'
+    setting, and failed at 2, torch's default here): over the seeds it fails at both, and says
+    at which seed and why."""
+    with torch_threads(threads):
+        health = check_seeds(world, "ec")
+    assert not health.passed
+    assert health.ratio_spread[0] < world.min_ratio
+    failed = [p for p in health.problems if "below" in p]
+    assert failed and all(p.startswith("seed ") for p in failed), health.problems
 
 
 def test_the_first_sgem_fails_its_ratio_falls_as_it_trains(world):

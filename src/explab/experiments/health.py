@@ -128,6 +128,13 @@ class Health:
     novel_after: float
     metrics: dict[str, float] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    runs: list[Health] = field(default_factory=list)  # each seed's, for a verdict over seeds
+
+    @property
+    def ratio_spread(self) -> tuple[float, float]:
+        """Lowest and highest novel/familiar after training over the seeds (or this run's)."""
+        ratios = [h.ratio_after for h in self.runs] or [self.ratio_after]
+        return min(ratios), max(ratios)
 
     @property
     def ratio_before(self) -> float:
@@ -152,6 +159,7 @@ class Health:
         return {"method": self.method, "familiar_before": self.familiar_before,
                 "familiar_after": self.familiar_after, "drop": self.drop,
                 "ratio_before": self.ratio_before, "ratio_after": self.ratio_after,
+                "ratio_min": self.ratio_spread[0], "ratio_max": self.ratio_spread[1],
                 **self.metrics, "passed": self.passed, "problems": "; ".join(self.problems)}
 
 
@@ -248,16 +256,42 @@ def _deep_update(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]
     return base
 
 
+#: method seeds a verdict is taken over: one seed's verdict is a draw, and a method near a
+#: threshold (EC on FourRooms: novel/familiar 1.04-1.81 over five seeds) passes or fails with
+#: any change of arithmetic, the thread count included; over three, its weakness shows at 1
+#: and 2 threads alike
+SEEDS = (0, 1, 2)
+
+
+def check_seeds(world: World, method: str, intrinsic: dict[str, Any] | None = None,
+                seeds: Sequence[int] = SEEDS, precision: str = "fp32", name: str | None = None) -> Health:
+    """The check of ``method`` built afresh at each of ``seeds``: it passes only if every seed
+    does. The figures are the seeds' medians, ``runs`` holds each seed's, and each problem
+    names the seed it came from."""
+    if not seeds:
+        raise ValueError("check_seeds needs at least one seed")
+    name = name or method
+    runs = [check_health(build_method(world, method, intrinsic, s, precision), world, name) for s in seeds]
+
+    def median(key: str) -> float:
+        return float(np.median([getattr(h, key) for h in runs]))
+
+    metrics = {k: float(np.median([h.metrics.get(k, math.nan) for h in runs])) for k in runs[0].metrics}
+    problems = [f"seed {s}: {p}" for s, h in zip(seeds, runs) for p in h.problems]
+    return Health(name, median("familiar_before"), median("novel_before"), median("familiar_after"),
+                  median("novel_after"), metrics, problems, runs=runs)
+
+
 def check_registered(world: World, methods: Sequence[str] | None = None,
-                     settings: dict[str, dict[str, Any]] | None = None, seed: int = 0,
-                     precision: str = "fp32") -> list[Health]:
-    """The check for every registered method (or those named), each with the world's
-    settings and then ``settings[label]``; a label ``name:variant`` builds ``name``."""
+                     settings: dict[str, dict[str, Any]] | None = None,
+                     seeds: Sequence[int] = SEEDS, precision: str = "fp32") -> list[Health]:
+    """The check for every registered method (or those named) over ``seeds``, each with the
+    world's settings and then ``settings[label]``; a label ``name:variant`` builds ``name``."""
     from explab.registry import METHODS
 
     labels = list(methods) if methods is not None else sorted(METHODS)
-    return [check_health(build_method(world, label.split(":", 1)[0], (settings or {}).get(label), seed,
-                                      precision), world, label) for label in labels]
+    return [check_seeds(world, label.split(":", 1)[0], (settings or {}).get(label), seeds, precision, label)
+            for label in labels]
 
 
 # -- a fast world: MiniGrid FourRooms -----------------------------------------------------
