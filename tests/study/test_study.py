@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import re
 from pathlib import Path
 from typing import Any
 
@@ -433,6 +434,9 @@ def test_sweep_says_what_is_done_running_and_left(tmp_path: Path) -> None:
     lines = [line for line in log if line.startswith("sweep:")]
     assert lines[0].startswith("sweep: 1 done, 0 running, 1 left of 2 runs")
     assert lines[-1].startswith("sweep: 2 done, 0 running, 0 left of 2 runs") and "about 0s to go" in lines[-1]
+    # and how much of the runs' time went into evaluating them (issue 46, item 6)
+    share = re.search(r"\(evaluation (\d+) % of the runs' time\)", lines[-1])
+    assert share is not None and 0 < int(share.group(1)) < 100, lines[-1]
     for cell in study.cells(only=["short/a2c", "short/rnd"]):
         assert cell_status(study.run_dir(cell, tmp_path)) == 64  # half the budget
 
@@ -798,6 +802,7 @@ def test_an_archived_sweep_survives_the_loss_of_its_runs(tmp_path: Path) -> None
         # the diagnostics that say why a run did what it did: the policy's entropy, and the
         # bonus's own columns where it has one
         assert "loss/ent" in header and "loss/pg" not in header
+        assert any(c.endswith("/grad_norm") for c in header), header  # what opens a collapse
         assert cell.method.key != "rnd" or {"rnd/loss", "intrinsic/raw_mean"} <= set(header)
     page = write_report(study, root=tmp_path / "runs", out=tmp_path / "a" / "r.md", budget=128, window=4)
     shutil.rmtree(tmp_path / "runs")  # a new machine

@@ -12,6 +12,7 @@ Two ways to update, from the same loss code:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -240,8 +241,11 @@ class PPO(ActorCriticLearner):
             opt.zero_grad(set_to_none=True)
         loss.backward()
         for opt in optimizers:
-            if max_norm is not None:
-                nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]], max_norm)
+            # the norm before clipping (inf: measured, not clipped), logged as its largest
+            # over the update: one outsized step is what opens a policy collapse
+            norm = nn.utils.clip_grad_norm_([p for g in opt.param_groups for p in g["params"]],
+                                            math.inf if max_norm is None else max_norm)
+            self._stats["grad_norm"].append(norm.detach())
             opt.step()
 
     def _passes(self, buf: RolloutBuffer, state0: State, epochs: int, loss_fn: LossFn,
@@ -266,7 +270,7 @@ class PPO(ActorCriticLearner):
 
     def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
         cfg = self.section
-        self._stats = {k: [] for k in ("pg", "v_ext", "v_int", "ent", "kl", "clip")}
+        self._stats = {k: [] for k in ("pg", "v_ext", "v_int", "ent", "kl", "clip", "grad_norm")}
         kl_limit = None if cfg.target_kl is None else cfg.kl_stop_factor * cfg.target_kl
         out: dict[str, float] = {}
         if cfg.critic_epochs is None:
@@ -282,6 +286,8 @@ class PPO(ActorCriticLearner):
         out["ppo/approx_kl"] = float(torch.stack(stats["kl"]).mean())
         out["ppo/clip_frac"] = float(torch.stack(stats["clip"]).mean())
         out["ppo/actor_iters"] = float(actor_iters)
+        if stats["grad_norm"]:
+            out["ppo/grad_norm"] = float(torch.stack(stats["grad_norm"]).max())
         return out
 
     def state_dict(self) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from pathlib import Path
 from explab.core.runlock import LOCK_NAME
 from explab.study.progress import live_progress, run_progress
 from explab.study.status import cell_status, reached
+from explab.training.timing import read_timing
 
 
 class SweepProgress:
@@ -22,6 +23,7 @@ class SweepProgress:
         self.start = {d: run_progress(d) for d in targets}
         self.t0 = time.monotonic()
         self.locks = {d: _lock_mark(d) for d in targets}
+        self.timing = {d: read_timing(d) for d in targets}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         if every > 0:
@@ -50,7 +52,20 @@ class SweepProgress:
         if trained > 0 and elapsed > 0:
             eta = _duration(remaining * elapsed / trained)
         return (f"sweep: {done} done, {running} running, {left} left of {len(self.targets)} runs; "
-                f"{trained:,} steps in {_duration(elapsed)}, about {eta} to go")
+                f"{trained:,} steps in {_duration(elapsed)}{self._evaluation()}, about {eta} to go")
+
+    def _evaluation(self) -> str:
+        """The share of the runs' time since the sweep began that their evaluations took (as
+        of each run's last evaluation or checkpoint)."""
+        wall = evaluation = 0.0
+        for d, before in self.timing.items():
+            now = read_timing(d)
+            if now.wall_s >= before.wall_s:  # a run started afresh restarts its clock
+                wall += now.wall_s - before.wall_s
+                evaluation += now.evaluation_s - before.evaluation_s
+            else:
+                wall, evaluation = wall + now.wall_s, evaluation + now.evaluation_s
+        return f" (evaluation {100 * evaluation / wall:.0f} % of the runs' time)" if wall > 0 else ""
 
     def _taken(self, run_dir: Path) -> bool:
         """Whether a trainer took the run's lock since the sweep began: a run in its warm-up

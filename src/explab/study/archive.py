@@ -25,7 +25,7 @@ from explab.study.progress import run_progress
 from explab.training.checkpoint import ARCHIVED_NAME, step_path
 
 #: files a report reads, copied as they are
-KEPT = ("config.yaml", "eval.csv", "log.txt", Path("exploration") / "visits.npz")
+KEPT = ("config.yaml", "eval.csv", "log.txt", "timing.json", Path("exploration") / "visits.npz")
 #: the training log's columns a report reads
 COLUMNS = ("step", "train/success", "train/episodes", "train/steps_per_s", "explore/coverage")
 #: and every column under these prefixes, with each registered bonus's own (``sgem/kl``,
@@ -34,14 +34,20 @@ DIAGNOSTIC_PREFIXES = ("intrinsic/", "explore/")
 #: and the policy's entropy: a run whose reward fell to 0 and stayed there had usually
 #: collapsed onto one action, which neither the bonus nor the returns show
 DIAGNOSTIC_COLUMNS = ("loss/ent",)
+#: and the learner's gradient norm (``a2c/grad_norm``, ``ppo/grad_norm``): every collapse
+#: measured with it opened with one update of 50-1,200x the run's median norm
+#: (benchmarks/diagnoses/policy_collapse.py)
+DIAGNOSTIC_SUFFIXES = ("/grad_norm",)
 
 
 def diagnostic_columns(header: list[str]) -> list[str]:
     """The columns of ``header`` that :data:`DIAGNOSTIC_PREFIXES` or a registered method's
-    name (``<method>/``) open, and :data:`DIAGNOSTIC_COLUMNS`."""
+    name (``<method>/``) open, :data:`DIAGNOSTIC_COLUMNS` and those :data:`DIAGNOSTIC_SUFFIXES`
+    end."""
     load_components()  # the built-in methods, and the plugins' entry points
     prefixes = (*DIAGNOSTIC_PREFIXES, *(f"{name}/" for name in METHODS))
-    return [c for c in header if c.startswith(prefixes) or c in DIAGNOSTIC_COLUMNS]
+    return [c for c in header
+            if c.startswith(prefixes) or c in DIAGNOSTIC_COLUMNS or c.endswith(DIAGNOSTIC_SUFFIXES)]
 
 
 MARK = "archive.json"

@@ -138,7 +138,7 @@ class MetricsLogger:
 
 class ProgressBar:
     """The terminal's progress bar of a run (tqdm): steps, the last logged speed, the last
-    evaluation's return and success."""
+    evaluation's return and success, and the share of the time spent evaluating."""
 
     def __init__(self, total: int, initial: int, name: str | None, position: int = 0) -> None:
         from tqdm.auto import tqdm  # a terminal's concern: imported only where a bar is shown
@@ -146,13 +146,16 @@ class ProgressBar:
         self.bar = tqdm(total=total, initial=initial, unit="step", unit_scale=True, desc=name,
                         dynamic_ncols=True, position=position)
 
-    def update(self, steps: int, sps: float, last_eval: dict[str, float]) -> None:
+    def update(self, steps: int, sps: float, last_eval: dict[str, float],
+               eval_share: float = math.nan) -> None:
         self.bar.update(steps)
         post = {"sps": f"{sps:.0f}"}
         if last_eval:
             post["eval_return"] = f"{last_eval['eval/return']:.3f}"
             if "eval/success" in last_eval:
                 post["success"] = f"{last_eval['eval/success']:.2f}"
+        if math.isfinite(eval_share):  # the wall time evaluation took so far
+            post["in_eval"] = f"{eval_share:.0%}"
         self.bar.set_postfix(post, refresh=False)
 
     def close(self) -> None:

@@ -46,6 +46,7 @@ from explab.training.evaluation import Evaluator
 from explab.training.exploration import VisitTracker
 from explab.training.metrics import MetricsLogger, ProgressBar
 from explab.training.overlap import Collector, Rollout, sync_weights
+from explab.training.timing import RunClock
 from explab.training.warm_start import warm_start
 from explab.training.warmup import warm_up, warmup_per_env
 
@@ -153,6 +154,7 @@ class Trainer:
                 self.note(warm_start(cfg, self.run_dir, self.learner, self.intrinsic))
             save_config(cfg, self.run_dir / "config.yaml")
         self.logger = MetricsLogger(self.run_dir, resume_step, tensorboard=cfg.tensorboard)
+        self.clock = RunClock(self.run_dir, carry=resume)  # wall time, and evaluation's share
         if self.precision.note is not None:
             self.note(self.precision.note)
         if self.final_step != cfg.total_steps and self.update_idx < self.num_updates:
@@ -281,6 +283,8 @@ class Trainer:
         bar = ProgressBar(self.final_step, self.global_step, cfg.name, bar_position) if cfg.progress else None
         sps = math.nan  # steps/s of the last logged row, for the progress bar
         stop = GracefulStop().install()
+        self.clock.start()
+        first_update = self.update_idx
         # overlap: the next rollout is collected in a forked process while this one learns
         collector = Collector(self) if cfg.overlap else None
         self.collector = collector
@@ -328,7 +332,8 @@ class Trainer:
                 if checkpoint:
                     self._checkpoint(on_checkpoint)
                 if bar is not None:
-                    bar.update(self.global_step - before - self.in_flight, sps, self.last_eval)
+                    bar.update(self.global_step - before - self.in_flight, sps, self.last_eval,
+                               self.clock.now().evaluation_share)
         finally:
             if collector is not None:
                 collector.close()
@@ -336,6 +341,12 @@ class Trainer:
             stop.restore()
             if bar is not None:
                 bar.close()
+            self.clock.stop()
+            self.clock.save()
+        if self.update_idx > first_update:
+            t = self.clock.now()
+            self.note(f"trained to step {self.global_step:,}: {t.wall_s / 60:.1f} min of training, "
+                      f"{100 * t.evaluation_share:.0f} % of it in {t.evaluations} evaluation(s)")
         return self.last_eval
 
     def _collect_rollout(self, buf: RolloutBuffer) -> Rollout:
@@ -376,10 +387,11 @@ class Trainer:
     def evaluate(self) -> dict[str, float]:
         if self.evaluator is None:
             return self.last_eval
-        self.last_eval = self.evaluator.run(
-            self.learner, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round,
-            success_seen=self.success_seen,
-        )
+        with self.clock.evaluation():
+            self.last_eval = self.evaluator.run(
+                self.learner, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round,
+                success_seen=self.success_seen,
+            )
         self.success_seen = self.success_seen or self.last_eval.get("eval/success_reported", 0) > 0
         self.eval_round += 1
         self.logger.log("eval", self.global_step, self.last_eval)
@@ -398,6 +410,7 @@ class Trainer:
     def save(self) -> None:
         """One atomic checkpoint plus the exploration arrays of this moment."""
         save_checkpoint(self.run_dir / CHECKPOINT, self._payload(), keep=self.cfg.keep_checkpoints)
+        self.clock.save()
         if self.visits is not None:
             self.visits.save(self.run_dir / "exploration" / "visits.npz", self.probe.background())
         if self.logger.tb is not None:
