@@ -122,6 +122,32 @@ def test_sweep_refuses_runs_made_with_other_settings_than_the_studys(tmp_path: P
     assert log[0].strip().startswith("resume")
 
 
+def test_a_section_the_run_never_reads_does_not_disown_it(tmp_path: Path) -> None:
+    """A ViZDoom run made before ``lab3d`` gained or lost a key is still the study's run: the
+    sections of other suites, learners and bonuses change nothing it computes. Its own
+    sections still count."""
+    import yaml
+
+    from explab.study.status import config_changes
+
+    study = tiny_study()
+    cell = study.cells(only=["short/a2c"])[0]
+    sweep(study, "reduced", only=["short/a2c"], root=tmp_path, log=lambda s: None)
+    run_dir = study.run_dir(cell, tmp_path)
+    data = study.config_dict(cell, 128, str(tmp_path))
+    saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert saved["algo"] == "a2c" and saved["env"]["id"].startswith("gym:")
+    saved["lab3d"]["frame_skip"] = 8  # another suite's
+    saved["ppo"]["lr"] = 0.5  # another learner's
+    saved["intrinsic"]["rnd"]["lr"] = 0.5  # a bonus the run does not use
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(saved))
+    assert config_changes(run_dir, data) == []
+    saved["a2c"]["lr"] = 0.5
+    saved["gym"]["scale_obs"] = not saved["gym"]["scale_obs"]
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(saved))
+    assert config_changes(run_dir, data) == ["a2c.lr", "gym.scale_obs"]
+
+
 def test_parallel_sweep_matches_a_serial_one(tmp_path: Path) -> None:
     study = tiny_study()
     only = ["short/a2c", "short/rnd"]

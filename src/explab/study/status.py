@@ -9,6 +9,7 @@ from typing import Any
 
 from explab.config import RESUME_KEYS, Config, EvalConfig, build_config, flatten, load_yaml
 from explab.errors import ConfigError, ExplabError
+from explab.registry import LEARNERS, METHODS, SUITES, load_components, split_env_id
 from explab.training.checkpoint import step_files
 
 
@@ -71,8 +72,28 @@ def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
     # own: a quick sweep (--budget-scale, its evaluations scaled) extends to the full one
     ignored = {*RESUME_KEYS, "run_root", "init_from", "checkpoint_every_steps", "keep_checkpoints",
                "eval.every_steps", "eval.episodes", "eval.num_envs"}
+    used = _sections_used(wanted)
     return sorted(k for k in saved.keys() | wanted.keys()
-                  if k not in ignored and saved.get(k) != wanted.get(k))
+                  if k not in ignored and used(k) and saved.get(k) != wanted.get(k))
+
+
+def _sections_used(flat: dict[str, Any]) -> Any:
+    """Whether a key can change what the run computes: the sections of other suites, other
+    learners and other bonuses cannot (a ViZDoom run's ``lab3d.*`` keys are never read), so
+    a section that grew or lost a key since a run was made does not disown the run."""
+    load_components()
+    suite = split_env_id(str(flat.get("env.id", "")))[0]
+    unused = {s for s in SUITES.sections() if s != suite}
+    unused |= {a for a in LEARNERS.sections() if a != flat.get("algo")}
+    method = flat.get("intrinsic.method")
+    unused |= {f"intrinsic.{m}" for m in METHODS.sections() if m != method}
+
+    def used(key: str) -> bool:
+        head = key.split(".", 1)[0]
+        two = ".".join(key.split(".", 2)[:2])
+        return head not in unused and two not in unused
+
+    return used
 
 
 def settings_changed(run_dir: Path, data: dict[str, Any]) -> str | None:
