@@ -15,6 +15,7 @@ from explab.agents.policy import State
 from explab.config.checks import check_positive, check_range, check_unit
 from explab.core.optim import adam
 from explab.core.rollout import RolloutBuffer
+from explab.core.spike_guard import SpikeGuard
 from explab.registry import LEARNERS
 
 
@@ -41,9 +42,15 @@ class A2CConfig:
     max_grad_norm: float = 40.0
     # Normalise the rollout's advantages to mean 0, std 1.
     norm_adv: bool = False
+    # Skip an update whose gradient norm is over this many times the median of the last 100
+    # updates' (a2c/skipped says which): one such update can collapse the policy under
+    # RMSprop (docs/performance.md). None: every update is taken.
+    skip_spikes: float | None = None
 
     def check(self, cfg: Any) -> None:
         check_positive({"a2c.num_steps": self.num_steps, "a2c.max_grad_norm": self.max_grad_norm})
+        check_range({"a2c.skip_spikes": self.skip_spikes}, 1.0, low_open=True,
+                    hint="a ratio to the median gradient norm, above 1; null never skips")
         check_range({"a2c.lr": self.lr}, 0, hint="0 trains nothing")
         check_range({"a2c.ent_coef": self.ent_coef, "a2c.vf_coef": self.vf_coef}, 0)
         check_unit({"a2c.gamma": self.gamma, "a2c.gae_lambda": self.gae_lambda})
@@ -66,6 +73,7 @@ class A2C(ActorCriticLearner):
             self.optimizer = torch.optim.RMSprop(self.policy.trainable_parameters(), lr=sec.lr, alpha=0.99, eps=1e-5)
         else:
             self.optimizer = adam(self.policy.trainable_parameters(), lr=sec.lr, eps=1e-5)
+        self.spike_guard = SpikeGuard(sec.skip_spikes) if sec.skip_spikes is not None else None
 
     def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
         cfg = self.section
@@ -85,13 +93,23 @@ class A2C(ActorCriticLearner):
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = nn.utils.clip_grad_norm_(self.policy.trainable_parameters(), cfg.max_grad_norm)
-        self.optimizer.step()
-        return {"loss/pg": float(pg_loss.detach()), "loss/v_ext": float(v_loss_ext.detach()), "loss/v_int": float(v_loss_int.detach()),
-                "loss/ent": float(ent.mean().detach()), "a2c/grad_norm": float(grad_norm)}
+        out = {"loss/pg": float(pg_loss.detach()), "loss/v_ext": float(v_loss_ext.detach()), "loss/v_int": float(v_loss_int.detach()),
+               "loss/ent": float(ent.mean().detach()), "a2c/grad_norm": float(grad_norm)}
+        skip = self.spike_guard is not None and self.spike_guard.skip(float(grad_norm))
+        if not skip:
+            self.optimizer.step()
+        if self.spike_guard is not None:
+            out["a2c/skipped"] = float(skip)
+        return out
 
     def state_dict(self) -> dict[str, Any]:
-        return {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict()}
+        state = {"policy": self.policy.state_dict(), "optimizer": self.optimizer.state_dict()}
+        if self.spike_guard is not None:
+            state["spike_guard"] = self.spike_guard.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.policy.load_state_dict(state["policy"])
         self.optimizer.load_state_dict(state["optimizer"])
+        if self.spike_guard is not None and "spike_guard" in state:
+            self.spike_guard.load_state_dict(state["spike_guard"])
