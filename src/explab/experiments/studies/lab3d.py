@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import copy
 
-from explab.experiments.presets import LAB3D_METHODS, PRESETS
+from explab.experiments.presets import PRESETS
+from explab.experiments.presets.lab3d import LAB3D_METHODS
 from explab.experiments.studies.vizdoom import DOOM_LABELS
 from explab.study.model import Figure, Group, Method, Milestone, Study, register_study
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import copy
 
 from explab.config import deep_merge
-from explab.experiments.presets import _THESIS_ENV, _THESIS_LABELS, THESIS_AGENTS
+from explab.experiments.presets.thesis import _THESIS_ENV, _THESIS_LABELS, THESIS_AGENTS
 from explab.study.model import Figure, Group, Method, Study, register_study
 
 # ------------------------------------------------------------------ the RND thesis (the RND thesis)

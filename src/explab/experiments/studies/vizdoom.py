@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import copy
 
-from explab.experiments.presets import DOOM_METHODS, PRESETS
+from explab.experiments.presets import PRESETS
+from explab.experiments.presets.vizdoom import DOOM_METHODS
 from explab.study.model import Figure, Group, Method, Study, register_study
 
 DOOM_LABELS = {"a2c": "LSTM-A2C", "icm": "ICM", "ec": "EC", "rnd": "RND", "sgem": "SGEM"}
