@@ -82,7 +82,7 @@ def _resolved_config(args: argparse.Namespace, command: str) -> Config:
 def _cmd_train(args: argparse.Namespace) -> None:
     from explab.config import config_yaml
     from explab.training import Trainer
-    from explab.training.trainer import resume_config
+    from explab.training.run_dir import resume_config
 
     if args.resume:
         overrides = list(args.overrides)

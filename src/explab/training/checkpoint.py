@@ -16,7 +16,8 @@ Capture and restore: :func:`capture` is what goes into a trainer's checkpoint, e
 run needs to go on exactly where it stopped; :func:`restore` puts it back.
 
 Best: ``best.pt`` (:func:`write_checkpoint`, outside the history) holds the payload of the
-evaluation that scored best so far; the trainer writes it and ``explab.load(which="best")``,
+evaluation that scored best so far; the trainer's evaluation writes it
+(:func:`~explab.training.evaluation.evaluate_run`) and ``explab.load(which="best")``,
 ``explab eval --checkpoint best`` read it.
 """
 

@@ -1,14 +1,32 @@
-"""Evaluation on separate environment instances, isolated from the training RNG."""
+"""Evaluation: the :class:`Evaluator`'s episodes on separate environment instances, isolated
+from the training RNG, and a run's evaluation round (:func:`evaluate_run`): its row in
+eval.csv and ``checkpoints/best.pt`` where it beats the best so far (:func:`eval_score`)."""
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
 from explab.envs import make_vector_env
+from explab.training.checkpoint import BEST_NAME, capture, write_checkpoint
 from explab.training.episodes import EpisodeStats, extras_means, success_means
+
+if TYPE_CHECKING:
+    from explab.training.trainer import Trainer
+
+#: the checkpoint of the best evaluation so far (:func:`eval_score`); a resume reads latest.pt
+BEST = Path("checkpoints") / BEST_NAME
+
+
+def eval_score(row: dict[str, float]) -> tuple[float, float]:
+    """How evaluations rank for ``best.pt``: by success rate, then by mean return (success
+    counts as 0 where the env reported none, so an env without success ranks by return)."""
+    success = row.get("eval/success", 0.0)
+    return (0.0 if math.isnan(success) else success, row["eval/return"])
 
 
 class Evaluator:
@@ -56,3 +74,26 @@ class Evaluator:
 
     def close(self) -> None:
         self.envs.close()
+
+
+def evaluate_run(tr: Trainer) -> dict[str, float]:
+    """Evaluate ``tr``'s learner now, on the run's clock: the row goes to eval.csv, and the
+    whole checkpoint payload to ``best.pt`` where the score beats the best so far (kept in
+    every checkpoint, so that a resume knows what best.pt has to beat)."""
+    if tr.evaluator is None:
+        return tr.last_eval
+    with tr.clock.evaluation():
+        tr.last_eval = tr.evaluator.run(
+            tr.learner, tr.cfg.eval.episodes, tr.cfg.eval.deterministic, tr.eval_round,
+            success_seen=tr.success_seen,
+        )
+    tr.success_seen = tr.success_seen or tr.last_eval.get("eval/success_reported", 0) > 0
+    tr.eval_round += 1
+    tr.logger.log("eval", tr.global_step, tr.last_eval)
+    score = eval_score(tr.last_eval)
+    if tr.best is None or score > tuple(tr.best["score"]):
+        # as Stable-Baselines3's EvalCallback(best_model_save_path=...): the final policy
+        # is often not the best one (DQN on CartPole can fall from 500 back to 130)
+        tr.best = {"score": list(score), "step": tr.global_step}
+        write_checkpoint(tr.run_dir / BEST, capture(tr))
+    return tr.last_eval

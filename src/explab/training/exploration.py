@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from explab.core.atomic import atomic_write
+
+if TYPE_CHECKING:
+    from explab.envs.probe import Probe
 
 
 class VisitTracker:
@@ -18,6 +21,12 @@ class VisitTracker:
         self.reachable = reachable.astype(bool)
         self.first_visit = np.full(reachable.shape, -1, dtype=np.int64)
         self.counts = np.zeros(reachable.shape, dtype=np.int64)
+
+    @classmethod
+    def over(cls, probe: Probe) -> VisitTracker:
+        """A tracker over ``probe``'s reachable cells (every cell, where it knows none)."""
+        reachable = probe.reachable
+        return cls(np.ones(probe.shape, bool) if reachable is None else reachable)
 
     def record(self, positions: np.ndarray, step: int | np.ndarray) -> None:
         """``positions`` is ``[K, 2]`` of (x, y) visited at training step ``step`` (one step,

@@ -34,6 +34,11 @@ class Timing:
     def evaluation_share(self) -> float:
         return self.evaluation_s / self.wall_s if self.wall_s > 0 else math.nan
 
+    def summary(self) -> str:
+        """Training's wall time and the evaluations' share of it, as the run's log.txt ends."""
+        return (f"{self.wall_s / 60:.1f} min of training, {100 * self.evaluation_share:.0f} % "
+                f"of it in {self.evaluations} evaluation(s)")
+
 
 def read_timing(run_dir: str | Path) -> Timing:
     """The run's timing so far; zeros for a run that has none (or an unreadable file: a

@@ -2,11 +2,11 @@
 learners) with the learner's actions, ``learn`` scores it with the bonus and hands it to the
 learner, and ``train`` schedules the two with evaluation, logging, checkpoints and signals.
 
-Its parts are built elsewhere, each in a room of its own: the learner, the bonus, the
-buffers and the evaluator from the config (:mod:`~explab.training.build`), the bonus model's
-warm-up (:mod:`~explab.training.warmup`), how the bonus enters a rollout
-(:mod:`~explab.training.bonus`), and what a checkpoint holds, everything a run needs to go
-on exactly where it stopped (:func:`~explab.training.checkpoint.capture` and ``restore``).
+What is not the loop has a room of its own (docs/architecture.md, layer 3): the parts, from
+the config (``build``); the run directory, claimed, started or resumed, and saved
+(``run_dir``); the bonus model's warm-up (``warmup``); the bonus in a rollout (``bonus``);
+the checks that stop a diverged update (``divergence``); a metrics.csv row (``train_row``);
+an evaluation and ``best.pt`` (``evaluation``); what a checkpoint holds (``checkpoint``).
 A ``Trainer`` is a context manager: ``with Trainer(cfg) as tr: tr.train()`` closes its envs,
 logs and lock however the block ends.
 """
@@ -14,52 +14,35 @@ logs and lock however the block ends.
 from __future__ import annotations
 
 import math
-import shutil
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from explab.config import Config, load_yaml, resume_overrides, save_config, validate
+from explab.config import Config
 from explab.core.rollout import RolloutBuffer
-from explab.core.runlock import RunLock
 from explab.core.seeding import seed_everything
 from explab.core.stopping import GracefulStop, shielded
 from explab.envs import get_suite
-from explab.errors import DivergenceError, ExplabError
 from explab.registry import load_components
 from explab.training.bonus import add_bonus
 from explab.training.build import build_parts, default_name, default_run_dir
-from explab.training.checkpoint import (
-    capture,
-    load_checkpoint,
-    record_resumed_budget,
-    restore,
-    save_checkpoint,
-    write_checkpoint,
-)
+from explab.training.divergence import check_finite, check_update
 from explab.training.episodes import Episode, EpisodeStats, episode_row, reports_success
-from explab.training.evaluation import Evaluator
+from explab.training.evaluation import BEST, Evaluator, eval_score, evaluate_run
 from explab.training.exploration import VisitTracker
-from explab.training.metrics import MetricsLogger, ProgressBar
+from explab.training.metrics import ProgressBar
 from explab.training.overlap import Collector, Rollout, sync_weights
-from explab.training.timing import RunClock
-from explab.training.warm_start import warm_start
+from explab.training.run_dir import CHECKPOINT, claimed, log_note, open_run, resume_config, save_run
+from explab.training.train_row import log_train_row
 from explab.training.warmup import warm_up, warmup_per_env
 
-CHECKPOINT = Path("checkpoints") / "latest.pt"
-#: the checkpoint of the best evaluation so far (:func:`eval_score`); a resume reads latest.pt
-BEST = Path("checkpoints") / "best.pt"
-
-
-def eval_score(row: dict[str, float]) -> tuple[float, float]:
-    """How evaluations rank for ``best.pt``: by success rate, then by mean return (success
-    counts as 0 where the env reported none, so an env without success ranks by return)."""
-    success = row.get("eval/success", 0.0)
-    return (0.0 if math.isnan(success) else success, row["eval/return"])
+# the trainer, and what other modules and tests import from here beside it
+__all__ = ["BEST", "CHECKPOINT", "Trainer", "default_run_dir", "eval_score", "resume_config"]
 
 
 class Trainer:
@@ -68,17 +51,9 @@ class Trainer:
         if run_dir is not None and cfg.name is None:
             cfg.name = default_name(cfg)  # config.yaml and the progress bar say what runs
         self.run_dir = Path(run_dir) if run_dir is not None else default_run_dir(cfg)
-        created = not self.run_dir.exists()
-        self.lock = RunLock(self.run_dir).acquire()  # a second process is refused, naming this one
         self.envs: Any = None
         self.evaluator: Evaluator | None = None
-        try:
-            ckpt_path = self.run_dir / CHECKPOINT
-            if not resume and ckpt_path.exists():
-                raise ExplabError(
-                    f"run directory '{self.run_dir}' already holds a run. Resume it with "
-                    f"`explab train --resume {self.run_dir}`, or pick another name= or seed="
-                )
+        with claimed(self, resume) as self.lock:  # on a failure, nothing of the run is left
             load_components(cfg.imports)
             torch.set_num_threads(cfg.torch_threads)
             seed_everything(cfg.seed)
@@ -86,22 +61,12 @@ class Trainer:
             with shielded():  # env processes stay out of a process group's signals; close() ends them
                 self.envs = self.suite.make_vector_env(cfg, cfg.env.num_envs)
             self._setup(resume)
-        except BaseException:
-            self.lock.release()
-            if self.envs is not None:
-                self.envs.close()
-            if self.evaluator is not None:
-                self.evaluator.close()
-            if created:  # a run that never started leaves no directory behind (only its lock)
-                shutil.rmtree(self.run_dir, ignore_errors=True)
-            raise
 
     def _setup(self, resume: bool) -> None:
         cfg = self.cfg
         self.num_envs = N = cfg.env.num_envs
         self.obs_space = self.envs.single_observation_space
         self.action_space = self.envs.single_action_space
-        self.evaluator = None
         parts = build_parts(cfg, self.obs_space, self.action_space, self.suite.pixels(cfg))
         for name, part in parts.items():
             setattr(self, name, part)
@@ -116,10 +81,8 @@ class Trainer:
 
         obs, info = self.envs.reset(seed=cfg.seed)
         self.probe = self.suite.probe(cfg, self.envs)
-        self.visits = None
-        if self.probe is not None:
-            reachable = self.probe.reachable
-            self.visits = VisitTracker(np.ones(self.probe.shape, bool) if reachable is None else reachable)
+        self.visits = None if self.probe is None else VisitTracker.over(self.probe)
+        if self.visits is not None:
             self.visits.record(self.probe.cells(obs, info), 0)
         self.obs = torch.from_numpy(obs)
         self.starts = torch.ones(N)
@@ -144,17 +107,8 @@ class Trainer:
         # warm-up's steps are in that row's step, so its time must be too
         self.warmup_span: tuple[int, float] | None = None
 
-        resume_step = None
-        if resume:
-            restore(self, load_checkpoint(self.run_dir / CHECKPOINT, note=self.note))
-            resume_step = self.global_step
-            record_resumed_budget(self)
-        else:
-            if cfg.init_from is not None:  # a resumed run has its weights already
-                self.note(warm_start(cfg, self.run_dir, self.learner, self.intrinsic))
-            save_config(cfg, self.run_dir / "config.yaml")
-        self.logger = MetricsLogger(self.run_dir, resume_step, tensorboard=cfg.tensorboard)
-        self.clock = RunClock(self.run_dir, carry=resume)  # wall time, and evaluation's share
+        # a resume restores the state above from latest.pt; a new run saves its config.yaml
+        self.logger, self.clock = open_run(self, resume)  # the clock: wall time, evaluation's share
         if self.precision.note is not None:
             self.note(self.precision.note)
         if self.final_step != cfg.total_steps and self.update_idx < self.num_updates:
@@ -169,10 +123,7 @@ class Trainer:
 
     def note(self, text: str) -> None:
         """A line for the user, kept in the run's log.txt too."""
-        print(f"explab: {text}")
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        with open(self.run_dir / "log.txt", "a") as fh:
-            fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} step {self.global_step}: {text}\n")
+        log_note(self.run_dir, self.global_step, text)
 
     # ----------------------------------------------------------------------------- rollout
     def warmup(self) -> None:
@@ -243,27 +194,12 @@ class Trainer:
             buf.rewards = self.ext_norm(buf.rewards, dones=buf.dones, clip=10.0)
         if self.intrinsic is not None:
             metrics.update(add_bonus(buf, self.intrinsic, self.int_norm, self.ext_norm,
-                                     cfg.intrinsic.normalize, self.int_episodic, self._check_finite))
+                                     cfg.intrinsic.normalize, self.int_episodic,
+                                     partial(check_finite, self)))
         metrics.update(self.learner.learn(buf, rollout.obs, rollout.starts, rollout.state,
                                           rollout.state0, progress=self.update_idx / self.num_updates))
-        for key, value in metrics.items():
-            if not math.isfinite(value):
-                self._diverged(key, value)
-        for p in self.learner.parameters():
-            if not bool(torch.isfinite(p).all()):
-                self._diverged("the network's weights", math.nan)
+        check_update(self, metrics)  # a DivergenceError before anything of this update is written
         return metrics
-
-    def _check_finite(self, what: str, x: torch.Tensor) -> None:
-        if not bool(torch.isfinite(x).all()):
-            self._diverged(what, float(x[~torch.isfinite(x)].flatten()[0]))
-
-    def _diverged(self, quantity: str, value: float) -> None:
-        raise DivergenceError(
-            f"training diverged at step {self.global_step}: {quantity} is {value}. Nothing of this "
-            f"update was written; the last finite checkpoint is in {self.run_dir / 'checkpoints'}. "
-            "Lower the learning rate (or the bonus scale) and start again"
-        )
 
     # ------------------------------------------------------------------------- schedule
     def train(self, stop_at_step: int | None = None, bar_position: int = 0,
@@ -299,7 +235,7 @@ class Trainer:
                         self._checkpoint(on_checkpoint)
                         return self.last_eval
                 if not self.pending_metrics:
-                    row_from = (self.global_step, time.perf_counter())
+                    row_since = time.perf_counter()
                 if pending is not None:
                     rollout = pending
                 elif collector is not None:
@@ -326,7 +262,7 @@ class Trainer:
                 self.update_idx += 1
                 self.in_flight = 0 if pending is None else self.steps_per_update
                 if cfg.log_every_steps <= 0 or checkpoint or self._crossed(before, cfg.log_every_steps):
-                    sps = self._log_row(*row_from)["train/steps_per_s"]
+                    sps = log_train_row(self, row_since)["train/steps_per_s"]
                 if evaluate:
                     self.evaluate()
                 if checkpoint:
@@ -344,9 +280,7 @@ class Trainer:
             self.clock.stop()
             self.clock.save()
         if self.update_idx > first_update:
-            t = self.clock.now()
-            self.note(f"trained to step {self.global_step:,}: {t.wall_s / 60:.1f} min of training, "
-                      f"{100 * t.evaluation_share:.0f} % of it in {t.evaluations} evaluation(s)")
+            self.note(f"trained to step {self.global_step:,}: {self.clock.now().summary()}")
         return self.last_eval
 
     def _collect_rollout(self, buf: RolloutBuffer) -> Rollout:
@@ -356,65 +290,17 @@ class Trainer:
         self.collect(buf)
         return Rollout(buf, state0, self.obs, self.starts, self.state, before)
 
-    def _log_row(self, from_step: int, from_time: float) -> dict[str, float]:
-        """One metrics.csv row for the updates since the last: the episodes that ended in
-        them, each learner metric averaged over them, the speed over all of them."""
-        row = episode_row(self.pending_episodes, self.success_seen)
-        metrics = self.pending_metrics
-        if len(metrics) == 1:
-            row.update(metrics[0])
-        else:
-            for key in dict.fromkeys(k for m in metrics for k in m):
-                values = [m[key] for m in metrics if key in m]
-                row[key] = sum(values) / len(values)
-        # the steps learned since the row before (overlap: the rollout in flight is not yet),
-        # and in the first row the counted warm-up's, so that steps over speed is wall time
-        steps, seconds = len(metrics) * self.steps_per_update, time.perf_counter() - from_time
-        if self.warmup_span is not None:
-            steps, seconds = steps + self.warmup_span[0], seconds + self.warmup_span[1]
-            self.warmup_span = None
-        row["train/steps_per_s"] = steps / seconds
-        if self.visits is not None:
-            row["explore/coverage"] = self.visits.coverage
-            row.update(self.visits.stats())
-        self.logger.log("train", self.global_step - self.in_flight, row)
-        self.pending_episodes, self.pending_metrics = [], []
-        return row
-
     def _crossed(self, before: int, every: int) -> bool:
         return every > 0 and before // every != self.global_step // every
 
     def evaluate(self) -> dict[str, float]:
-        if self.evaluator is None:
-            return self.last_eval
-        with self.clock.evaluation():
-            self.last_eval = self.evaluator.run(
-                self.learner, self.cfg.eval.episodes, self.cfg.eval.deterministic, self.eval_round,
-                success_seen=self.success_seen,
-            )
-        self.success_seen = self.success_seen or self.last_eval.get("eval/success_reported", 0) > 0
-        self.eval_round += 1
-        self.logger.log("eval", self.global_step, self.last_eval)
-        score = eval_score(self.last_eval)
-        if self.best is None or score > tuple(self.best["score"]):
-            # as Stable-Baselines3's EvalCallback(best_model_save_path=...): the final policy
-            # is often not the best one (DQN on CartPole can fall from 500 back to 130)
-            self.best = {"score": list(score), "step": self.global_step}
-            write_checkpoint(self.run_dir / BEST, self._payload())
-        return self.last_eval
+        """Evaluate now: eval.csv's row, and best.pt where it beats the best so far."""
+        return evaluate_run(self)
 
     # ------------------------------------------------------------------------ persistence
-    def _payload(self) -> dict[str, Any]:
-        return capture(self)
-
     def save(self) -> None:
-        """One atomic checkpoint plus the exploration arrays of this moment."""
-        save_checkpoint(self.run_dir / CHECKPOINT, self._payload(), keep=self.cfg.keep_checkpoints)
-        self.clock.save()
-        if self.visits is not None:
-            self.visits.save(self.run_dir / "exploration" / "visits.npz", self.probe.background())
-        if self.logger.tb is not None:
-            self.logger.tb.flush()
+        """One atomic checkpoint plus the files of this moment (:func:`~.run_dir.save_run`)."""
+        save_run(self)
 
     def _checkpoint(self, hook: Callable[[Trainer], None] | None) -> None:
         self.save()
@@ -434,13 +320,3 @@ class Trainer:
             self.evaluator.close()
         self.lock.release()
 
-
-def resume_config(run_dir: str | Path, overrides: list[str] | None = None) -> Config:
-    """The run's saved config, with only the overrides that leave what is computed alone."""
-    path = Path(run_dir) / "config.yaml"
-    if not path.is_file():
-        raise ExplabError(f"'{run_dir}' is not a run directory (no config.yaml). Pass the directory `explab train` printed")
-    data = load_yaml(path)
-    if overrides:
-        data = resume_overrides(data, overrides)
-    return validate(Config.from_dict(data))
