@@ -214,12 +214,12 @@ class Trainer:
         an unbroken one; a second one stops at once, without a checkpoint.
         """
         cfg = self.cfg
+        self.clock.start()  # the warm-up (EC's pre-training) is the run's time too
         if self.intrinsic is not None and self.intrinsic.needs_warmup and not self.warmed_up:
             self.warmup()
         bar = ProgressBar(self.final_step, self.global_step, cfg.name, bar_position) if cfg.progress else None
         sps = math.nan  # steps/s of the last logged row, for the progress bar
         stop = GracefulStop().install()
-        self.clock.start()
         first_update = self.update_idx
         # overlap: the next rollout is collected in a forked process while this one learns
         collector = Collector(self) if cfg.overlap else None
