@@ -78,9 +78,8 @@ def find_collapses(rows: list[dict[str, str]], low: float = 0.05, high: float = 
 
 
 def describe(name: str, collapses: list[Collapse], median: float) -> str:
-    lines = [f"{name}: {len(collapses)} collapse(s); median gradient norm "
-             f"{median:.3g}" if math.isfinite(median) else f"{name}: {len(collapses)} collapse(s); "
-             "no gradient norm logged"]
+    norm = f"median gradient norm {median:.3g}" if math.isfinite(median) else "no gradient norm logged"
+    lines = [f"{name}: {len(collapses)} collapse(s); {norm}"]
     for c in collapses:
         line = (f"  at {c.step:,}: entropy {c.entropy_before:.3g} -> {c.entropy_min:.2g}, "
                 f"{c.steps_under_high:,} steps under the high mark")

@@ -4,6 +4,7 @@ target or still under way, and whether an existing run has the study's settings.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +78,7 @@ def config_changes(run_dir: Path, data: dict[str, Any]) -> list[str]:
                   if k not in ignored and used(k) and saved.get(k) != wanted.get(k))
 
 
-def _sections_used(flat: dict[str, Any]) -> Any:
+def _sections_used(flat: dict[str, Any]) -> Callable[[str], bool]:
     """Whether a key can change what the run computes: the sections of other suites, other
     learners and other bonuses cannot (a ViZDoom run's ``lab3d.*`` keys are never read), so
     a section that grew or lost a key since a run was made does not disown the run."""
