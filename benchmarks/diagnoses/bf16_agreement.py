@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from explab.core.precision import Precision
-from explab.experiments.health import World, _warm_up, build_method, stitch
+from explab.experiments.health import World, build_method, stitch, warm_up
 from explab.intrinsic.base import Bonus, IntrinsicReward
 
 
@@ -45,7 +45,7 @@ def agreement(method: IntrinsicReward, world: World, passes: int) -> dict[str, f
     ways; the error statistics of the bonus, and the novel/familiar ratio both ways."""
     method.amp = Precision("fp32")
     if method.needs_warmup:
-        _warm_up(method, world)
+        warm_up(method, world)
     for _ in range(passes):
         for batch in world.train.batches(world.num_steps):
             method.score(batch)

@@ -13,7 +13,6 @@ beside a training run.
 from __future__ import annotations
 
 import argparse
-import copy
 import math
 import shlex
 import subprocess
@@ -26,10 +25,10 @@ from explab.experiments.health import (
     Health,
     build_method,
     check_health,
+    doom_settings,
     minigrid_world,
     vizdoom_world,
 )
-from explab.experiments.presets import DOOM_METHODS
 from explab.intrinsic.sgem import LEGACY
 from explab.registry import METHODS, load_components
 
@@ -43,20 +42,6 @@ SGEM_VARIANTS: dict[str, dict] = {
     # weights: the check trains no policy), gradient stopped
     "sgem, policy encoder": {"embed": "policy"},
 }
-
-
-def doom_settings() -> dict[str, dict]:
-    """Each method's ``intrinsic.`` section as the ViZDoom study runs it (EC's pre-training
-    sized by the world; the scaling keys do not matter to a raw bonus)."""
-    out = {}
-    for name, frag in DOOM_METHODS.items():
-        section = copy.deepcopy(frag.get("intrinsic", {}))
-        section.pop("method", None)
-        if name == "ec":
-            section.get("ec", {}).pop("pretrain_fraction", None)
-        if section and name in METHODS:
-            out[name] = section
-    return out
 
 
 def main(argv: list[str] | None = None) -> None:

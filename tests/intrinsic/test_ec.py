@@ -4,6 +4,7 @@ through the trainer, state round-trips and settings."""
 from __future__ import annotations
 
 import copy
+import csv
 import time
 
 import gymnasium as gym
@@ -17,7 +18,7 @@ from explab.core.rollout import Transitions
 from explab.errors import ConfigError
 from explab.intrinsic import METHODS
 from explab.intrinsic.ec import EC, ECConfig, masked_percentile
-from explab.intrinsic.reachability import PairReservoir, negative_gap, sample_pairs
+from explab.intrinsic.reachability import PairReservoir, balanced_accuracy, negative_gap, sample_pairs
 from explab.training import Trainer
 
 VEC = gym.spaces.Box(-100.0, 100.0, (2,), np.float32)
@@ -187,11 +188,87 @@ def test_pairs_never_cross_an_episode_boundary():
                 step[n] += 1
         res.push(torch.from_numpy(obs), torch.from_numpy(starts))
     res.close_all()
-    x1, x2, y = res.x1[: res.size], res.x2[: res.size], res.labels[: res.size]
-    assert res.size > 20 and 0.3 < float(y.mean()) < 0.7
-    assert torch.equal(x1[:, :2], x2[:, :2])  # same env, same episode
-    d = (x1[:, 2] - x2[:, 2]).abs()
-    assert d[y == 1].max() <= 2 and d[y == 0].min() > 4
+    for pairs in (res.kept, res.heldout):  # the held-out split's too
+        x1, x2, y = pairs.x1[: pairs.size], pairs.x2[: pairs.size], pairs.labels[: pairs.size]
+        assert pairs.size > 3 and 0.3 < float(y.mean()) < 0.7
+        assert torch.equal(x1[:, :2], x2[:, :2])  # same env, same episode
+        d = (x1[:, 2] - x2[:, 2]).abs()
+        assert d[y == 1].max() <= 2 and d[y == 0].min() > 4
+    assert res.kept.size > 20
+
+
+def test_a_tenth_of_the_stretches_is_held_out_whole_and_never_trained_on():
+    """Observations encode (env, episode, step), one stretch an episode: the held-out pairs
+    come from every tenth stretch, and no kept pair shares an episode with them."""
+    cfg = ECConfig(k=1, gamma=2.0, segment_len=12, pair_buffer=100_000, pairs_per_step=1.0)
+    res = PairReservoir(2, (3,), torch.float32, cfg, np.random.default_rng(0))
+    T, episodes = 10, 15  # 10-step episodes, 15 in each env: 30 stretches, 3 held out
+    obs = torch.zeros(T * episodes, 2, 3)
+    starts = torch.zeros(T * episodes, 2)
+    for n in range(2):
+        for e in range(episodes):
+            for t in range(T):
+                obs[e * T + t, n] = torch.tensor([n, e, t], dtype=torch.float32)
+            starts[e * T, n] = 1.0
+    drawn = res.push(obs, starts) + res.close_all()
+
+    def episodes_of(pairs):
+        return {tuple(x[:2].tolist()) for x in pairs.x1[: pairs.size]}
+
+    held, kept = episodes_of(res.heldout), episodes_of(res.kept)
+    assert len(held) == 3 and not held & kept and len(kept) == 27
+    assert drawn == res.kept.seen  # pairs to train on: the kept ones only
+    assert res.heldout.size > 0
+
+
+def test_balanced_accuracy_weighs_the_two_kinds_alike():
+    y = torch.tensor([1.0, 1.0, 1.0, 0.0])
+    assert balanced_accuracy(torch.tensor([0.9, 0.9, 0.9, 0.1]), y) == 1.0
+    assert balanced_accuracy(torch.tensor([0.9, 0.9, 0.9, 0.9]), y) == 0.5  # accuracy 0.75
+    assert balanced_accuracy(torch.tensor([0.9, 0.1, 0.1, 0.1]), y) == pytest.approx(2 / 3)
+    assert np.isnan(balanced_accuracy(torch.tensor([0.9]), torch.tensor([1.0])))
+
+
+def test_pretraining_reports_its_losses_and_a_held_out_accuracy_that_learning_raises():
+    """A walk along a line, where reachability is distance: on stretches the R-network never
+    saw, an untrained one is near chance and the pre-trained one right, and the accuracy goes
+    on being reported with the memory's size once training starts."""
+    cfg = ECConfig(embed_dim=8, hidden=[32], comparator_hidden=[32], k=2, gamma=2.0, segment_len=20,
+                   pair_buffer=4000, pairs_per_step=1.0, epochs=30.0, batch_size=32, lr=3e-3,
+                   pretrain_steps=4 * 300, capacity=8, online=True)  # online: the pairs stay to look at
+    torch.manual_seed(0)
+    untrained = EC(VEC, ACT, 4, cfg)
+    torch.manual_seed(0)
+    ec = EC(VEC, ACT, 4, cfg)
+    rng = np.random.default_rng(0)
+    origin = torch.from_numpy(rng.uniform(-5, 5, (1, 4, 1))).float()
+    steps = torch.arange(300, dtype=torch.float32).view(-1, 1, 1)
+    obs = torch.cat([origin + 0.3 * (steps % 20), torch.zeros(300, 4, 1)], -1)  # 20-step episodes
+    starts = (steps.view(-1, 1) % 20 == 0).float().expand(300, 4)
+    rows = [ec.warmup_rollout(obs[s:s + 20], starts[s:s + 20]) for s in range(0, 300, 20)]
+    trained = [r for r in rows if "ec/r_loss" in r]
+    assert trained and all(0.0 <= r["ec/r_accuracy"] <= 1.0 for r in trained)
+    assert trained[-1]["ec/r_loss"] < trained[0]["ec/r_loss"]
+    held = ec.pairs.heldout
+    assert held.size > 0
+    x1, x2, y = held.x1[:held.size], held.x2[:held.size], held.labels[:held.size]
+    before = balanced_accuracy(untrained.pair_probability(x1, x2), y)
+    after = rows[-1]["ec/r_accuracy_heldout"]
+    assert after == balanced_accuracy(ec.pair_probability(x1, x2), y)
+    assert after > 0.9 and after > before + 0.2
+    batch = Transitions.from_next_obs(obs[:5], obs[1:6], episode_starts=starts[:5])
+    metrics = ec.score(batch)[1]
+    assert metrics["ec/r_accuracy_heldout"] == after and "ec/memory_size" in metrics
+
+
+def test_ec_v1_holds_nothing_out_and_reports_no_held_out_accuracy():
+    from explab.intrinsic.ec import LEGACY
+
+    ec = EC(VEC, ACT, 2, ECConfig(**LEGACY, k=1, gamma=2.0, segment_len=8, pretrain_steps=40, batch_size=4,
+                                  pair_buffer=16, pairs_per_step=1.0))
+    obs = torch.randn(20, 2, 2)
+    metrics = ec.warmup_rollout(obs, torch.zeros(20, 2))
+    assert ec.pairs is None and "ec/r_loss" in metrics and "ec/r_accuracy_heldout" not in metrics
 
 
 # ----------------------------------------------------------------------------- R-network
@@ -286,13 +363,18 @@ def test_pretraining_runs_once_counts_its_steps_and_a_resume_does_not_redo_it(ov
         whole.train()
         assert whole.global_step == 96 + whole.num_updates * 32
         assert whole.intrinsic.pairs is None  # pre-training only: the pair store is gone
-        rows = whole.logger.logs["train"].path.read_text().splitlines()
-        first_step = int(rows[1].split(",")[0])
+        with open(whole.logger.logs["train"].path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        first_step = min(int(r["step"]) for r in rows if r["intrinsic/raw_mean"])
+        pretraining = [r for r in rows if not r["intrinsic/raw_mean"]]
         ref = _weights(whole)
         ref_r = {k: v.clone() for k, v in whole.intrinsic.comparator.state_dict().items()}
     finally:
         whole.close()
     assert first_step == 96 + 32  # the curve is shifted by the pre-training
+    # which has rows of its own: the R-network's loss and accuracy as it trained
+    assert pretraining and max(int(r["step"]) for r in pretraining) <= 96
+    assert all(r["ec/r_loss"] and r["ec/r_accuracy"] and r["train/steps_per_s"] for r in pretraining)
     assert [s[0] for s in calls] == [8, 8, 8]  # 24 steps per env, in chunks of num_steps
     calls.clear()
 

@@ -186,16 +186,12 @@ def check_health(method: IntrinsicReward, world: World, name: str | None = None)
     name = name or method.name
     learns_in_warmup = bool(method.needs_warmup and method.warmup_counts)
     if method.needs_warmup and not learns_in_warmup:
-        _warm_up(method, world)
+        warm_up(method, world)
     fam0 = probe_bonus(method, world.head, world.familiar)
     nov0 = probe_bonus(method, world.head, world.novel)
     if learns_in_warmup:
-        _warm_up(method, world)
-    metrics: dict[str, float] = {}
-    for _ in range(world.passes):
-        for batch in world.train.batches(world.num_steps):
-            _, m = method.score(batch)
-            metrics.update(m)
+        warm_up(method, world)
+    metrics = train_passes(method, world)
     health = Health(name, fam0, nov0, probe_bonus(method, world.head, world.familiar),
                     probe_bonus(method, world.head, world.novel), metrics)
     if not health.familiar_after < (1.0 - world.min_drop) * fam0:
@@ -215,7 +211,24 @@ def check_health(method: IntrinsicReward, world: World, name: str | None = None)
     return health
 
 
-def _warm_up(method: IntrinsicReward, world: World) -> None:
+def train_passes(method: IntrinsicReward, world: World) -> dict[str, float]:
+    """``world.passes`` over the familiar stream in rollouts; the last update's metrics."""
+    metrics: dict[str, float] = {}
+    for _ in range(world.passes):
+        for batch in world.train.batches(world.num_steps):
+            metrics.update(method.score(batch)[1])
+    return metrics
+
+
+def fit(method: IntrinsicReward, world: World) -> dict[str, float]:
+    """Train ``method`` as :func:`check_health` does, without its probes: the warm-up,
+    then the passes (the model the travel check scores)."""
+    if method.needs_warmup:
+        warm_up(method, world)
+    return train_passes(method, world)
+
+
+def warm_up(method: IntrinsicReward, world: World) -> None:
     """Hand the warm stream over in chunks, as the trainer's warm-up does."""
     obs = torch.from_numpy(world.warm.obs[1:])  # the observation after each step
     starts = torch.zeros(obs.shape[:2])
@@ -425,7 +438,8 @@ def vizdoom_stream(num_envs: int, steps: int, spots: Sequence[int], seed: int,
 
 
 def vizdoom_world(num_envs: int = 16, steps: int = 1000, probe: int = 60, seed: int = 0,
-                  passes: int = 5, settings: dict[str, dict[str, Any]] | None = None) -> World:
+                  passes: int = 5, settings: dict[str, dict[str, Any]] | None = None,
+                  warm: int = 250) -> World:
     """Familiar: the very-sparse start rooms; novel: the rooms beside the armour.
 
     ``min_ratio`` 2 from ``benchmarks/diagnoses/bonus_health.py`` (docs/results/bonus-health.md): after
@@ -436,10 +450,27 @@ def vizdoom_world(num_envs: int = 16, steps: int = 1000, probe: int = 60, seed: 
     def stream(steps: int, seed: int, novel: bool) -> Stream:
         return vizdoom_stream(num_envs, steps, DOOM_NOVEL_SPOTS if novel else DOOM_FAMILIAR_SPOTS, seed)
 
-    warm = 250
     ec = {"ec": {"pretrain_steps": warm * num_envs, "pairs_per_step": 1.0, "epochs": 20.0, "lr": 1e-3}}
     return _world("vizdoom-very-sparse", gym.spaces.Box(0, 255, (42, 42, 1), np.uint8),
                   gym.spaces.Discrete(4), True, stream, warm=warm, train=steps, probe=probe,
                   seed=seed, num_steps=20, passes=passes, min_drop=0.3, min_ratio=2.0,
                   settings=_deep_update({"ec": ec}, copy.deepcopy(settings or {})),
                   model={"encoder": "universe", "hidden": []})
+
+
+def doom_settings() -> dict[str, dict[str, Any]]:
+    """Each method's ``intrinsic.`` section as the ViZDoom study runs it (EC's pre-training
+    sized by the world; the scaling keys do not matter to a raw bonus)."""
+    from explab.experiments.presets import DOOM_METHODS
+    from explab.registry import METHODS, load_components
+
+    load_components()
+    out = {}
+    for name, frag in DOOM_METHODS.items():
+        section = copy.deepcopy(frag.get("intrinsic", {}))
+        section.pop("method", None)
+        if name == "ec":
+            section.get("ec", {}).pop("pretrain_fraction", None)
+        if section and name in METHODS:
+            out[name] = section
+    return out

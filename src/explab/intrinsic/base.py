@@ -93,14 +93,17 @@ class IntrinsicReward(ABC):
     def warmup(self, obs: torch.Tensor) -> None:
         """Observe ``[B, ...]`` observations before training (e.g. for normalisers)."""
 
-    def warmup_rollout(self, obs: torch.Tensor, episode_starts: torch.Tensor) -> None:
-        """Observe one chunk of random-action steps, ``[T, N, ...]``, before training.
+    def warmup_rollout(self, obs: torch.Tensor, episode_starts: torch.Tensor) -> dict[str, float]:
+        """Observe one chunk of random-action steps, ``[T, N, ...]``, before training; the
+        metrics of what it learned from them (logged while a counted warm-up runs: EC's
+        pre-training losses), if any.
 
         ``obs[t]`` is the observation after step ``t``; ``episode_starts[t]`` is 1 where it
         opens an episode (the step before ended one). Methods that need trajectories (pairs of
         steps from one episode) override this; the default flattens to :meth:`warmup`.
         """
         self.warmup(obs.reshape(-1, *obs.shape[2:]))
+        return {}
 
     def warmup_steps_per_env(self, num_envs: int) -> int | None:
         """Random-action steps per environment this method wants; None: the trainer's

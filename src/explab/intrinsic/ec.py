@@ -82,12 +82,19 @@ from explab.intrinsic.reachability import (  # noqa: F401  (sample_pairs: part o
     Comparator,
     Embedding,
     PairReservoir,
+    balanced_accuracy,
     negative_gap,
     sample_pairs,
 )
 
 CHUNK = 1024  # observations per forward pass when embedding a whole rollout
 REPLACEMENTS = ("random", "fifo")
+#: gradient steps between two measurements of the held-out accuracy (one forward pass over
+#: the held-out set: about 1 % of the cost of these steps at its default size)
+HELDOUT_EVERY = 500
+#: EC before the R-network's held-out split: every stretch trained on (the pre-training
+#: pairs of the runs archived before issue 45's diagnostics)
+LEGACY: dict[str, Any] = {"heldout": 0.0}
 
 
 @dataclass
@@ -134,12 +141,16 @@ class ECConfig:
     segment_len: int = 500
     # Pairs kept (a uniform reservoir of all pairs drawn so far) to draw minibatches from.
     pair_buffer: int = 10_000
+    # Share of the closed stretches whose pairs are held out, never trained on: the
+    # R-network's accuracy on them is logged (ec/r_accuracy_heldout). 0: none (ec-v1).
+    heldout: float = 0.1
 
     def check(self, cfg: Any = None) -> None:
         check_range({"intrinsic.ec.pretrain_fraction": self.pretrain_fraction}, 0, 1, high_open=True)
         check_range({"intrinsic.ec.similarity_threshold": self.similarity_threshold}, 0, 1,
                     hint="a similarity, the comparator's probability of reaching")
         check_range({"intrinsic.ec.percentile": self.percentile}, 0, 100)
+        check_range({"intrinsic.ec.heldout": self.heldout}, 0, 1, high_open=True)
         if self.pretrain_fraction is not None and cfg is not None:
             self.pretrain_steps = round(self.pretrain_fraction * cfg.total_steps)
             self.pretrain_fraction = None
@@ -220,6 +231,9 @@ class EC(IntrinsicReward):
         self.pairs: PairReservoir | None = PairReservoir(N, shape, obs_dtype, cfg, self.train_rng)
         self.pending = 0.0  # gradient steps owed to pairs drawn so far
         self.pretrain_left = self.pretrain_per_env(num_envs)
+        self.trained = 0  # gradient steps taken
+        self.heldout_at = -HELDOUT_EVERY  # gradient step of the last held-out measurement
+        self.heldout_accuracy = math.nan
 
     # -- warm-up: pre-training the R-network ----------------------------------------------
     @property
@@ -236,15 +250,17 @@ class EC(IntrinsicReward):
     def warmup_steps_per_env(self, num_envs: int) -> int | None:
         return self.pretrain_per_env(num_envs)
 
-    def warmup_rollout(self, obs: torch.Tensor, episode_starts: torch.Tensor) -> None:
+    def warmup_rollout(self, obs: torch.Tensor, episode_starts: torch.Tensor) -> dict[str, float]:
         """Pre-train on a chunk of random-policy steps; after the last one, the open
-        stretches are used too, and without online training the pair store is dropped."""
-        self._learn_from(obs, episode_starts)
+        stretches are used too, the held-out accuracy is measured, and without online
+        training the pair store is dropped. The R-network's metrics, where it trained."""
+        metrics = self._learn_from(obs, episode_starts)
         self.pretrain_left -= obs.shape[0]
         if self.pretrain_left <= 0 and self.pairs is not None:
-            self._train(self.pairs.close_all())
+            metrics = {**metrics, **self._train(self.pairs.close_all(), measure=True)}
             if not self.cfg.online:
                 self.pairs = None
+        return metrics
 
     @property
     def bonus_floor(self) -> float:  # type: ignore[override]
@@ -287,14 +303,44 @@ class EC(IntrinsicReward):
         e = self._embed(torch.cat([x1, x2]))
         return self.comparator(e[: len(x1)], e[len(x1):])
 
-    def _train(self, new_pairs: int) -> dict[str, float]:
-        """Gradient steps owed to ``new_pairs`` fresh pairs (``epochs`` passes' worth)."""
+    @torch.no_grad()
+    def pair_probability(self, x1: torch.Tensor, x2: torch.Tensor) -> torch.Tensor:
+        """The R-network's probability that each pair ``(x1[i], x2[i])`` is within ``k``
+        steps, in chunks (held-out accuracy, the travel check)."""
+        out = [torch.sigmoid(self._pair_logits(a, b)).cpu() for a, b in zip(x1.split(CHUNK), x2.split(CHUNK))]
+        return torch.cat(out) if out else torch.zeros(0)
+
+    def measure_heldout(self) -> float:
+        """Balanced accuracy on the held-out pairs (NaN without any of both kinds); kept
+        for the metrics until the next measurement."""
+        held = None if self.pairs is None else self.pairs.heldout
+        if held is not None and held.size:
+            n = held.size
+            self.heldout_accuracy = balanced_accuracy(self.pair_probability(held.x1[:n], held.x2[:n]),
+                                                      held.labels[:n])
+        self.heldout_at = self.trained
+        return self.heldout_accuracy
+
+    def _train(self, new_pairs: int, measure: bool = False) -> dict[str, float]:
+        """Gradient steps owed to ``new_pairs`` fresh pairs (``epochs`` passes' worth);
+        the held-out accuracy too every :data:`HELDOUT_EVERY` steps, or with ``measure``."""
         cfg = self.cfg
         self.pending += new_pairs * cfg.epochs / cfg.batch_size
         steps = int(self.pending)
         self.pending -= steps
-        if self.pairs is None or self.pairs.size == 0 or steps == 0:
-            return {}
+        metrics: dict[str, float] = {}
+        if self.pairs is not None and self.pairs.size and steps:
+            metrics = self._steps(steps)
+        if measure or self.trained - self.heldout_at >= HELDOUT_EVERY:
+            self.measure_heldout()
+        if math.isfinite(self.heldout_accuracy):
+            metrics["ec/r_accuracy_heldout"] = self.heldout_accuracy
+        return metrics
+
+    def _steps(self, steps: int) -> dict[str, float]:
+        """``steps`` minibatches from the kept pairs; their mean loss and accuracy."""
+        cfg = self.cfg
+        assert self.pairs is not None
         losses, accs = [], []
         for _ in range(steps):
             x1, x2, y = self.pairs.sample(cfg.batch_size)
@@ -307,6 +353,7 @@ class EC(IntrinsicReward):
             self.optimizer.step()
             losses.append(loss.detach())
             accs.append(((logits.detach() > 0).float() == y).float().mean())
+        self.trained += steps
         return {"ec/r_loss": float(torch.stack(losses).mean()), "ec/r_accuracy": float(torch.stack(accs).mean())}
 
     def _learn_from(self, obs: torch.Tensor, starts: torch.Tensor | None) -> dict[str, float]:
@@ -352,6 +399,8 @@ class EC(IntrinsicReward):
         metrics = {"ec/memory_size": float(self.sizes.float().mean())}
         if self.cfg.online and self.pairs is not None:
             metrics.update(self._learn_from(batch.obs, batch.episode_starts))
+        if math.isfinite(self.heldout_accuracy):  # a frozen R-network's, from its pre-training
+            metrics["ec/r_accuracy_heldout"] = self.heldout_accuracy
         return metrics
 
     def state_dict(self) -> dict[str, Any]:
@@ -367,6 +416,9 @@ class EC(IntrinsicReward):
             "pairs": None if self.pairs is None else self.pairs.state_dict(),
             "pending": self.pending,
             "pretrain_left": self.pretrain_left,
+            "trained": self.trained,
+            "heldout_at": self.heldout_at,
+            "heldout_accuracy": self.heldout_accuracy,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -384,5 +436,9 @@ class EC(IntrinsicReward):
             self.pairs.load_state_dict(state["pairs"])
         self.pending = state["pending"]
         self.pretrain_left = state["pretrain_left"]
+        # absent from checkpoints written before the held-out split
+        self.trained = int(state.get("trained", 0))
+        self.heldout_at = int(state.get("heldout_at", -HELDOUT_EVERY))
+        self.heldout_accuracy = float(state.get("heldout_accuracy", math.nan))
 
 

@@ -59,12 +59,63 @@ def sample_pairs(
     return i, j, labels
 
 
+def balanced_accuracy(prob: torch.Tensor, labels: torch.Tensor) -> float:
+    """The mean of the hit rates on positives and on negatives (a prediction is ``prob >
+    0.5``): with as many of each it is the accuracy, and one class's share cannot flatter it.
+    NaN without both classes."""
+    pred, y = prob.detach().cpu() > 0.5, labels.detach().cpu() > 0.5
+    if not bool(y.any()) or bool(y.all()):
+        return math.nan
+    return 0.5 * (float(pred[y].float().mean()) + float((~pred[~y]).float().mean()))
+
+
+class PairSet:
+    """A bounded uniform reservoir of pairs (Vitter's algorithm R): every pair offered so far
+    is equally likely to be kept."""
+
+    def __init__(self, capacity: int, shape: tuple[int, ...], dtype: torch.dtype,
+                 rng: np.random.Generator) -> None:
+        self.capacity, self.rng = capacity, rng
+        self.x1 = torch.zeros((capacity, *shape), dtype=dtype)
+        self.x2 = torch.zeros((capacity, *shape), dtype=dtype)
+        self.labels = torch.zeros(capacity)
+        self.size = 0
+        self.seen = 0  # pairs ever offered
+
+    def offer(self, a: torch.Tensor, b: torch.Tensor, label: float) -> None:
+        if self.size < self.capacity:
+            slot = self.size
+            self.size += 1
+        else:
+            slot = int(self.rng.integers(0, self.seen + 1))
+        self.seen += 1
+        if slot < self.capacity:
+            self.x1[slot], self.x2[slot], self.labels[slot] = a, b, label
+
+    def sample(self, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        idx = torch.from_numpy(self.rng.integers(0, self.size, batch))
+        return self.x1[idx], self.x2[idx], self.labels[idx]
+
+    def state_dict(self) -> dict[str, Any]:
+        s = self.size
+        return {"x1": self.x1[:s].clone(), "x2": self.x2[:s].clone(), "labels": self.labels[:s].clone(),
+                "size": s, "seen": self.seen}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        s = state["size"]
+        self.x1[:s], self.x2[:s], self.labels[:s] = state["x1"], state["x2"], state["labels"]
+        self.size, self.seen = s, state["seen"]
+
+
 class PairReservoir:
     """Per-env stretches of the current episode, cut into balanced pairs as they close, kept
-    in a bounded uniform reservoir of pairs (Vitter's algorithm R) that minibatches come from.
+    in a bounded uniform reservoir (:class:`PairSet`) that minibatches come from.
 
     A stretch closes at an episode start (so no pair spans two episodes) or when it reaches
-    ``segment_len`` steps. Everything is saved in ``state_dict`` for an exact resume.
+    ``segment_len`` steps. A ``heldout`` share of the closed stretches (every
+    ``1 / heldout``-th) gives its pairs to a second set that is never trained on, so that
+    the R-network's accuracy can be measured on frames it has not seen. Everything is saved
+    in ``state_dict`` for an exact resume.
     """
 
     def __init__(self, num_envs: int, shape: tuple[int, ...], dtype: torch.dtype, cfg: ECConfig,
@@ -72,14 +123,17 @@ class PairReservoir:
         self.cfg, self.rng, self.shape = cfg, rng, shape
         self.segments = torch.zeros((num_envs, cfg.segment_len, *shape), dtype=dtype)
         self.lengths = np.zeros(num_envs, np.int64)
-        self.x1 = torch.zeros((cfg.pair_buffer, *shape), dtype=dtype)
-        self.x2 = torch.zeros((cfg.pair_buffer, *shape), dtype=dtype)
-        self.labels = torch.zeros(cfg.pair_buffer)
-        self.size = 0
-        self.seen = 0  # pairs ever offered to the reservoir
+        self.kept = PairSet(cfg.pair_buffer, shape, dtype, rng)
+        held = max(cfg.batch_size, round(cfg.pair_buffer * cfg.heldout)) if cfg.heldout > 0 else 0
+        self.heldout = PairSet(held, shape, dtype, rng)
+        self.closed = 0  # stretches closed with at least one step
+
+    @property
+    def size(self) -> int:
+        return self.kept.size
 
     def push(self, obs: torch.Tensor, starts: torch.Tensor | None) -> int:
-        """Append ``[T, N, ...]`` observations; returns the number of pairs drawn."""
+        """Append ``[T, N, ...]`` observations; returns the number of pairs drawn to train on."""
         T, N = obs.shape[:2]
         st = np.zeros((T, N), bool) if starts is None else starts.cpu().numpy() > 0
         obs = obs.cpu()
@@ -101,42 +155,39 @@ class PairReservoir:
         return new
 
     def close(self, n: int) -> int:
-        """Draw pairs from env ``n``'s stretch and start an empty one."""
+        """Draw pairs from env ``n``'s stretch and start an empty one; the pairs drawn to
+        train on (none from a held-out stretch)."""
         length = int(self.lengths[n])
         self.lengths[n] = 0
         count = math.floor(length * self.cfg.pairs_per_step / 2 + self.rng.random())
         i, j, y = sample_pairs(length, self.cfg.k, self.cfg.gamma, count, self.rng)
+        h = self.cfg.heldout
+        held = length > 0 and math.floor((self.closed + 1) * h) > math.floor(self.closed * h)
+        self.closed += length > 0
+        into = self.heldout if held else self.kept
         seg = self.segments[n]
         for a, b, label in zip(i.tolist(), j.tolist(), y.tolist()):
-            if self.size < self.cfg.pair_buffer:
-                slot = self.size
-                self.size += 1
-            else:
-                slot = int(self.rng.integers(0, self.seen + 1))
-            self.seen += 1
-            if slot < self.cfg.pair_buffer:
-                self.x1[slot], self.x2[slot], self.labels[slot] = seg[a], seg[b], label
-        return len(y)
+            into.offer(seg[a], seg[b], label)
+        return 0 if held else len(y)
 
     def close_all(self) -> int:
         return sum(self.close(n) for n in range(len(self.lengths)) if self.lengths[n] > 0)
 
     def sample(self, batch: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        idx = torch.from_numpy(self.rng.integers(0, self.size, batch))
-        return self.x1[idx], self.x2[idx], self.labels[idx]
+        return self.kept.sample(batch)
 
     def state_dict(self) -> dict[str, Any]:
-        s = self.size
-        return {"segments": self.segments.clone(), "lengths": self.lengths.copy(),
-                "x1": self.x1[:s].clone(), "x2": self.x2[:s].clone(), "labels": self.labels[:s].clone(),
-                "size": s, "seen": self.seen}
+        # the kept set's entries at the top level, as checkpoints before the held-out set have them
+        return {"segments": self.segments.clone(), "lengths": self.lengths.copy(), **self.kept.state_dict(),
+                "heldout": self.heldout.state_dict(), "closed": self.closed}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        s = state["size"]
         self.segments.copy_(state["segments"])
         self.lengths[:] = state["lengths"]
-        self.x1[:s], self.x2[:s], self.labels[:s] = state["x1"], state["x2"], state["labels"]
-        self.size, self.seen = s, state["seen"]
+        self.kept.load_state_dict(state)
+        if "heldout" in state:
+            self.heldout.load_state_dict(state["heldout"])
+        self.closed = int(state.get("closed", 0))
 
 
 # ----------------------------------------------------------------------------- networks

@@ -23,6 +23,9 @@ if TYPE_CHECKING:
 WARMUP_NOTE_STEPS = 10_000
 #: an announced warm-up notes its progress this many times (a sweep's progress line reads it)
 WARMUP_NOTES = 10
+#: a counted warm-up whose method reports metrics (EC's R-network losses and accuracies)
+#: logs about this many rows of them, so that its pre-training has a curve
+WARMUP_ROWS = 50
 
 
 def warmup_per_env(intrinsic: IntrinsicReward | None, cfg: Config, wanted_only: bool = True) -> int:
@@ -53,6 +56,7 @@ def warm_up(tr: Trainer) -> None:
     starts: list[torch.Tensor] = []
     every = max(1, steps // WARMUP_NOTES) if announce else 0
     total = steps * N
+    rows = WarmupRows(tr, steps) if counts else None
     # A stop here cannot be saved: the bonus model's half-trained state and its pairs
     # are not checkpointed, so the user is told the run will start over.
     stop = GracefulStop().install()
@@ -71,8 +75,10 @@ def warm_up(tr: Trainer) -> None:
             if counts:
                 tr.global_step += N
             if len(chunk) == tr.learner.num_steps or t == steps - 1:
-                tr.intrinsic.warmup_rollout(torch.stack(chunk), torch.stack(starts))
+                metrics = tr.intrinsic.warmup_rollout(torch.stack(chunk), torch.stack(starts))
                 chunk, starts = [], []
+                if rows is not None:
+                    rows.add(metrics or {}, t + 1)
             if every and (t + 1) % every == 0 and t + 1 < steps:
                 took = time.monotonic() - t0
                 tr.note(f"warm-up: {(t + 1) * N:,} of {total:,} steps in "
@@ -84,5 +90,38 @@ def warm_up(tr: Trainer) -> None:
     took = time.monotonic() - t0
     if counts:
         tr.warmup_span = (steps * N, took)
+        if rows is not None and rows.logged:  # its rows hold its steps and their time, but the last few
+            tr.warmup_span = rows.rest()
     if announce:
         tr.note(f"warm-up done in {took:.0f} s")
+
+
+class WarmupRows:
+    """The training log's rows of a counted warm-up: the method's metrics averaged over about
+    ``steps / WARMUP_ROWS`` steps, each row with its own speed (so that the log's steps over
+    speed stay the run's wall time, the warm-up's included); none where it reports none."""
+
+    def __init__(self, tr: Trainer, steps: int) -> None:
+        self.tr, self.steps = tr, steps
+        self.every = max(1, steps // WARMUP_ROWS)
+        self.pending: list[dict[str, float]] = []
+        self.since, self.since_t = time.perf_counter(), 0
+        self.logged = False
+
+    def add(self, metrics: dict[str, float], t: int) -> None:
+        """``metrics`` of the chunk that ended at warm-up step ``t`` (per env)."""
+        if metrics:
+            self.pending.append(metrics)
+        if not self.pending or (t - self.since_t < self.every and t < self.steps):
+            return
+        row = {key: float(np.mean([m[key] for m in self.pending if key in m]))
+               for key in dict.fromkeys(k for m in self.pending for k in m)}
+        now = time.perf_counter()
+        row["train/steps_per_s"] = (t - self.since_t) * self.tr.num_envs / max(now - self.since, 1e-9)
+        self.tr.logger.log("train", self.tr.global_step, row)
+        self.pending, self.since, self.since_t, self.logged = [], now, t, True
+
+    def rest(self) -> tuple[int, float] | None:
+        """The steps (all envs') and seconds after the last row, for the first training row."""
+        left = (self.steps - self.since_t) * self.tr.num_envs
+        return (left, time.perf_counter() - self.since) if left > 0 else None
