@@ -57,6 +57,17 @@ def bonus_columns(log: dict[str, tuple[np.ndarray, np.ndarray]], method: str) ->
     return [c for c in (RAW, *own) if c in log]
 
 
+def training_start(log: dict[str, tuple[np.ndarray, np.ndarray]], columns: Sequence[str]) -> float | None:
+    """The step of the first bonus where any of ``columns`` has rows before it: the end of a
+    counted warm-up that logged (EC's pre-training), marked on the figure's panels so that
+    a pre-training curve is not read as training. None where there is none."""
+    if RAW not in log or not len(log[RAW][0]):
+        return None
+    start = float(log[RAW][0][0])
+    early = any(c in log and len(log[c][0]) and log[c][0][0] < start for c in columns if c != RAW)
+    return start if early else None
+
+
 def value_near(log: dict[str, tuple[np.ndarray, np.ndarray]], column: str, step: float,
                width: float) -> float:
     """Mean of ``column`` over the rows in ``(step - width, step]``; NaN where there are none
@@ -116,6 +127,7 @@ def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) 
     fig = Figure(figsize=(3.6 * ncols, 2.6 * len(rows)))
     FigureCanvasAgg(fig)
     for i, (label, log, cols) in enumerate(rows):
+        start = training_start(log, cols)
         for j, col in enumerate(cols):
             ax = fig.add_subplot(len(rows), ncols, i * ncols + j + 1)
             s, v = log[col]
@@ -129,6 +141,11 @@ def plot_bonus_curves(runs: dict[str, tuple[str, Path]], out: Path, title: str) 
             ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
             if (col == RAW or col.endswith(("loss", "recon", "kl"))) and (v > 0).all():
                 ax.set_yscale("log")
+            if start is not None and s[0] < start:  # dotted: the pre-training ends, training starts
+                ax.axvline(start, color="0.4", linestyle=":", linewidth=0.9)
+            if "accuracy" in col:  # a pair accuracy, against chance
+                ax.axhline(0.5, color="0.75", linewidth=0.6)
+                ax.set_ylim(0.4, 1.02)
     return plots.save_figure(fig, out, title)
 
 
@@ -161,7 +178,8 @@ def study_section(study: Study, results: dict[str, CellResult], budget: int, img
     label = study.group(group).label
     lines = [f"## Diagnostics: each bonus over training ({label})", "",
              ("The raw bonus (`intrinsic/raw_mean`, before the running scaling) and the bonus "
-              "model's own losses, per update (faint) and as a running mean; then, at a few "
+              "model's own losses, per update (faint) and as a running mean (EC's R-network from "
+              "its pre-training on, a dotted line where training starts); then, at a few "
               "steps, how far and how evenly training had explored: the share of the map "
               "visited, the share of all visits that fell in the 10 most visited cells, and the "
               "entropy of the visit counts (nats), each the mean of the log rows over the "
