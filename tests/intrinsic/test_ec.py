@@ -341,6 +341,57 @@ def test_state_round_trip_gives_the_same_bonuses():
     assert torch.equal(a.memory, b.memory)
 
 
+PIXELS = gym.spaces.Box(0, 255, (42, 42, 1), np.uint8)
+
+
+def test_a_batch_norm_comparator_scores_each_memory_entry_alone_and_trains():
+    """Batch norm's batch statistics would make an entry's score depend on the others scored
+    with it: scoring uses the running means, so a memory's scores are those of each entry
+    alone; training uses the batch's, and moves the running means."""
+    torch.manual_seed(0)
+    ec = EC(VEC, ACT, 2, ECConfig(embed_dim=8, comparator_hidden=[16, 16], comparator_norm=True, capacity=6,
+                                  pretrain_steps=0, online=True, k=1, gamma=2.0, segment_len=8,
+                                  pair_buffer=16, batch_size=4, pairs_per_step=1.0))
+    mem, e = torch.randn(2, 6, 8), torch.randn(2, 8)
+    whole = ec._similarities(ec._project(mem), e)
+    alone = torch.stack([ec._similarities(ec._project(mem[:, i:i + 1]), e)[:, 0] for i in range(6)], 1)
+    torch.testing.assert_close(whole, alone)
+    means = [b.clone() for n, b in ec.comparator.named_buffers() if n.endswith("running_mean")]
+    assert len(means) == 2
+    obs = torch.randn(16, 2, 2)
+    ec.score(Transitions.from_next_obs(obs[:-1], obs[1:], episode_starts=torch.zeros(15, 2)))
+    ec.score(Transitions.from_next_obs(obs[:-1], obs[1:], episode_starts=torch.ones(15, 2)))
+    assert ec.trained > 0 and not ec.comparator.training
+    after = [b for n, b in ec.comparator.named_buffers() if n.endswith("running_mean")]
+    assert any(not torch.equal(a, b) for a, b in zip(means, after))
+
+
+def test_the_residual_embedding_gives_512_d_and_learns_a_pixel_pair():
+    torch.manual_seed(0)
+    ec = EC(PIXELS, ACT, 1, ECConfig(embedding="residual", embed_dim=512, lr=1e-3), pixels=True)
+    x = torch.zeros(8, 42, 42, 1, dtype=torch.uint8)
+    x[torch.arange(8), :, torch.arange(8) * 5] = 255  # a bright column, 5 pixels further each
+    assert ec._embed(x).shape == (8, 512)
+    x1, x2 = torch.cat([x[:4], x[:4]]), torch.cat([x[:4], x[4:]])  # the same frame, a far one
+    y = torch.cat([torch.ones(4), torch.zeros(4)])
+    loss0 = None
+    for _ in range(15):
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(ec._pair_logits(x1, x2), y)
+        ec.optimizer.zero_grad()
+        loss.backward()
+        ec.optimizer.step()
+        loss0 = loss0 or loss.item()
+    assert loss.item() < 0.5 * loss0
+
+
+def test_the_default_comparator_keeps_its_weights_names_for_old_checkpoints():
+    """The archived runs' R-networks load into today's default EC."""
+    ec = EC(VEC, ACT, 2, ECConfig(comparator_hidden=[128, 128]))
+    assert [k for k in ec.comparator.state_dict()] == [
+        "query.weight", "query.bias", "memory.weight", "rest.1.0.weight", "rest.1.0.bias",
+        "rest.1.2.weight", "rest.1.2.bias"]
+
+
 # ----------------------------------------------------------------------------- trainer
 
 
@@ -563,6 +614,8 @@ def test_online_only_needs_no_warmup():
     ("intrinsic.ec.segment_len=20", "intrinsic.ec.segment_len"),
     ("intrinsic.ec.pair_buffer=8", "intrinsic.ec.pair_buffer"),
     ("intrinsic.ec.pairs_per_step=2", "intrinsic.ec.pairs_per_step"),
+    ("intrinsic.ec.heldout=1", "intrinsic.ec.heldout"),
+    ("intrinsic.ec.embedding=resnet18", "intrinsic.ec.embedding"),
 ])
 def test_bad_settings_are_one_clear_error(override, needle):
     with pytest.raises(ConfigError) as info:

@@ -39,9 +39,11 @@ from explab.intrinsic.reachability import balanced_accuracy, sample_pairs
 
 #: random walks beside the route
 WALKS = 15
-#: EC's lowest held-out balanced accuracy (see docs/results/bonus-health.md): today's
-#: R-network, pre-trained on 0.6M steps, reaches 0.84 on the spawn walks' pairs, the check's
-#: small pre-training 0.75; the reference's validation accuracy is above 0.9
+#: EC's lowest held-out balanced accuracy, set from measurement (docs/results/bonus-health.md):
+#: the archived 10M run's R-network (0.6M pre-training steps), which ranks wandering above
+#: the route, reaches 0.847 on the spawn walks' pairs, and this world's small pre-training
+#: 0.66-0.70; 0.9 asks for a third fewer errors than the archived one makes. No R-network
+#: that passes has been measured yet (issue 45, item 1): revisit the bar with the first one.
 MIN_ACCURACY = 0.9
 #: pairs drawn per walk (as many positives as negatives) for the accuracy
 PAIRS_PER_WALK = 128

@@ -60,6 +60,12 @@ Differences from the reference, and why:
   the R-network trains ``epochs`` times per pair on average, chunk by chunk, rather than on a
   stored dataset of the whole pre-training (0.6M 42 x 42 frames are about 1 GB). Online, it
   learns from each rollout's observations in the same way rather than every 60k steps.
+* Every tenth stretch (``heldout``) is held out whole, as the reference's ``train_r.py``
+  holds out a tenth of its files of episodes. The R-network's balanced accuracy on its pairs,
+  ``ec/r_accuracy_heldout``, is measured every :data:`HELDOUT_EVERY` gradient steps and at
+  the end of pre-training; it is logged with ``ec/r_loss`` and ``ec/r_accuracy`` (the
+  training minibatches') in the pre-training's own rows of the training log, and then with
+  ``ec/memory_size`` and the bonus at every update. ``ec-v1`` (:data:`LEGACY`) holds none out.
 """
 
 from __future__ import annotations
@@ -79,6 +85,7 @@ from explab.core.rollout import Transitions
 from explab.errors import ConfigError
 from explab.intrinsic.base import IntrinsicReward
 from explab.intrinsic.reachability import (  # noqa: F401  (sample_pairs: part of EC's API)
+    EMBEDDINGS,
     Comparator,
     Embedding,
     PairReservoir,
@@ -102,10 +109,15 @@ class ECConfig:
     """The ``intrinsic.ec.`` section."""
 
     embed_dim: int = 64
+    # The pixel embedding: "convs" (ICM's four 3x3 stride-2 convs of 32) or "residual" (a
+    # wider residual stack, 32-64-128 filters; issue 45's candidate with embed_dim 512).
+    embedding: str = "convs"
     # Hidden layers of the MLP embedding (non-pixel observations only).
     hidden: list[int] = field(default_factory=lambda: [256])
     # Hidden layers of the comparator on [e_query, e_memory]; at least one.
     comparator_hidden: list[int] = field(default_factory=lambda: [128, 128])
+    # Batch norm on every comparator hidden layer (the reference's), running means when scoring.
+    comparator_norm: bool = False
     capacity: int = 200
     percentile: float = 90.0
     # bonus = alpha * (beta - C(M, e)); an embedding joins the memory if C(M, e) is below
@@ -142,7 +154,9 @@ class ECConfig:
     # Pairs kept (a uniform reservoir of all pairs drawn so far) to draw minibatches from.
     pair_buffer: int = 10_000
     # Share of the closed stretches whose pairs are held out, never trained on: the
-    # R-network's accuracy on them is logged (ec/r_accuracy_heldout). 0: none (ec-v1).
+    # R-network's accuracy on them is logged (ec/r_accuracy_heldout). The reference's
+    # train_r.py holds out 10 % of its files of episodes (percent_validation_files); its
+    # online trainer 5 % of the pairs. 0: none (ec-v1, the runs before issue 45).
     heldout: float = 0.1
 
     def check(self, cfg: Any = None) -> None:
@@ -163,6 +177,8 @@ class ECConfig:
         def bad(key: str, why: str) -> ConfigError:
             return ConfigError(f"config key 'intrinsic.ec.{key}' {why}")
 
+        if self.embedding not in EMBEDDINGS:
+            raise bad("embedding", f"must be one of {', '.join(EMBEDDINGS)}, got '{self.embedding}'")
         if self.replacement not in REPLACEMENTS:
             raise bad("replacement", f"must be one of {', '.join(REPLACEMENTS)}, got '{self.replacement}'")
         if not self.comparator_hidden or min(self.comparator_hidden) < 1:
@@ -218,7 +234,8 @@ class EC(IntrinsicReward):
         cfg.check()
         shape = tuple(obs_space.shape)
         self.embed_net = Embedding(shape, cfg, pixels).to(self.device)
-        self.comparator = Comparator(cfg.embed_dim, cfg.comparator_hidden).to(self.device)
+        self.comparator = Comparator(cfg.embed_dim, cfg.comparator_hidden, cfg.comparator_norm).to(self.device)
+        self._mode(training=False)  # batch norm's running means score; a minibatch's train
         self.optimizer = adam([*self.embed_net.parameters(), *self.comparator.parameters()], lr=cfg.lr)
         seed = int(torch.randint(0, 2**31 - 1, ()).item())
         self.rng = np.random.default_rng(seed)  # memory replacement
@@ -337,10 +354,15 @@ class EC(IntrinsicReward):
             metrics["ec/r_accuracy_heldout"] = self.heldout_accuracy
         return metrics
 
+    def _mode(self, training: bool) -> None:
+        self.embed_net.train(training)
+        self.comparator.train(training)
+
     def _steps(self, steps: int) -> dict[str, float]:
         """``steps`` minibatches from the kept pairs; their mean loss and accuracy."""
         cfg = self.cfg
         assert self.pairs is not None
+        self._mode(training=True)
         losses, accs = [], []
         for _ in range(steps):
             x1, x2, y = self.pairs.sample(cfg.batch_size)
@@ -354,6 +376,7 @@ class EC(IntrinsicReward):
             losses.append(loss.detach())
             accs.append(((logits.detach() > 0).float() == y).float().mean())
         self.trained += steps
+        self._mode(training=False)
         return {"ec/r_loss": float(torch.stack(losses).mean()), "ec/r_accuracy": float(torch.stack(accs).mean())}
 
     def _learn_from(self, obs: torch.Tensor, starts: torch.Tensor | None) -> dict[str, float]:

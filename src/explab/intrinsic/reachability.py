@@ -8,6 +8,7 @@ and the bonus built on them, and the reference's settings with the differences f
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -191,13 +192,50 @@ class PairReservoir:
 
 
 # ----------------------------------------------------------------------------- networks
+class ResidualConv(nn.Module):
+    """A wider residual stack for 42 x 42 frames (issue 45's candidate, a small cousin of the
+    reference's ResNet-18): a 3 x 3 stem of ``widths[0]``, then per width a stride-2 3 x 3
+    conv and one residual block of two 3 x 3 convs, ReLUs, flattened (the view's layout is
+    what tells places apart, so it is not pooled away)."""
+
+    def __init__(self, shape: tuple[int, ...], widths: tuple[int, ...] = (32, 64, 128)) -> None:
+        super().__init__()
+        h, w, c = shape
+        layers: list[nn.Module] = [layer_init(nn.Conv2d(c, widths[0], 3, padding=1)), nn.ReLU()]
+        prev = widths[0]
+        for width in widths:
+            layers += [layer_init(nn.Conv2d(prev, width, 3, stride=2, padding=1)), nn.ReLU(), _Residual(width)]
+            prev = width
+        self.conv = nn.Sequential(*layers, nn.Flatten())
+        with torch.no_grad():
+            self.out_dim = int(self.conv(torch.zeros(1, c, h, w)).shape[1])
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.conv(obs.float().permute(0, 3, 1, 2) / 255.0)
+
+
+class _Residual(nn.Module):
+    def __init__(self, width: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(layer_init(nn.Conv2d(width, width, 3, padding=1)), nn.ReLU(),
+                                  layer_init(nn.Conv2d(width, width, 3, padding=1)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.relu(x + self.body(x))
+
+
+#: ``intrinsic.ec.embedding``'s choices for pixels
+EMBEDDINGS = ("convs", "residual")
+
+
 class Embedding(nn.Module):
-    """``E``: a small conv stack for pixels (HWC uint8), an MLP for anything else."""
+    """``E``: a conv stack for pixels (HWC uint8; ``embedding``: ICM's four convs, or
+    :class:`ResidualConv`), an MLP for anything else."""
 
     def __init__(self, shape: tuple[int, ...], cfg: ECConfig, pixels: bool) -> None:
         super().__init__()
         if pixels:
-            conv = PixelEncoder(shape)
+            conv: nn.Module = ResidualConv(shape) if cfg.embedding == "residual" else PixelEncoder(shape)
             self.net: nn.Module = nn.Sequential(conv, layer_init(nn.Linear(conv.out_dim, cfg.embed_dim), gain=1.0))
         else:
             self.net = nn.Sequential(nn.Flatten(), mlp(math.prod(shape), cfg.hidden, cfg.embed_dim, act=nn.ELU))
@@ -207,19 +245,36 @@ class Embedding(nn.Module):
         return self.net(obs if self.pixels else obs.float())
 
 
+class _Norm(nn.BatchNorm1d):
+    """Batch norm over the last dimension of any ``[..., H]`` (the memory's ``[N, C, H]``)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return super().forward(x.reshape(-1, x.shape[-1])).view(x.shape)
+
+
 class Comparator(nn.Module):
     """``C([e_query, e_memory])`` -> logit that the two are within k steps.
 
     The first layer ``W [q, m] + b`` is kept as two halves so that memory entries can be
     projected once (:meth:`project_memory`) and each query once (:meth:`project_query`).
+    With ``norm`` every hidden layer is batch-normalised (the reference's comparator); its
+    statistics are the training batches', and scoring (in eval mode) uses their running
+    means, so that a memory's scores do not depend on which entries are scored together.
     """
 
-    def __init__(self, embed_dim: int, hidden: list[int]) -> None:
+    def __init__(self, embed_dim: int, hidden: list[int], norm: bool = False) -> None:
         super().__init__()
         self.query = layer_init(nn.Linear(embed_dim, hidden[0]))
         self.memory = nn.Linear(embed_dim, hidden[0], bias=False)  # the query half has the bias
         nn.init.orthogonal_(self.memory.weight, math.sqrt(2))
-        self.rest = nn.Sequential(nn.ReLU(), mlp(hidden[0], hidden[1:], 1))
+        if not norm:  # as before batch norm was a choice: the same weights, names and draws
+            self.rest = nn.Sequential(nn.ReLU(), mlp(hidden[0], hidden[1:], 1))
+            return
+        layers: list[nn.Module] = [_Norm(hidden[0]), nn.ReLU()]
+        for a, b in itertools.pairwise(hidden):
+            layers += [layer_init(nn.Linear(a, b)), _Norm(b), nn.ReLU()]
+        layers.append(layer_init(nn.Linear(hidden[-1], 1), gain=1.0))
+        self.rest = nn.Sequential(*layers)
 
     def project_query(self, e: torch.Tensor) -> torch.Tensor:
         return self.query(e)
