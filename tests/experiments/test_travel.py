@@ -30,7 +30,7 @@ REGISTERED = sorted(METHODS)
 #: shipped methods this check shows to be weak, and why: tested to fail below, so that a
 #: fix (issue 45 rebuilds EC's R-network) moves them up to the test the others pass
 KNOWN_WEAK = {"ec": "its R-network judges the route's frames more surely reachable than a "
-                    "random walk's, and tells pairs apart at 0.66-0.85 balanced accuracy"}
+                    "random walk's, and tells pairs apart at 0.59-0.85 balanced accuracy"}
 
 
 @pytest.fixture(scope="module")
