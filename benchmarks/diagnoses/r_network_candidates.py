@@ -27,8 +27,8 @@ from explab.experiments.travel import Travel, check_travel, doom_course
 #: label -> ``intrinsic.ec.`` settings over the world's pre-training ones
 CANDIDATES: dict[str, dict[str, Any]] = {
     "today's: 4 convs, 64-d; comparator [128, 128]": {},
-    "residual embedding, 512-d": {"embedding": "residual", "embed_dim": 512},
     "batch-norm comparator, 4 x 512": {"comparator_norm": True, "comparator_hidden": [512] * 4},
+    "residual embedding, 512-d": {"embedding": "residual", "embed_dim": 512},
     "residual 512-d + batch-norm comparator": {"embedding": "residual", "embed_dim": 512,
                                                "comparator_norm": True, "comparator_hidden": [512] * 4},
 }
