@@ -32,8 +32,11 @@ def make_intrinsic(
     return cls(obs_space, action_space, num_envs, section, pixels=pixels, device=device)
 
 
+from explab.intrinsic.counts import Counts
+from explab.intrinsic.e3b import E3B
 from explab.intrinsic.ec import EC
 from explab.intrinsic.icm import ICM
+from explab.intrinsic.noveld import NovelD
 from explab.intrinsic.rnd import RND
 from explab.intrinsic.sgem import SGEM
 
@@ -41,6 +44,9 @@ METHODS.setdefault("rnd", RND)
 METHODS.setdefault("icm", ICM)
 METHODS.setdefault("sgem", SGEM)
 METHODS.setdefault("ec", EC)
+METHODS.setdefault("counts", Counts)
+METHODS.setdefault("noveld", NovelD)
+METHODS.setdefault("e3b", E3B)
 
-__all__ = ["EC", "ICM", "METHODS", "RND", "SGEM", "Bonus", "IntrinsicReward", "check_method",
+__all__ = ["E3B", "EC", "ICM", "METHODS", "RND", "SGEM", "Bonus", "Counts", "NovelD", "IntrinsicReward", "check_method",
            "make_intrinsic"]

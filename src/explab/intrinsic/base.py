@@ -45,6 +45,17 @@ class Bonus(NamedTuple):
     valid: torch.Tensor | None = None  # [T, N], 1 where ``values`` holds a bonus
 
 
+def opening_steps(batch: Transitions, begun: torch.Tensor) -> torch.Tensor:
+    """``[T, N]`` bools: where ``obs[t]`` opens an episode for a method with per-episode state,
+    ``batch.episode_starts``, and at step 0 every env not ``begun`` yet (never scored: a
+    rollout cut from a stream need not mark its start)."""
+    T, N = batch.num_steps, batch.num_envs
+    starts = torch.zeros(T, N) if batch.episode_starts is None else batch.episode_starts
+    starts = starts.bool().cpu().clone()
+    starts[0] |= ~begun.cpu()
+    return starts
+
+
 class IntrinsicReward(ABC):
     name: ClassVar[str] = "base"
     config_class: ClassVar[type | None] = None

@@ -116,16 +116,38 @@ class IdentityEncoder(nn.Module):
         return obs.flatten(1).float()
 
 
+def feature_encoder(shape: tuple[int, ...], pixels: bool, feature_dim: int, encoder_hidden: list[int],
+                    identity: bool = False) -> nn.Module:
+    """``phi``: the universe head for pixels, an MLP otherwise (E3B reads the same features)."""
+    if identity:
+        return IdentityEncoder(shape)
+    if pixels:
+        return PixelEncoder(shape)
+    return VectorEncoder(shape, encoder_hidden, feature_dim)
+
+
+def inverse_loss(actions: ActionCoding, pred_a: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """Per-sample loss of the inverse model's prediction: cross-entropy over Discrete
+    actions, squared error over Box ones."""
+    if actions.discrete:
+        return F.cross_entropy(pred_a, a, reduction="none")
+    return (pred_a - a).pow(2).mean(1)
+
+
+def gather_transitions(batch: Transitions, idx: torch.Tensor, method: str) -> tuple[torch.Tensor, ...]:
+    """Observations, successors and actions at flat indices ``idx``."""
+    if batch.actions is None:
+        raise ValueError(f"{method} needs the actions of the transitions")
+    obs = batch.obs.reshape(-1, *batch.obs.shape[2:])[idx]
+    actions = batch.actions.reshape(len(batch), *batch.actions.shape[2:])[idx]
+    return obs, batch.gather_next(idx), actions
+
+
 class ICMNet(nn.Module):
     def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: ICMConfig, pixels: bool) -> None:
         super().__init__()
-        self.encoder: nn.Module
-        if cfg.encoder == "identity":
-            self.encoder = IdentityEncoder(shape)
-        elif pixels:
-            self.encoder = PixelEncoder(shape)
-        else:
-            self.encoder = VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim)
+        self.encoder = feature_encoder(shape, pixels, cfg.feature_dim, cfg.encoder_hidden,
+                                       identity=cfg.encoder == "identity")
         d = self.encoder.out_dim
         self.feature_dim = d
         self.inverse = mlp(2 * d, cfg.hidden, act_dim)
@@ -175,10 +197,7 @@ class ICM(IntrinsicReward):
         # error is taken against fp32 features: the bonus is a difference of near-equal numbers.
         a = self.actions.read(actions)
         pred_a = fp32_out(self.net.inverse, torch.cat([phi_s, phi_next], dim=1))
-        if self.actions.discrete:
-            inv = F.cross_entropy(pred_a, a, reduction="none")
-        else:
-            inv = (pred_a - a).pow(2).mean(1)
+        inv = inverse_loss(self.actions, pred_a, a)
         if not self.cfg.forward_trains_encoder:
             phi_s, phi_next = phi_s.detach(), phi_next.detach()
         phi_hat = fp32_out(self.net.forward_model, torch.cat([phi_s, self.actions.encode(a)], dim=1))
@@ -186,11 +205,7 @@ class ICM(IntrinsicReward):
         return inv, fwd
 
     def _gather(self, batch: Transitions, idx: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        if batch.actions is None:
-            raise ValueError("ICM needs the actions of the transitions")
-        obs = batch.obs.reshape(-1, *batch.obs.shape[2:])[idx]
-        actions = batch.actions.reshape(len(batch), *batch.actions.shape[2:])[idx]
-        return obs, batch.gather_next(idx), actions
+        return gather_transitions(batch, idx, "ICM")
 
     @torch.no_grad()
     def bonus(

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -44,16 +44,19 @@ class RNDConfig:
     num_minibatches: int = 4
     obs_clip: float = 5.0
 
+    #: the section's name in messages: a method built on RND's keys (NovelD) names its own
+    section: ClassVar[str] = "intrinsic.rnd"
+
     def check(self, cfg: Any) -> None:
+        key = f"{self.section}.{{}}".format
         if self.update_proportion is None:
             self.update_proportion = min(1.0, REFERENCE_KEPT_ENVS / cfg.env.num_envs)
-        check_range({"intrinsic.rnd.update_proportion": self.update_proportion}, 0, 1, low_open=True,
+        check_range({key("update_proportion"): self.update_proportion}, 0, 1, low_open=True,
                     hint="the fraction of each batch the predictor trains on")
-        check_positive({"intrinsic.rnd.epochs": self.epochs,
-                        "intrinsic.rnd.num_minibatches": self.num_minibatches,
-                        "intrinsic.rnd.embed_dim": self.embed_dim, "intrinsic.rnd.hidden": self.hidden,
-                        "intrinsic.rnd.obs_clip": self.obs_clip})
-        check_range({"intrinsic.rnd.lr": self.lr}, 0, hint="0: a predictor that never learns")
+        check_positive({key("epochs"): self.epochs, key("num_minibatches"): self.num_minibatches,
+                        key("embed_dim"): self.embed_dim, key("hidden"): self.hidden,
+                        key("obs_clip"): self.obs_clip})
+        check_range({key("lr"): self.lr}, 0, hint="0: a predictor that never learns")
 
 CHUNK = 1024  # samples per forward pass when scoring a whole rollout
 NORMED_BYTES = 256 * 2**20  # the most a whole normalised batch may take, kept across epochs
@@ -110,7 +113,7 @@ class RND(IntrinsicReward):
         super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
         if cfg.update_proportion is None:  # resolved once, by RNDConfig.check
             raise ConfigError(
-                "intrinsic.rnd.update_proportion is unset: build RND from a validated config "
+                f"{cfg.section}.update_proportion is unset: build RND from a validated config "
                 "(explab.config.build_config, or RNDConfig.check(cfg)), or give it a value"
             )
         shape = tuple(obs_space.shape)
