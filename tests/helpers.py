@@ -131,3 +131,54 @@ def tiny_study() -> Study:
         anchors={("short", "a2c"): 1.0, ("acro", "rnd"): 0.5},
         speedups={("rnd", "a2c"): 2.0},
     )
+
+
+def assert_bonus_resumes_exactly(make: Callable[[int], Any], batches: list[Any], split: int) -> None:
+    """A bonus scored on ``batches`` straight through, against one scored on the first
+    ``split``, saved through a checkpoint's ``torch.load(weights_only=True)`` and loaded into
+    another built by ``make(seed)`` at another seed: every later bonus and metric the same
+    bit for bit."""
+    import io
+
+    whole = make(0)
+    ref = [whole.score(b) for b in batches]
+    part = make(0)
+    for b in batches[:split]:
+        part.score(b)
+    buf = io.BytesIO()
+    torch.save(part.state_dict(), buf)
+    buf.seek(0)
+    resumed = make(1)
+    resumed.load_state_dict(torch.load(buf, weights_only=True))
+    for b, (bonus, metrics) in zip(batches[split:], ref[split:]):
+        got, got_metrics = resumed.score(b)
+        assert torch.equal(got.values, bonus.values) and got_metrics == metrics
+
+
+def random_transitions(count: int, T: int, N: int, dim: int, seed: int, actions: int = 3,
+                       start_p: float = 0.2) -> list[Any]:
+    """``count`` rollouts of ``[T, N, dim]`` Gaussian observations, each successor the next
+    one, episode starts at random (``start_p``), Discrete actions from ``actions``: input for
+    a bonus's resume test."""
+    from explab.core.rollout import Transitions
+
+    g = torch.Generator().manual_seed(seed)
+    out = []
+    for _ in range(count):
+        o = torch.randn(T + 1, N, dim, generator=g) * 3
+        out.append(Transitions.from_next_obs(
+            o[:-1], o[1:], episode_starts=(torch.rand(T, N, generator=g) < start_p).float(),
+            actions=torch.randint(0, actions, (T, N), generator=g)))
+    return out
+
+
+def assert_one_line_config_error(method: str, override: str, needle: str) -> None:
+    """``intrinsic.method=method`` with ``override`` is refused in one line holding ``needle``."""
+    import pytest
+
+    from explab.config import build_config
+    from explab.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        build_config(overrides=[f"intrinsic.method={method}", override])
+    assert needle in str(info.value) and "\n" not in str(info.value)

@@ -42,13 +42,27 @@ KNOWN_WEAK = {"ec": "its R-network, pre-trained on 2k steps of one room, hardly 
                     "other room's frames from its own: novel/familiar 1.04-1.81 over seeds"}
 
 
-@pytest.mark.parametrize("method", [m for m in REGISTERED if m not in KNOWN_WEAK])
+#: methods whose bonus is wholly episodic, with nothing lifelong to learn: training cannot
+#: lower their familiar bonus (the check's drop), only the episode's own visits do. Tested
+#: below to fail on the drop alone, discriminating as every method must
+EPISODIC_ONLY = {"e3b": "C^-1 restarts each episode; its encoder learns what actions change, "
+                        "not what was seen: familiar 50 -> 51 after training"}
+
+
+@pytest.mark.parametrize("method", [m for m in REGISTERED if m not in KNOWN_WEAK and m not in EPISODIC_ONLY])
 def test_every_registered_bonus_falls_where_it_learned_and_not_where_it_did_not(world, method):
     health = check_seeds(world, method)
     assert health.passed, health.problems
     assert len(health.runs) == len(SEEDS)
     assert health.familiar_after < health.familiar_before
     assert health.ratio_spread[0] >= world.min_ratio
+
+
+@pytest.mark.parametrize("method", sorted(EPISODIC_ONLY))
+def test_a_wholly_episodic_bonus_discriminates_and_fails_only_the_drop(world, method):
+    health = check_health(build_method(world, method, seed=0), world)
+    assert health.problems and all("did not fall" in p for p in health.problems), health.problems
+    assert health.ratio_after >= world.min_ratio and health.ratio_after >= health.ratio_before
 
 
 @contextlib.contextmanager

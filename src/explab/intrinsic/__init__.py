@@ -37,6 +37,7 @@ from explab.intrinsic.e3b import E3B
 from explab.intrinsic.ec import EC
 from explab.intrinsic.icm import ICM
 from explab.intrinsic.noveld import NovelD
+from explab.intrinsic.ride import RIDE
 from explab.intrinsic.rnd import RND
 from explab.intrinsic.sgem import SGEM
 
@@ -47,6 +48,7 @@ METHODS.setdefault("ec", EC)
 METHODS.setdefault("counts", Counts)
 METHODS.setdefault("noveld", NovelD)
 METHODS.setdefault("e3b", E3B)
+METHODS.setdefault("ride", RIDE)
 
-__all__ = ["E3B", "EC", "ICM", "METHODS", "RND", "SGEM", "Bonus", "Counts", "NovelD", "IntrinsicReward", "check_method",
-           "make_intrinsic"]
+__all__ = ["E3B", "EC", "ICM", "METHODS", "RIDE", "RND", "SGEM", "Bonus", "Counts", "IntrinsicReward",
+           "NovelD", "check_method", "make_intrinsic"]

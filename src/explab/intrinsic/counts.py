@@ -25,7 +25,8 @@ both multiplies the episodic term, taken as the indicator ``count == 1``, by the
 * e3b's episode's last observation is never scored (its env resets first); here the step that
   ends an episode is scored on its true final observation, as EC's is.
 
-The episodic table and the hash are shared with NovelD (:mod:`explab.intrinsic.noveld`).
+The hashed episodic count (:class:`HashedCounts`) is shared with NovelD's restriction and RIDE's
+discount (:mod:`explab.intrinsic.noveld`, :mod:`explab.intrinsic.ride`).
 """
 
 from __future__ import annotations
@@ -57,8 +58,12 @@ class CountsConfig:
     episodic_form: Literal["inverse_sqrt", "first_visit"] = "inverse_sqrt"
 
     def check(self, cfg: Any = None) -> None:
-        check_range({"intrinsic.counts.bits": self.bits}, 1, MAX_BITS,
-                    hint="the SimHash code is packed into one 64-bit integer")
+        check_bits("intrinsic.counts.bits", self.bits)
+
+
+def check_bits(key: str, bits: int) -> None:
+    """The one line for a SimHash length that does not fit the code's int64."""
+    check_range({key: bits}, 1, MAX_BITS, hint="the SimHash code is packed into one 64-bit integer")
 
 
 class SimHash:
@@ -152,19 +157,43 @@ class EpisodicCounts:
         self.begun = state["begun"].clone()
 
 
-def hashed_visits(hasher: SimHash, batch: Transitions) -> tuple[torch.Tensor, torch.Tensor]:
-    """Codes ``[T, N]`` of every transition's observation and of its successor."""
-    T, N = batch.num_steps, batch.num_envs
-    first = hasher.codes(batch.obs.reshape(T * N, *batch.obs.shape[2:])).view(T, N)
-    succ = hasher.codes(batch.gather_next(torch.arange(len(batch)))).view(T, N)
-    return first, succ
+class HashedCounts:
+    """SimHash codes of each transition's successor counted per env and episode, and in one
+    lifelong table where asked: what counts, NovelD's restriction and RIDE's discount read."""
+
+    def __init__(self, shape: tuple[int, ...], bits: int, pixels: bool, num_envs: int,
+                 lifelong: bool = False) -> None:
+        self.hasher = SimHash(shape, bits, pixels)
+        self.episodes = EpisodicCounts(num_envs)
+        self.lifelong = VisitCounts() if lifelong else None
+
+    def visit(self, batch: Transitions) -> tuple[torch.Tensor, torch.Tensor]:
+        """Episodic and lifelong counts ``[T, N]`` after each successor's visit (lifelong: 0
+        without a table)."""
+        T, N = batch.num_steps, batch.num_envs
+        first = self.hasher.codes(batch.obs.reshape(T * N, *batch.obs.shape[2:])).view(T, N)
+        succ = self.hasher.codes(batch.gather_next(torch.arange(len(batch)))).view(T, N)
+        return self.episodes.count(batch, first, succ, self.lifelong)
+
+    def state_dict(self) -> dict[str, Any]:
+        out = {"hash": self.hasher.state_dict(), "episodes": self.episodes.state_dict()}
+        if self.lifelong is not None:
+            out["lifelong"] = self.lifelong.state_dict()
+        return out
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.hasher.load_state_dict(state["hash"])
+        self.episodes.load_state_dict(state["episodes"])
+        if self.lifelong is not None:
+            self.lifelong.load_state_dict(state["lifelong"])
 
 
 class Counts(IntrinsicReward):
     name = "counts"
     config_class = CountsConfig
     description = "pseudo-counts of SimHash codes (Tang et al. 2017): episodic x lifelong 1/sqrt(n)"
-    # the projection and the lifelong table: a warm start keeps what was visited
+    # the projection and the lifelong table (where there is one): a warm start keeps what
+    # was visited
     warm_keys = ("hash", "lifelong")
 
     def __init__(
@@ -173,9 +202,8 @@ class Counts(IntrinsicReward):
     ) -> None:
         super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
         cfg.check()
-        self.hasher = SimHash(tuple(obs_space.shape), cfg.bits, pixels)
-        self.episodes = EpisodicCounts(num_envs)
-        self.lifelong = VisitCounts()
+        self.counts = HashedCounts(tuple(obs_space.shape), cfg.bits, pixels, num_envs,
+                                   lifelong=cfg.mode != "episodic")
 
     @property
     def episodic(self) -> bool:  # type: ignore[override]
@@ -185,9 +213,7 @@ class Counts(IntrinsicReward):
     @torch.no_grad()
     def compute(self, batch: Transitions) -> torch.Tensor:
         """Counts move on as they score (an episodic memory does): ``update`` trains nothing."""
-        first, succ = hashed_visits(self.hasher, batch)
-        lifelong = None if self.cfg.mode == "episodic" else self.lifelong
-        n_ep, n_life = self.episodes.count(batch, first, succ, lifelong)
+        n_ep, n_life = self.counts.visit(batch)
         if self.cfg.episodic_form == "first_visit":
             episodic = (n_ep == 1).float()
         else:
@@ -200,13 +226,11 @@ class Counts(IntrinsicReward):
         return bonus.to(batch.obs.device)
 
     def update(self, batch: Transitions) -> dict[str, float]:
-        return {"counts/codes": float(len(self.lifelong))}
+        lifelong = self.counts.lifelong
+        return {} if lifelong is None else {"counts/codes": float(len(lifelong))}
 
     def state_dict(self) -> dict[str, Any]:
-        return {"hash": self.hasher.state_dict(), "lifelong": self.lifelong.state_dict(),
-                "episodes": self.episodes.state_dict()}
+        return self.counts.state_dict()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.hasher.load_state_dict(state["hash"])
-        self.lifelong.load_state_dict(state["lifelong"])
-        self.episodes.load_state_dict(state["episodes"])
+        self.counts.load_state_dict(state)

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -75,16 +75,18 @@ class ICMConfig:
     encoder: Literal["learned", "identity"] = "learned"
     optimizer: Literal["adam", "rmsprop"] = "adam"
 
+    #: the section's name in messages: a method built on ICM's keys (RIDE) names its own
+    section: ClassVar[str] = "intrinsic.icm"
+
     def check(self, cfg: Any) -> None:
-        check_positive({"intrinsic.icm.lr": self.lr, "intrinsic.icm.epochs": self.epochs,
-                        "intrinsic.icm.num_minibatches": self.num_minibatches,
-                        "intrinsic.icm.feature_dim": self.feature_dim,
-                        "intrinsic.icm.encoder_hidden": self.encoder_hidden,
-                        "intrinsic.icm.hidden": self.hidden})
-        check_unit({"intrinsic.icm.beta": self.beta}, hint="the forward loss's weight")
-        check_range({"intrinsic.icm.eta": self.eta}, 0, hint="the bonus's scale")
+        key = f"{self.section}.{{}}".format
+        check_positive({key("lr"): self.lr, key("epochs"): self.epochs,
+                        key("num_minibatches"): self.num_minibatches, key("feature_dim"): self.feature_dim,
+                        key("encoder_hidden"): self.encoder_hidden, key("hidden"): self.hidden})
+        check_unit({key("beta"): self.beta}, hint="the forward loss's weight")
+        check_range({key("eta"): self.eta}, 0, hint="the bonus's scale")
         if self.encoder == "identity" and self.beta == 0.0:
-            raise ConfigError("config key 'intrinsic.icm.beta' is 0 with intrinsic.icm.encoder=identity: "
+            raise ConfigError(f"config key '{key('beta')}' is 0 with {key('encoder')}=identity: "
                               "fixed features leave only the forward model to train; set beta > 0")
 
 

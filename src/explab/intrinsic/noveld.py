@@ -30,7 +30,7 @@ import torch
 
 from explab.config.checks import check_range
 from explab.core.rollout import Transitions
-from explab.intrinsic.counts import MAX_BITS, EpisodicCounts, SimHash, hashed_visits
+from explab.intrinsic.counts import HashedCounts, check_bits
 from explab.intrinsic.rnd import RND, RNDConfig
 
 
@@ -47,8 +47,7 @@ class NovelDConfig(RNDConfig):
     def check(self, cfg: Any) -> None:
         super().check(cfg)
         check_range({"intrinsic.noveld.alpha": self.alpha}, 0, hint="N(s)'s weight; 0: RND's L2 error")
-        check_range({"intrinsic.noveld.bits": self.bits}, 1, MAX_BITS,
-                    hint="the SimHash code is packed into one 64-bit integer")
+        check_bits("intrinsic.noveld.bits", self.bits)
 
 
 class NovelD(RND):
@@ -62,8 +61,7 @@ class NovelD(RND):
         pixels: bool = False, device: str | torch.device = "cpu",
     ) -> None:
         super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
-        self.hasher = SimHash(tuple(obs_space.shape), cfg.bits, pixels)
-        self.episodes = EpisodicCounts(num_envs)
+        self.counts = HashedCounts(tuple(obs_space.shape), cfg.bits, pixels, num_envs)
 
     def novelty(self, obs: torch.Tensor) -> torch.Tensor:
         """``N``: the L2 norm of RND's error (``bonus`` is its mean square)."""
@@ -75,15 +73,13 @@ class NovelD(RND):
         chunks = self._chunks(batch)
         n_next = torch.cat([self.novelty(batch.gather_next(idx)).cpu() for idx in chunks])
         n_now = torch.cat([self.novelty(flat[idx]).cpu() for idx in chunks])
-        first, succ = hashed_visits(self.hasher, batch)
-        n_ep, _ = self.episodes.count(batch, first, succ)
+        n_ep, _ = self.counts.visit(batch)
         diff = (n_next - self.cfg.alpha * n_now).clamp(min=0).view(batch.num_steps, batch.num_envs)
         return (diff * (n_ep == 1)).to(batch.obs.device)
 
     def state_dict(self) -> dict[str, Any]:
-        return {**super().state_dict(), "hash": self.hasher.state_dict(), "episodes": self.episodes.state_dict()}
+        return {**super().state_dict(), "counts": self.counts.state_dict()}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
-        self.hasher.load_state_dict(state["hash"])
-        self.episodes.load_state_dict(state["episodes"])
+        self.counts.load_state_dict(state["counts"])
