@@ -46,7 +46,10 @@ KNOWN_WEAK = {"ec": "its R-network, pre-trained on 2k steps of one room, hardly 
 #: lower their familiar bonus (the check's drop), only the episode's own visits do. Tested
 #: below to fail on the drop alone, discriminating as every method must
 EPISODIC_ONLY = {"e3b": "C^-1 restarts each episode; its encoder learns what actions change, "
-                        "not what was seen: familiar 50 -> 51 after training"}
+                        "not what was seen: familiar 50 -> 51 after training",
+                 "ngu": "its lifelong multiplier is floored at 1, so training lifts the novel bonus "
+                        "(towards L) but cannot take the familiar one below its episodic part: "
+                        "familiar 15.6 -> 18.5"}
 
 
 @pytest.mark.parametrize("method", [m for m in REGISTERED if m not in KNOWN_WEAK and m not in EPISODIC_ONLY])

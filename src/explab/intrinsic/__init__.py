@@ -36,6 +36,7 @@ from explab.intrinsic.counts import Counts
 from explab.intrinsic.e3b import E3B
 from explab.intrinsic.ec import EC
 from explab.intrinsic.icm import ICM
+from explab.intrinsic.ngu import NGU
 from explab.intrinsic.noveld import NovelD
 from explab.intrinsic.ride import RIDE
 from explab.intrinsic.rnd import RND
@@ -49,6 +50,7 @@ METHODS.setdefault("counts", Counts)
 METHODS.setdefault("noveld", NovelD)
 METHODS.setdefault("e3b", E3B)
 METHODS.setdefault("ride", RIDE)
+METHODS.setdefault("ngu", NGU)
 
-__all__ = ["E3B", "EC", "ICM", "METHODS", "RIDE", "RND", "SGEM", "Bonus", "Counts", "IntrinsicReward",
+__all__ = ["E3B", "EC", "ICM", "METHODS", "NGU", "RIDE", "RND", "SGEM", "Bonus", "Counts", "IntrinsicReward",
            "NovelD", "check_method", "make_intrinsic"]

@@ -30,6 +30,7 @@ are the trainer's, shared by every method (the ``intrinsic.`` section).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterator
 from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
@@ -54,6 +55,30 @@ def opening_steps(batch: Transitions, begun: torch.Tensor) -> torch.Tensor:
     starts = starts.bool().cpu().clone()
     starts[0] |= ~begun.cpu()
     return starts
+
+
+def walk_episodes(batch: Transitions, begun: torch.Tensor, encode: Callable[[torch.Tensor], torch.Tensor],
+                  device: torch.device) -> Iterator[tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor]]:
+    """Per step of the batch, in time order, for a method that keeps a per-episode memory of
+    encoded observations (E3B's covariance, NGU's kNN memory): the envs whose episode opens
+    there (None: none), their opening observations encoded, and every env's successor
+    encoded. Each observation is encoded once; ``begun`` is set for every env."""
+    T, N = batch.num_steps, batch.num_envs
+    succ = encode(batch.gather_next(torch.arange(len(batch)))).view(T, N, -1)
+    opens = opening_steps(batch, begun)
+    begun[:] = True
+    t_idx, n_idx = torch.nonzero(opens, as_tuple=True)
+    firsts = encode(batch.obs[t_idx.to(batch.obs.device), n_idx.to(batch.obs.device)])
+    envs = torch.arange(N, device=device)
+    k = 0
+    for t in range(T):
+        reset = opens[t].to(device)
+        if bool(reset.any()):
+            where = envs[reset]
+            yield where, firsts[k:k + len(where)], succ[t]
+            k += len(where)
+        else:
+            yield None, None, succ[t]
 
 
 class IntrinsicReward(ABC):

@@ -34,18 +34,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from torch import nn
 
 from explab.config.checks import check_positive, check_range
 from explab.core.optim import adam
-from explab.core.precision import fp32_out
 from explab.core.rollout import Transitions
 from explab.intrinsic.actions import ActionCoding
-from explab.intrinsic.base import IntrinsicReward, opening_steps
-from explab.intrinsic.icm import feature_encoder, gather_transitions, inverse_loss
-from explab.nets import mlp
-
-CHUNK = 1024  # observations per forward pass when encoding a whole rollout
+from explab.intrinsic.base import IntrinsicReward, walk_episodes
+from explab.intrinsic.icm import InverseDynamics
 
 
 @dataclass
@@ -73,16 +68,6 @@ class E3BConfig:
         check_range({"intrinsic.e3b.lr": self.lr}, 0, hint="0: an encoder that never learns")
 
 
-class InverseDynamics(nn.Module):
-    """ICM's encoder and inverse model, without its forward model."""
-
-    def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: E3BConfig, pixels: bool) -> None:
-        super().__init__()
-        self.encoder = feature_encoder(shape, pixels, cfg.feature_dim, cfg.encoder_hidden)
-        self.feature_dim = self.encoder.out_dim
-        self.inverse = mlp(2 * self.feature_dim, cfg.hidden, act_dim)
-
-
 class E3B(IntrinsicReward):
     name = "e3b"
     config_class = E3BConfig
@@ -98,17 +83,14 @@ class E3B(IntrinsicReward):
         super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
         cfg.check()
         self.actions = ActionCoding(action_space, self.device, "E3B")
-        self.net = InverseDynamics(tuple(obs_space.shape), self.actions.dim, cfg, pixels).to(self.device)
+        self.net = InverseDynamics(tuple(obs_space.shape), self.actions.dim, cfg.feature_dim, cfg.encoder_hidden,
+                                   cfg.hidden, pixels).to(self.device)
         self.optimizer = adam(self.net.parameters(), lr=cfg.lr)
         self.rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
         D = self.net.feature_dim
         self.eye = torch.eye(D, dtype=torch.float32, device=self.device) / cfg.ridge
         self.cov_inv = self.eye.repeat(num_envs, 1, 1)
         self.begun = torch.zeros(num_envs, dtype=torch.bool)
-
-    def _features(self, obs: torch.Tensor) -> torch.Tensor:
-        outs = [self.net.encoder(part.to(self.device)).float() for part in obs.split(CHUNK)]
-        return torch.cat(outs) if outs else torch.zeros(0, self.net.feature_dim, dtype=torch.float32)
 
     def _join(self, cov_inv: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
         """``h^T C^-1 h`` for features ``h`` ``[K, D]`` against inverses ``cov_inv``
@@ -122,42 +104,23 @@ class E3B(IntrinsicReward):
 
     @torch.no_grad()
     def compute(self, batch: Transitions) -> torch.Tensor:
-        T, N = batch.num_steps, batch.num_envs
-        succ = self._features(batch.gather_next(torch.arange(len(batch)))).view(T, N, -1)
-        opens = opening_steps(batch, self.begun)
-        self.begun[:] = True
-        t_idx, n_idx = torch.nonzero(opens, as_tuple=True)
-        firsts = self._features(batch.obs[t_idx.to(batch.obs.device), n_idx.to(batch.obs.device)])
-        envs = torch.arange(N, device=self.device)
-        bonus = torch.zeros(T, N, dtype=torch.float32, device=self.device)
-        k = 0
-        for t in range(T):
-            reset = opens[t].to(self.device)
-            if bool(reset.any()):
-                where = envs[reset]
-                fresh = self.eye.repeat(len(where), 1, 1)
-                self._join(fresh, firsts[k:k + len(where)])
-                self.cov_inv[where] = fresh
-                k += len(where)
-            bonus[t] = self._join(self.cov_inv, succ[t])
+        bonus = torch.zeros(batch.num_steps, batch.num_envs, device=self.device)
+        steps = walk_episodes(batch, self.begun, self._features, self.device)
+        for t, (opening, firsts, succ) in enumerate(steps):
+            if opening is not None:
+                fresh = self.eye.repeat(len(opening), 1, 1)
+                self._join(fresh, firsts)
+                self.cov_inv[opening] = fresh
+            bonus[t] = self._join(self.cov_inv, succ)
         return bonus.to(batch.obs.device)
 
+    def _features(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net.features(obs, self.device)
+
     def update(self, batch: Transitions) -> dict[str, float]:
-        cfg = self.cfg
-        losses = []
-        for _ in range(cfg.epochs):
-            order = torch.from_numpy(self.rng.permutation(len(batch)))
-            for idx in torch.chunk(order, cfg.num_minibatches):
-                obs, nxt, actions = gather_transitions(batch, idx, "E3B")
-                with self.amp():
-                    phi = self.net.encoder(torch.cat([obs, nxt]).to(self.device))
-                    pred = fp32_out(self.net.inverse, torch.cat([phi[:len(idx)], phi[len(idx):]], dim=1))
-                loss = inverse_loss(self.actions, pred, self.actions.read(actions)).mean()
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                self.optimizer.step()
-                losses.append(loss.detach())
-        return {"e3b/inverse_loss": float(torch.stack(losses).mean())} if losses else {}
+        loss = self.net.fit(self, self.optimizer, self.actions, batch, self.rng, self.cfg.epochs,
+                            self.cfg.num_minibatches)
+        return {} if loss is None else {"e3b/inverse_loss": loss}
 
     def state_dict(self) -> dict[str, Any]:
         return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(),

@@ -145,6 +145,42 @@ def gather_transitions(batch: Transitions, idx: torch.Tensor, method: str) -> tu
     return obs, batch.gather_next(idx), actions
 
 
+class InverseDynamics(nn.Module):
+    """ICM's encoder and inverse model without its forward model: the action-controlled
+    features E3B and NGU read."""
+
+    def __init__(self, shape: tuple[int, ...], act_dim: int, feature_dim: int, encoder_hidden: list[int],
+                 hidden: list[int], pixels: bool) -> None:
+        super().__init__()
+        self.encoder = feature_encoder(shape, pixels, feature_dim, encoder_hidden)
+        self.feature_dim = self.encoder.out_dim
+        self.inverse = mlp(2 * self.feature_dim, hidden, act_dim)
+
+    def features(self, obs: torch.Tensor, device: torch.device) -> torch.Tensor:
+        """``[B, D]`` fp32 features of ``[B, ...]`` observations, in chunks."""
+        outs = [self.encoder(part.to(device)).float() for part in obs.split(CHUNK)]
+        return torch.cat(outs) if outs else torch.zeros(0, self.feature_dim, device=device)
+
+    def fit(self, method: IntrinsicReward, optimizer: torch.optim.Optimizer, actions: ActionCoding,
+            batch: Transitions, rng: np.random.Generator, epochs: int, num_minibatches: int) -> float | None:
+        """Train on the inverse loss over ``epochs`` shuffled passes of ``batch`` under
+        ``method``'s precision; the mean loss (None: no step)."""
+        losses = []
+        for _ in range(epochs):
+            order = torch.from_numpy(rng.permutation(len(batch)))
+            for idx in torch.chunk(order, num_minibatches):
+                obs, nxt, a = gather_transitions(batch, idx, method.name)
+                with method.amp():
+                    phi = self.encoder(torch.cat([obs, nxt]).to(method.device))
+                    pred = fp32_out(self.inverse, torch.cat([phi[:len(idx)], phi[len(idx):]], dim=1))
+                loss = inverse_loss(actions, pred, actions.read(a)).mean()
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                losses.append(loss.detach())
+        return float(torch.stack(losses).mean()) if losses else None
+
+
 class ICMNet(nn.Module):
     def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: ICMConfig, pixels: bool) -> None:
         super().__init__()
