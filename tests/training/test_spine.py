@@ -40,6 +40,7 @@ def _method_overrides(method: str) -> tuple[str, ...]:
              "ride": ("intrinsic.ride.hidden=[32]", "intrinsic.ride.feature_dim=16", "intrinsic.ride.encoder_hidden=[32]"),
              "ngu": ("intrinsic.ngu.hidden=[32]", "intrinsic.ngu.feature_dim=8", "intrinsic.ngu.encoder_hidden=[32]",
                      "intrinsic.ngu.capacity=16", "intrinsic.ngu.rnd.hidden=[32]", "intrinsic.ngu.rnd.embed_dim=8"),
+             "combine": ("intrinsic.rnd.hidden=[32]", "intrinsic.rnd.embed_dim=8"),  # rnd x counts
              "sgem": tuple(f"intrinsic.sgem.{kv}" for kv in ("lstm_hidden=16", "z_dim=8", "target_dim=8", "feature_dim=16", "encoder_hidden=[32]", "target_hidden=[32]", "action_embed=8", "decoder_hidden=[32]")),
              "ec": ("intrinsic.ec.embed_dim=8", "intrinsic.ec.hidden=[16]", "intrinsic.ec.comparator_hidden=[16]",
                     "intrinsic.ec.capacity=8", "intrinsic.ec.k=1", "intrinsic.ec.gamma=2", "intrinsic.ec.segment_len=16",

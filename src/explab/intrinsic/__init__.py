@@ -32,6 +32,7 @@ def make_intrinsic(
     return cls(obs_space, action_space, num_envs, section, pixels=pixels, device=device)
 
 
+from explab.intrinsic.combine import Combine
 from explab.intrinsic.counts import Counts
 from explab.intrinsic.e3b import E3B
 from explab.intrinsic.ec import EC
@@ -51,6 +52,7 @@ METHODS.setdefault("noveld", NovelD)
 METHODS.setdefault("e3b", E3B)
 METHODS.setdefault("ride", RIDE)
 METHODS.setdefault("ngu", NGU)
+METHODS.setdefault("combine", Combine)
 
-__all__ = ["E3B", "EC", "ICM", "METHODS", "NGU", "RIDE", "RND", "SGEM", "Bonus", "Counts", "IntrinsicReward",
+__all__ = ["E3B", "EC", "ICM", "METHODS", "NGU", "RIDE", "RND", "SGEM", "Bonus", "Combine", "Counts", "IntrinsicReward",
            "NovelD", "check_method", "make_intrinsic"]
