@@ -138,3 +138,23 @@ def test_resume_of_a_warm_started_run_is_exact(tmp_path, overrides, source):
     ck = load_checkpoint(tmp_path / "full" / CHECKPOINT)
     assert _same(ck["intrinsic"]["predictor"], rnd_res)
     assert (tmp_path / "split" / "log.txt").read_text().count("warm start from") == 1
+
+
+@pytest.mark.parametrize(("method", "extra"), [
+    ("counts", ()), ("counts", ("intrinsic.counts.mode=episodic",)), ("noveld", ()), ("e3b", ()),
+    ("ride", ()), ("ngu", ())])
+def test_a_bonus_warm_starts_from_weights_and_normalisers_only(method, extra):
+    """Issue 48's bonuses: each warm key is an entry of the state, and none is an optimiser,
+    an RNG or per-episode state (episodic counts, covariances, memories)."""
+    import gymnasium as gym
+    import numpy as np
+
+    from explab.intrinsic import make_intrinsic
+
+    cfg = build_config(overrides=[f"intrinsic.method={method}", "env.num_envs=2", *extra])
+    made = make_intrinsic(method, gym.spaces.Box(-1.0, 1.0, (4,), np.float32), gym.spaces.Discrete(3), 2,
+                          cfg.intrinsic)
+    state = made.state_dict()
+    assert made.warm_keys and set(made.warm_keys) <= set(state)
+    fresh = ("optimizer", "rng", "episodes", "cov_inv", "memory", "sizes", "begun", "counts")
+    assert not [k for k in made.warm_keys if any(f in k for f in fresh)]

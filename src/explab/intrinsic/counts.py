@@ -192,9 +192,6 @@ class Counts(IntrinsicReward):
     name = "counts"
     config_class = CountsConfig
     description = "pseudo-counts of SimHash codes (Tang et al. 2017): episodic x lifelong 1/sqrt(n)"
-    # the projection and the lifelong table (where there is one): a warm start keeps what
-    # was visited
-    warm_keys = ("hash", "lifelong")
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: CountsConfig,
@@ -204,6 +201,12 @@ class Counts(IntrinsicReward):
         cfg.check()
         self.counts = HashedCounts(tuple(obs_space.shape), cfg.bits, pixels, num_envs,
                                    lifelong=cfg.mode != "episodic")
+
+    @property
+    def warm_keys(self) -> tuple[str, ...]:  # type: ignore[override]
+        """The projection and the lifelong table, where there is one: a warm start keeps what
+        was visited, not what this episode saw."""
+        return ("hash",) if self.counts.lifelong is None else ("hash", "lifelong")
 
     @property
     def episodic(self) -> bool:  # type: ignore[override]

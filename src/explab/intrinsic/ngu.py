@@ -37,6 +37,7 @@ import torch
 from explab.config.checks import check_positive, check_range
 from explab.core.normalize import RunningMeanStd
 from explab.core.optim import adam
+from explab.core.precision import FP32, Precision
 from explab.core.rollout import Transitions
 from explab.intrinsic.actions import ActionCoding
 from explab.intrinsic.base import IntrinsicReward, walk_episodes
@@ -94,14 +95,16 @@ class NGU(IntrinsicReward):
     needs_warmup = True  # RND's observation normaliser
     episodic = True
     description = "Never Give Up (Badia et al. 2020): episodic kNN novelty x RND's lifelong multiplier, capped at L"
-    # the embedding and RND; the episodic memories start afresh
-    warm_keys = ("net", "rnd")
+    # the embedding and RND's weights and normaliser (its state under "rnd."); the episodic
+    # memories start afresh
+    warm_keys = ("net", "rnd.target", "rnd.predictor", "rnd.obs_rms")
 
     def __init__(
         self, obs_space: gym.Space, action_space: gym.Space, num_envs: int, cfg: NGUConfig,
         pixels: bool = False, device: str | torch.device = "cpu",
     ) -> None:
         super().__init__(obs_space, action_space, num_envs, cfg, pixels, device)
+        self._amp = FP32
         self.actions = ActionCoding(action_space, self.device, "NGU")
         self.net = InverseDynamics(tuple(obs_space.shape), self.actions.dim, cfg.feature_dim, cfg.encoder_hidden,
                                    cfg.hidden, pixels).to(self.device)
@@ -115,6 +118,17 @@ class NGU(IntrinsicReward):
         self.begun = torch.zeros(num_envs, dtype=torch.bool)
         self.knn_dist = RunningMeanStd(())  # d_m^2: only its mean is read
         self.err_rms = RunningMeanStd(())
+
+    @property
+    def amp(self) -> Precision:  # type: ignore[override]
+        return self._amp
+
+    @amp.setter
+    def amp(self, precision: Precision) -> None:
+        """The run's precision reaches the inner RND too."""
+        self._amp = precision
+        if hasattr(self, "rnd"):
+            self.rnd.amp = precision
 
     def warmup(self, obs: torch.Tensor) -> None:
         self.rnd.warmup(obs)
@@ -171,7 +185,7 @@ class NGU(IntrinsicReward):
 
     def state_dict(self) -> dict[str, Any]:
         return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "rnd": self.rnd.state_dict(), "rng": self.rng.bit_generator.state,
+                **{f"rnd.{k}": v for k, v in self.rnd.state_dict().items()}, "rng": self.rng.bit_generator.state,
                 "memory": self.memory.clone(), "sizes": self.sizes.clone(), "added": self.added.clone(),
                 "begun": self.begun.clone(), "knn_dist": self.knn_dist.state_dict(),
                 "err_rms": self.err_rms.state_dict()}
@@ -179,7 +193,7 @@ class NGU(IntrinsicReward):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.rnd.load_state_dict(state["rnd"])
+        self.rnd.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("rnd.")})
         self.rng.bit_generator.state = state["rng"]
         self.memory.copy_(state["memory"])
         self.sizes.copy_(state["sizes"])
