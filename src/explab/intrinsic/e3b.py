@@ -18,7 +18,8 @@ hidden layer of 256, ReLU) train on the inverse-dynamics loss alone, with Adam a
 
 * the MLP encoder (non-pixel observations) is ICM's with 128 features, where the reference's
   NetHack encoder has 1024: ``C^-1`` costs ``D^2`` per env in memory and per step in time
-  (288 features made the bonus-health check 3x slower). Pixels get ICM's universe head, as
+  (288 features made one seed of the bonus-health check 1.7x slower, 19 s against 11, on a
+  loaded 2-core machine). Pixels get ICM's universe head, as
   the reference's ViZDoom encoder is (288 features for 42 x 42 frames);
 * ``C^-1`` is float32, as the reference's; the tests check it against the inverse of ``C``
   after a long episode;
