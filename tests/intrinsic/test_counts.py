@@ -22,7 +22,7 @@ def _counts(n: int = 1, seed: int = 0, **kw) -> Counts:
 
 
 def _points(k: int) -> torch.Tensor:
-    """``k`` observations far apart (distinct codes at 64 bits)."""
+    """``k`` observations far apart (distinct codes at the default 32 bits)."""
     return torch.randn(k, 4, generator=torch.Generator().manual_seed(7)) * 5
 
 

@@ -19,7 +19,8 @@ both multiplies the episodic term, taken as the indicator ``count == 1``, by the
 
 * e3b counts exact keys (NetHack positions, messages, whole frames); here the key is a SimHash
   code of the observation, which works on any Box observation; ``bits=64`` is near-exact on
-  MiniGrid's views.
+  MiniGrid's views, and the default 32 merges near-identical ViZDoom frames (bonus-health
+  check: docs/results/bonus-health.md).
 * e3b counts the observation that opens each rollout a second time (its buffer's slot 0);
   here every observation is counted once.
 * e3b's episode's last observation is never scored (its env resets first); here the step that
@@ -50,7 +51,9 @@ class CountsConfig:
     """The ``intrinsic.counts.`` section."""
 
     # SimHash code length k: fewer bits merge more observations into one count (at most 64).
-    bits: int = 64
+    # 32 passes the bonus-health check on MiniGrid's views and on ViZDoom's frames, where 64
+    # counts nearly every frame once (novel/familiar 1.87 < 2) and 8 merges MiniGrid's rooms.
+    bits: int = 32
     # Which counts the bonus reads: product (episodic x lifelong), episodic or lifelong.
     mode: Literal["product", "episodic", "lifelong"] = "product"
     # How the episodic count enters: inverse_sqrt, 1/sqrt(n_e); first_visit, 1 if n_e = 1
