@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -75,16 +75,18 @@ class ICMConfig:
     encoder: Literal["learned", "identity"] = "learned"
     optimizer: Literal["adam", "rmsprop"] = "adam"
 
+    #: the section's name in messages: a method built on ICM's keys (RIDE) names its own
+    section: ClassVar[str] = "intrinsic.icm"
+
     def check(self, cfg: Any) -> None:
-        check_positive({"intrinsic.icm.lr": self.lr, "intrinsic.icm.epochs": self.epochs,
-                        "intrinsic.icm.num_minibatches": self.num_minibatches,
-                        "intrinsic.icm.feature_dim": self.feature_dim,
-                        "intrinsic.icm.encoder_hidden": self.encoder_hidden,
-                        "intrinsic.icm.hidden": self.hidden})
-        check_unit({"intrinsic.icm.beta": self.beta}, hint="the forward loss's weight")
-        check_range({"intrinsic.icm.eta": self.eta}, 0, hint="the bonus's scale")
+        key = f"{self.section}.{{}}".format
+        check_positive({key("lr"): self.lr, key("epochs"): self.epochs,
+                        key("num_minibatches"): self.num_minibatches, key("feature_dim"): self.feature_dim,
+                        key("encoder_hidden"): self.encoder_hidden, key("hidden"): self.hidden})
+        check_unit({key("beta"): self.beta}, hint="the forward loss's weight")
+        check_range({key("eta"): self.eta}, 0, hint="the bonus's scale")
         if self.encoder == "identity" and self.beta == 0.0:
-            raise ConfigError("config key 'intrinsic.icm.beta' is 0 with intrinsic.icm.encoder=identity: "
+            raise ConfigError(f"config key '{key('beta')}' is 0 with {key('encoder')}=identity: "
                               "fixed features leave only the forward model to train; set beta > 0")
 
 
@@ -116,16 +118,74 @@ class IdentityEncoder(nn.Module):
         return obs.flatten(1).float()
 
 
+def feature_encoder(shape: tuple[int, ...], pixels: bool, feature_dim: int, encoder_hidden: list[int],
+                    identity: bool = False) -> nn.Module:
+    """``phi``: the universe head for pixels, an MLP otherwise (E3B reads the same features)."""
+    if identity:
+        return IdentityEncoder(shape)
+    if pixels:
+        return PixelEncoder(shape)
+    return VectorEncoder(shape, encoder_hidden, feature_dim)
+
+
+def inverse_loss(actions: ActionCoding, pred_a: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """Per-sample loss of the inverse model's prediction: cross-entropy over Discrete
+    actions, squared error over Box ones."""
+    if actions.discrete:
+        return F.cross_entropy(pred_a, a, reduction="none")
+    return (pred_a - a).pow(2).mean(1)
+
+
+def gather_transitions(batch: Transitions, idx: torch.Tensor, method: str) -> tuple[torch.Tensor, ...]:
+    """Observations, successors and actions at flat indices ``idx``."""
+    if batch.actions is None:
+        raise ValueError(f"{method} needs the actions of the transitions")
+    obs = batch.obs.reshape(-1, *batch.obs.shape[2:])[idx]
+    actions = batch.actions.reshape(len(batch), *batch.actions.shape[2:])[idx]
+    return obs, batch.gather_next(idx), actions
+
+
+class InverseDynamics(nn.Module):
+    """ICM's encoder and inverse model without its forward model: the action-controlled
+    features E3B and NGU read."""
+
+    def __init__(self, shape: tuple[int, ...], act_dim: int, feature_dim: int, encoder_hidden: list[int],
+                 hidden: list[int], pixels: bool) -> None:
+        super().__init__()
+        self.encoder = feature_encoder(shape, pixels, feature_dim, encoder_hidden)
+        self.feature_dim = self.encoder.out_dim
+        self.inverse = mlp(2 * self.feature_dim, hidden, act_dim)
+
+    def features(self, obs: torch.Tensor, device: torch.device) -> torch.Tensor:
+        """``[B, D]`` fp32 features of ``[B, ...]`` observations, in chunks."""
+        outs = [self.encoder(part.to(device)).float() for part in obs.split(CHUNK)]
+        return torch.cat(outs) if outs else torch.zeros(0, self.feature_dim, device=device)
+
+    def fit(self, method: IntrinsicReward, optimizer: torch.optim.Optimizer, actions: ActionCoding,
+            batch: Transitions, rng: np.random.Generator, epochs: int, num_minibatches: int) -> float | None:
+        """Train on the inverse loss over ``epochs`` shuffled passes of ``batch`` under
+        ``method``'s precision; the mean loss (None: no step)."""
+        losses = []
+        for _ in range(epochs):
+            order = torch.from_numpy(rng.permutation(len(batch)))
+            for idx in torch.chunk(order, num_minibatches):
+                obs, nxt, a = gather_transitions(batch, idx, method.name)
+                with method.amp():
+                    phi = self.encoder(torch.cat([obs, nxt]).to(method.device))
+                    pred = fp32_out(self.inverse, torch.cat([phi[:len(idx)], phi[len(idx):]], dim=1))
+                loss = inverse_loss(actions, pred, actions.read(a)).mean()
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                losses.append(loss.detach())
+        return float(torch.stack(losses).mean()) if losses else None
+
+
 class ICMNet(nn.Module):
     def __init__(self, shape: tuple[int, ...], act_dim: int, cfg: ICMConfig, pixels: bool) -> None:
         super().__init__()
-        self.encoder: nn.Module
-        if cfg.encoder == "identity":
-            self.encoder = IdentityEncoder(shape)
-        elif pixels:
-            self.encoder = PixelEncoder(shape)
-        else:
-            self.encoder = VectorEncoder(shape, cfg.encoder_hidden, cfg.feature_dim)
+        self.encoder = feature_encoder(shape, pixels, cfg.feature_dim, cfg.encoder_hidden,
+                                       identity=cfg.encoder == "identity")
         d = self.encoder.out_dim
         self.feature_dim = d
         self.inverse = mlp(2 * d, cfg.hidden, act_dim)
@@ -175,10 +235,7 @@ class ICM(IntrinsicReward):
         # error is taken against fp32 features: the bonus is a difference of near-equal numbers.
         a = self.actions.read(actions)
         pred_a = fp32_out(self.net.inverse, torch.cat([phi_s, phi_next], dim=1))
-        if self.actions.discrete:
-            inv = F.cross_entropy(pred_a, a, reduction="none")
-        else:
-            inv = (pred_a - a).pow(2).mean(1)
+        inv = inverse_loss(self.actions, pred_a, a)
         if not self.cfg.forward_trains_encoder:
             phi_s, phi_next = phi_s.detach(), phi_next.detach()
         phi_hat = fp32_out(self.net.forward_model, torch.cat([phi_s, self.actions.encode(a)], dim=1))
@@ -186,11 +243,7 @@ class ICM(IntrinsicReward):
         return inv, fwd
 
     def _gather(self, batch: Transitions, idx: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        if batch.actions is None:
-            raise ValueError("ICM needs the actions of the transitions")
-        obs = batch.obs.reshape(-1, *batch.obs.shape[2:])[idx]
-        actions = batch.actions.reshape(len(batch), *batch.actions.shape[2:])[idx]
-        return obs, batch.gather_next(idx), actions
+        return gather_transitions(batch, idx, "ICM")
 
     @torch.no_grad()
     def bonus(
