@@ -217,6 +217,32 @@ def test_each_apple_gives_one_and_the_lemon_minus_one():
         env.close()
 
 
+def test_the_ladders_rungs_take_the_apples_then_the_lemon_away():
+    """Issue 44's ladder (lab3d.fruit): the map keeps its floor and its melon; the route past
+    every apple's place then to the melon pays the melon alone (20), or the lemon and the
+    melon (19), and counts no apple."""
+    for layout in M.LAYOUTS:
+        whole = L.stairway(layout)
+        for fruit, kept in (("all", {M.APPLE: 14, M.LEMON: 1}), ("lemon_melon", {M.LEMON: 1}),
+                            ("melon", {})):
+            grid = L.stairway(layout, fruit).grid
+            np.testing.assert_array_equal(grid.cells, whole.grid.cells)
+            types = [t.type for t in grid.things]
+            assert {k: types.count(k) for k in (M.APPLE, M.LEMON) if k in types} == kept
+            assert types.count(M.MELON) == 1 and types.count(M.PLAYER_START) == 1
+    for fruit, paid in (("melon", [20.0]), ("lemon_melon", [-1.0, 20.0])):
+        env = L.Lab3DEnv(STAIRWAY, fruit=fruit)
+        try:
+            _, total, terminated, _, rewards = _route(env, ALL_FRUIT)
+            assert terminated and [r for _, r in rewards] == paid and total == sum(paid)
+            assert env._apples == 0
+        finally:
+            env.close()
+    assert _cfg(STAIRWAY, "lab3d.fruit=melon").lab3d.fruit == "melon"
+    with pytest.raises(ConfigError, match="lab3d.fruit.*leave lab3d.fruit=all"):
+        _cfg(EXPLORE, "lab3d.fruit=melon")
+
+
 def _bare_game(grid: M.GridMap, tmp_path, name: str, buttons=(), variables=()):
     """A started ViZDoom game of ``grid`` alone (160 x 120 RGB, no HUD), its WAD in ``tmp_path``."""
     import vizdoom
@@ -552,9 +578,11 @@ def test_ids_bad_settings_and_a_missing_package_are_one_clear_error(monkeypatch)
         _cfg(STAIRWAY, "lab3d.obs_size=500")
     with pytest.raises(ConfigError, match="lab3d.mazes_per_engine"):
         _cfg(EXPLORE, "lab3d.mazes_per_engine=0")
-    for key in ("action_set", "obs", "layout"):
+    for key in ("action_set", "obs", "layout", "fruit"):
         with pytest.raises(ConfigError, match=f"lab3d.{key}"):
             _cfg(STAIRWAY, f"lab3d.{key}=nine")
+        with pytest.raises(ConfigError, match=f"lab3d.{key}"):
+            L.Lab3DEnv(STAIRWAY, **{key: "nine"})
     with pytest.raises(ConfigError, match="lab3d.action_set.*set lab3d.action_set=dmlab"):
         L.Lab3DEnv(STAIRWAY, action_set="nine")
     monkeypatch.setitem(sys.modules, "labmaze", None)
@@ -666,3 +694,24 @@ def test_every_cell_of_both_studies_is_a_valid_run_with_the_papers_lab_settings(
     assert all("sgem-norm" in f.methods for f in stairway.figures)  # every Figure 7 panel draws it
     explore = get_study("lab3d-explore")
     assert {f.column for f in explore.figures} >= {"train/episode_return", "train/goals"}
+
+
+def test_every_cell_of_the_ladder_is_a_valid_run_on_its_layout_and_rung():
+    """lab3d-ladder: layout x rung, seed 0, 300k steps, LSTM-A2C without a bonus; each group
+    sets its layout and actions over the rung's fruit."""
+    from explab.config import Config, validate
+    from explab.experiments import get_study
+
+    study = get_study("lab3d-ladder")
+    assert study.budget("full") == 300_000 and study.seeds == (0,)
+    seen = {}
+    for cell in study.cells():
+        cfg = validate(Config.from_dict(study.config_dict(cell, 300_000, "/tmp/unused")))
+        assert (cfg.env.id, cfg.algo, cfg.model.core, cfg.intrinsic.method) == (
+            f"lab3d:{STAIRWAY}", "a2c", "lstm", "none")
+        assert not cfg.normalize_reward
+        seen[cell.key] = (cfg.lab3d.layout, cfg.lab3d.action_set, cfg.lab3d.fruit)
+    assert seen == {f"{g}/{r}": (layout, actions, fruit)
+                    for g, (layout, actions) in (("v1", ("v1", "doom4")), ("dmlab", ("dmlab", "dmlab")))
+                    for r, fruit in (("melon", "melon"), ("lemon-melon", "lemon_melon"), ("all", "all"))}
+    assert list(seen)[:3] == ["v1/melon", "v1/lemon-melon", "v1/all"]  # today's map first

@@ -30,6 +30,9 @@ class Group:
     #: named budgets of this group's runs where they differ from the study's (the thesis runs
     #: sequential rooms for 400k steps and the others for 800k)
     budgets: dict[str, int] = field(default_factory=dict, hash=False, compare=False)
+    #: config keys this group's runs set over the method's: what an env id alone cannot say,
+    #: such as the lab3d ladder's layout (``{"lab3d": {"layout": "v1"}}``)
+    preset: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -199,8 +202,10 @@ class Study:
         return list(self.seeds) + [max(self.seeds) + 1 + i for i in range(n - len(self.seeds))]
 
     def config_dict(self, cell: Cell, steps: int, root: str | Path) -> dict[str, Any]:
-        """The cell's config: the base, the method's fragment, then its env, seed and place."""
+        """The cell's config: the base, the method's fragment, the group's, then its env, seed
+        and place."""
         data = deep_merge(copy.deepcopy(self.base), copy.deepcopy(cell.method.preset))
+        data = deep_merge(data, copy.deepcopy(cell.group.preset))
         data.setdefault("env", {})["id"] = cell.group.env_id
         data.update(name=cell.method.key, seed=cell.seed, total_steps=steps,
                     run_root=str(Path(root) / self.name / cell.group.key))

@@ -23,6 +23,8 @@ No other project's map file is used: the WADs are made at run time.
   end. ``ep_apples`` counts the apples eaten. The melon ends the episode, a success, and an
   episode is 525 agent steps: these two are the paper's settings, not DeepMind Lab's, whose
   level script (``levels/stairway_to_melon.lua``) runs 60 s and restarts the map at the melon.
+  ``fruit``: ``all``, the level; ``lemon_melon`` and ``melon``, the rungs of issue 44's ladder
+  (the apples taken away, then the lemon too), to find what keeps a learner from the melon.
 
 DeepMind Lab's movement (``lab3d.action_set``). ``dmlab``, the default: EC's
 ``DEFAULT_ACTION_SET`` (forward, back, strafe left, strafe right, look left, look right,
@@ -218,12 +220,12 @@ def dmlab_buttons(move: tuple[int, int, int], angle: float, vx: float, vy: float
 # ------------------------------------------------------------------------------- the WADs
 
 
-def stairway_wad(layout: str = "dmlab") -> Path:
+def stairway_wad(layout: str = "dmlab", fruit: str = "all") -> Path:
     """The stairway's WAD, cached under a name holding its text's hash, written atomically
     (workers that make it at once cannot read half a file)."""
     from explab.core.atomic import atomic_write
 
-    data = M.wad_bytes({"MAP01": M.udmf_text(stairway(layout).grid)})
+    data = M.wad_bytes({"MAP01": M.udmf_text(stairway(layout, fruit).grid)})
     path = cache_dir() / f"lab3d-stairway-{hashlib.sha256(data).hexdigest()[:16]}.wad"
     if not path.is_file():
         atomic_write(path, lambda tmp: Path(tmp).write_bytes(data))
@@ -247,16 +249,18 @@ class Lab3DEnv(VizDoomEnv):
                  obs_size: int | None = None, frame_stack: int = 1, max_episode_steps: int | None = None,
                  resolution: str = "160x120", render_mode: str | None = None,
                  cheats: bool = False, core: int | None = None, mazes_per_engine: int = 64,
-                 action_set: str = "dmlab", obs: str = "gray42", layout: str = "dmlab") -> None:
+                 action_set: str = "dmlab", obs: str = "gray42", layout: str = "dmlab",
+                 fruit: str = "all") -> None:
         if task not in TASKS:
             raise ConfigError(f"unknown lab3d task '{task}'; choose {', '.join(TASKS)}")
         for key, value, choices in (("action_set", action_set, ACTION_SETS), ("obs", obs, OBS),
-                                    ("layout", layout, M.LAYOUTS)):
+                                    ("layout", layout, M.LAYOUTS), ("fruit", fruit, M.FRUITS)):
             if value not in choices:
                 raise ConfigError(f"config key 'lab3d.{key}': '{value}' is not one of "
                                   f"{', '.join(choices)}; set lab3d.{key}={choices[0]}")
         self.task = task_spec(task, layout)
         self.layout_name, self.action_set, self.obs_kind = layout, action_set, obs
+        self.fruit = fruit
         self._moves = MOVES.get(action_set)  # None: doom4
         self._actions = DOOM4 if self._moves is None else self._moves
         obs_size = (84 if obs == "rgb84" else 42) if obs_size is None else obs_size
@@ -287,7 +291,7 @@ class Lab3DEnv(VizDoomEnv):
             pin_to_core(self.core)
         game = vzd.DoomGame()
         if self.task.maze is None:
-            wad, first, tmp = stairway_wad(self.layout_name), "MAP01", None
+            wad, first, tmp = stairway_wad(self.layout_name, self.fruit), "MAP01", None
         else:
             if not self._layouts:
                 self._draw_mazes()
@@ -353,7 +357,7 @@ class Lab3DEnv(VizDoomEnv):
                 self.close()
         game = self._ensure_game()
         if self.task.maze is None:
-            self.layout = stairway(self.layout_name)
+            self.layout = stairway(self.layout_name, self.fruit)
         else:
             self.layout = self._layouts[self._next]
             game.set_doom_map(_map_name(self._next))
@@ -440,6 +444,6 @@ class Lab3DEnv(VizDoomEnv):
         return reward + MELON_REWARD * melon, bool(melon)
 
 
-@lru_cache(maxsize=2)
-def stairway(layout: str = "dmlab") -> M.Layout:
-    return M.stairway_layout(layout)
+@lru_cache(maxsize=8)
+def stairway(layout: str = "dmlab", fruit: str = "all") -> M.Layout:
+    return M.stairway_layout(layout, fruit)

@@ -37,6 +37,9 @@ DECAL_TEXTURE = "COMPSTA1"
 #: DeepMind Lab's skybox is
 SKY_FLAT = "F_SKY1"
 LAYOUTS = ("dmlab", "v1")
+#: Stairway to Melon's fruit (``lab3d.fruit``): the whole level, or the rungs of issue 44's
+#: ladder, which take away the apples (``lemon_melon``), then the lemon too (``melon``)
+FRUITS = ("all", "lemon_melon", "melon")
 PLAYER_START = 1
 #: Doom thing types: what stands for DeepMind Lab's objects
 APPLE, LEMON, MELON = 2014, 2015, 2018  # health bonus (+1 health), armour bonus (+1 armour), green armour
@@ -243,9 +246,17 @@ def wall_faces(cells: np.ndarray) -> list[tuple[tuple[int, int], tuple[int, int]
     return sorted({tuple(sorted((v1, v2))) for v1, v2, _, back in _edges(np.asarray(cells)) if back < 0})
 
 
-def check_layout(layout: str) -> None:
+def check_layout(layout: str, fruit: str = "all") -> None:
     if layout not in LAYOUTS:
         raise ValueError(f"lab3d layout {layout!r}: choose one of {', '.join(LAYOUTS)}")
+    if fruit not in FRUITS:
+        raise ValueError(f"lab3d fruit {fruit!r}: choose one of {', '.join(FRUITS)}")
+
+
+def keep_fruit(things: list[Thing], fruit: str) -> list[Thing]:
+    """``things`` less the fruit that a rung of the ladder (``fruit``) leaves out."""
+    gone = {"all": (), "lemon_melon": (APPLE,), "melon": (APPLE, LEMON)}[fruit]
+    return [t for t in things if t.type not in gone]
 
 
 def maze_layout(size: int, rooms: int, room_min: int, room_max: int, seed: int,
@@ -306,12 +317,15 @@ APPLES_AT = ([(x, -480.0) for x in (128, 256, 384, 480)] + [(480.0, y) for y in 
              + [(x, 480.0) for x in (384, 256, 128)])
 
 
-def stairway_layout(layout: str = "dmlab") -> Layout:
-    """Stairway to Melon (see above; ``v1``: explab's first drawing, :data:`STAIRWAY`).
-    Sector 0 the ground, 1-14 the steps, 15 the platform, all under one sky 312 units up."""
-    check_layout(layout)
+def stairway_layout(layout: str = "dmlab", fruit: str = "all") -> Layout:
+    """Stairway to Melon (see above; ``v1``: explab's first drawing, :data:`STAIRWAY`), with
+    the fruit ``fruit`` names (:data:`FRUITS`). Sector 0 the ground, 1-14 the steps, 15 the
+    platform, all under one sky 312 units up."""
+    check_layout(layout, fruit)
     if layout == "v1":
-        return _stairway_v1()
+        lay = _stairway_v1()
+        lay.grid.things = keep_fruit(lay.grid.things, fruit)
+        return lay
     n = 16
     cells = np.full((n, n), -1, dtype=np.int64)
     cells[:, 0] = 0  # the south side, spawn and lemon
@@ -323,7 +337,7 @@ def stairway_layout(layout: str = "dmlab") -> Layout:
                for k in range(STAIR_RISES + 1)]
     things = [Thing(*STAIR_START, PLAYER_START, 90), Thing(*LEMON_AT, LEMON), Thing(*MELON_AT, MELON),
               *(Thing(x, y, APPLE) for x, y in APPLES_AT)]
-    grid = GridMap(cells, STAIR_CELL, sectors, things, origin=STAIR_ORIGIN)
+    grid = GridMap(cells, STAIR_CELL, sectors, keep_fruit(things, fruit), origin=STAIR_ORIGIN)
     return Layout(grid, np.asarray([STAIR_START]), None, "")
 
 

@@ -18,6 +18,7 @@ from explab.envs.lab3d import maps as M
 from explab.envs.lab3d.env import TASKS, Lab3DEnv, require_labmaze, stairway, task_spec
 from explab.envs.probe import PositionProbe, Probe
 from explab.envs.suite import split_env_id
+from explab.errors import ConfigError
 from explab.registry import SUITES
 
 # -------------------------------------------------------------------------- the probe
@@ -35,13 +36,13 @@ def plan_picture(cells: np.ndarray, heights: np.ndarray | None = None, px: int =
     return np.ascontiguousarray(np.repeat(img[..., None], 3, axis=2).transpose(1, 0, 2)[::-1])
 
 
-def make_probe(task: str, cell: float, layout: str = "dmlab") -> PositionProbe:
+def make_probe(task: str, cell: float, layout: str = "dmlab", fruit: str = "all") -> PositionProbe:
     """Stairway: its floor, with the start and the melon marked. Explore: the maze's square
     (its frame solid, every cell inside one a maze may open), since each episode has its own."""
     spec = task_spec(task, layout)
     low = (0.0, 0.0)
     if spec.maze is None:
-        lay = stairway(layout)
+        lay = stairway(layout, fruit)
         low, unit = lay.grid.origin, lay.grid.unit
         cells = lay.grid.cells
         heights = np.asarray([s.floor for s in lay.grid.sectors], dtype=np.float64)
@@ -85,6 +86,9 @@ class Lab3DConfig(VizDoomConfig):
     # dmlab: the levels as DeepMind Lab builds them; v1: explab's first drawings (the archived
     # runs': a U corridor and a straight stair, 128-unit maze cells, the large maze 2,025 steps).
     layout: Literal["dmlab", "v1"] = "dmlab"
+    # Stairway to Melon's fruit: all (the level); lemon_melon (no apples) and melon (no
+    # apples, no lemon), the rungs of issue 44's ladder. Explore Goal Locations takes all only.
+    fruit: Literal["all", "lemon_melon", "melon"] = "all"
 
     # Game time per episode; unset: the task's, 4 tics an agent step (Explore Goal Locations
     # 5,400 tics, i.e. 1,350 agent steps at frame_skip 4; its large maze 7,200: 1,800 (v1:
@@ -103,6 +107,9 @@ class Lab3DConfig(VizDoomConfig):
                      ("frame_skip", "obs_size", "frame_stack", "episode_tics", "mazes_per_engine")},
                     1)
         check_range({"lab3d.probe_cell": self.probe_cell}, 8, hint=" (map units; e.g. 64)")
+        if self.fruit != "all" and TASKS[split_env_id(cfg.env.id)[1]].maze is not None:
+            raise ConfigError(f"config key 'lab3d.fruit': '{self.fruit}' takes fruit off Stairway "
+                              f"to Melon, which {cfg.env.id} has none of; leave lab3d.fruit=all")
         height = int(self.resolution.split("x")[1])
         check_range({"lab3d.obs_size": self.obs_size}, 16, height,
                     hint=" (16: the pixel encoders' smallest input; the top: the render's height, "
@@ -141,7 +148,7 @@ class Lab3DSuite(VizDoomSuite):
                        frame_stack=lab.frame_stack, max_episode_steps=lab.steps(cfg, task),
                        resolution=lab.resolution, render_mode=render_mode, core=core,
                        mazes_per_engine=lab.mazes_per_engine, action_set=lab.action_set,
-                       obs=lab.obs, layout=lab.layout)
+                       obs=lab.obs, layout=lab.layout, fruit=lab.fruit)
 
     def probe(self, cfg: Any, envs: gym.vector.VectorEnv) -> Probe | None:
         task = split_env_id(cfg.env.id)[1]
@@ -149,4 +156,4 @@ class Lab3DSuite(VizDoomSuite):
         if cell is None:
             cell = M.STAIR_UNIT if TASKS[task].maze is None else (
                 M.MAZE_UNIT_V1 if layout == "v1" else M.MAZE_UNIT) / 2
-        return make_probe(task, cell, layout)
+        return make_probe(task, cell, layout, cfg.lab3d.fruit)

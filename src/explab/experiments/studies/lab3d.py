@@ -186,3 +186,73 @@ def study_lab3d_stairway() -> Study:
                 "script (`stairway_to_melon.lua`) runs 60 s and restarts the map at the melon."),
                *_LAB3D_NOTES),
     )
+
+
+#: the ladder's layouts: the archived runs' level, actions and frames (issue 44's "today's
+#: map"), then DeepMind Lab's level with its 9 actions (the suite's defaults)
+LADDER_LAYOUTS: dict[str, tuple[str, str]] = {"v1": ("v1", "doom4"), "dmlab": ("dmlab", "dmlab")}
+#: the rungs, easiest first: lab3d.fruit and its label
+LADDER_RUNGS: dict[str, tuple[str, str]] = {
+    "melon": ("melon", "(a) the melon alone"),
+    "lemon-melon": ("lemon_melon", "(b) the lemon and the melon"),
+    "all": ("all", "(c) the whole level"),
+}
+
+
+@register_study
+def study_lab3d_ladder() -> Study:
+    """Issue 44's ladder: LSTM-A2C without a bonus on Stairway to Melon with fruit taken
+    away, to tell a learner that cannot keep a +20 reward from one that the apples distract."""
+    base = _lab3d_base()
+    base["eval"] = {**base["eval"], "every_steps": 50_000, "episodes": 20}
+    base["log_every_steps"] = 5_000  # a learnt melon run ends 100 episodes in ~4k steps
+    groups = tuple(Group(key, f"Stairway to Melon, lab3d.layout={layout}, {actions} actions",
+                         "lab3d:StairwayToMelon",
+                         preset={"lab3d": {"layout": layout, "action_set": actions, "obs": "gray42"}})
+                   for key, (layout, actions) in LADDER_LAYOUTS.items())
+    methods = tuple(Method(key, label, {"lab3d": {"fruit": fruit}})
+                    for key, (fruit, label) in LADDER_RUNGS.items())
+    keys, shown = tuple(LADDER_RUNGS), tuple(LADDER_LAYOUTS)
+    win = STAIRWAY_WINDOW
+    return Study(
+        name="lab3d-ladder",
+        title="Stairway to Melon's ladder: LSTM-A2C with the fruit taken away",
+        paper="issue 44 (why no agent keeps the melon), on the SGEM paper's Figure 7 level",
+        base=base,
+        groups=groups,
+        methods=methods,
+        budgets={"reduced": 300_000, "full": 300_000},
+        seeds=(0,),
+        metric="return",
+        figures=(
+            Figure("ladder_success", "Melon success (training)", shown, keys, column="train/success",
+                   window=win, ylabel=f"melon reached (last {win} training episodes)"),
+            Figure("ladder_reward", "Episode reward (training)", shown, keys,
+                   column="train/episode_return", window=win,
+                   ylabel=f"episode reward (training, last {win} episodes)"),
+            Figure("ladder_apples", "Apples eaten per episode (training)", shown, ("all",),
+                   column="train/apples", window=win, ylabel=f"apples per episode (last {win})"),
+            Figure("ladder_value_loss", "Value loss (training, per update)", shown, keys,
+                   column="loss/v_ext", ylabel="value loss (per update)"),
+            Figure("ladder_entropy", "Policy entropy (training, per update)", shown, keys,
+                   column="loss/ent", ylabel="policy entropy (nats)"),
+        ),
+        anchors={(g, "melon"): "≥ 90 % melon success, or the learner is wrong (issue 44)" for g in shown},
+        milestones=(
+            Milestone("Melon success above 90 % (training)", "train/success", 0.9,
+                      {(g, "melon"): "by 300k, or the learner is wrong for this reward" for g in shown},
+                      window=win),
+            Milestone("Melon success above 50 % (training)", "train/success", 0.5, window=win),
+        ),
+        final_columns=(("eval/return", "return"), ("eval/success", "melon reached"),
+                       ("eval/apples", "apples"), ("eval/length", "steps")),
+        heatmap_group="v1",
+        final_checkpoint=False,  # curves only; the checkpoints stay in the runs' own folders
+        notes=(("The rungs (`lab3d.fruit`): `melon` takes the 14 apples (+1) and the lemon (-1) "
+                "off the map, `lemon_melon` the apples only, `all` is the level. The melon +20 "
+                "ends the episode; 525 agent steps."),
+               ("LSTM-A2C as the lab3d-stairway study's (16 envs × 20-step rollouts, RMSprop "
+                "7e-4, γ 0.99, no reward clipping or normalising), seed 0, 300k steps a run. "
+                "`v1`: the archived runs' map and ViZDoom's 4 actions; `dmlab`: DeepMind Lab's "
+                "map and 9 actions, at its speed."),),
+    )
