@@ -7,8 +7,8 @@ and not with them, the apples distract it, and its critic should say so at the s
 the two routes part. From each run's latest checkpoint, per episode: the agent is spawned,
 turned in place (its own LSTM state carried, one look action a step) until it faces the
 stairs' route or the apples' route, and the critic's V there is read, with the policy's
-probability of moving forward; then the agent's own episodes give its return, its apples
-and how often it reached the melon. Reads the checkpoints kept in the run directories (the
+probability of moving forward; then the agent's own episodes give its return, its apples,
+how often it reached the melon and the share of each action it took. Reads the checkpoints kept in the run directories (the
 ladder's archive keeps none).
 """
 
@@ -84,10 +84,14 @@ def fork_values(run: str, episodes: int, seed: int) -> dict[str, float]:
                 out.setdefault(f"{route} P(forward)", []).append(float(probs[fwd].sum()))
             obs, _ = env.reset(seed=seed + 1000 + ep)  # then the agent's own episode
             state, start, total, done = None, np.ones(1), 0.0, False
+            counts = np.zeros(env.action_space.n)
             while not done:
                 action, state = agent.predict(obs, state, start)
+                counts[int(action)] += 1
                 obs, reward, term, trunc, info = env.step(int(action))
                 total, start, done = total + reward, np.zeros(1), term or trunc
+            for a, share in enumerate(counts / counts.sum()):
+                out.setdefault(f"action {a} share", []).append(float(share))
             out.setdefault("return", []).append(total)
             out.setdefault("melon", []).append(float(info["is_success"]))
             out.setdefault("apples", []).append(float(info["ep_apples"]))
