@@ -26,8 +26,13 @@ class A2CConfig:
     num_steps: int = 20
     # The optimiser's learning rate; 0 trains nothing.
     lr: float = 7e-4
-    # RMSprop (alpha 0.99, eps 1e-5), as A3C, or Adam (eps 1e-5).
+    # RMSprop (alpha 0.99), as A3C, or Adam.
     optimizer: Literal["rmsprop", "adam"] = "rmsprop"
+    # The optimiser's epsilon, added to each coordinate's RMS gradient. 1e-5 is OpenAI
+    # baselines' and SB3's, tuned on Atari's clipped, frequent rewards; on a rare reward most
+    # of an LSTM's coordinates have an RMS gradient far below it, and then move at a small
+    # fraction of the learning rate (docs/performance.md). TF's Adam, Pathak's A3C: 1e-8.
+    eps: float = 1e-5
     # Decay the learning rate linearly to 0 over total_steps.
     anneal_lr: bool = False
     # Discount of the extrinsic return.
@@ -52,6 +57,7 @@ class A2CConfig:
         check_range({"a2c.skip_spikes": self.skip_spikes}, 1.0, low_open=True,
                     hint="a ratio to the median gradient norm, above 1; null never skips")
         check_range({"a2c.lr": self.lr}, 0, hint="0 trains nothing")
+        check_range({"a2c.eps": self.eps}, 0, low_open=True, hint="a small positive number, e.g. 1e-5 or 1e-8")
         check_range({"a2c.ent_coef": self.ent_coef, "a2c.vf_coef": self.vf_coef}, 0)
         check_unit({"a2c.gamma": self.gamma, "a2c.gae_lambda": self.gae_lambda})
 
@@ -70,9 +76,9 @@ class A2C(ActorCriticLearner):
         super().__init__(obs_space, action_space, cfg, pixels, use_intrinsic, int_episodic)
         sec = self.section
         if sec.optimizer == "rmsprop":
-            self.optimizer = torch.optim.RMSprop(self.policy.trainable_parameters(), lr=sec.lr, alpha=0.99, eps=1e-5)
+            self.optimizer = torch.optim.RMSprop(self.policy.trainable_parameters(), lr=sec.lr, alpha=0.99, eps=sec.eps)
         else:
-            self.optimizer = adam(self.policy.trainable_parameters(), lr=sec.lr, eps=1e-5)
+            self.optimizer = adam(self.policy.trainable_parameters(), lr=sec.lr, eps=sec.eps)
         self.spike_guard = SpikeGuard(sec.skip_spikes) if sec.skip_spikes is not None else None
 
     def update(self, buf: RolloutBuffer, state0: State) -> dict[str, float]:
