@@ -4,7 +4,12 @@ gradient far below 1e-5, so that epsilon, not the learning rate, sets their step
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+import numpy as np
 import pytest
+from helpers import trained
 
 from explab.config import build_config
 from explab.errors import ConfigError
@@ -36,3 +41,17 @@ def test_the_epsilon_reaches_the_optimiser(tmp_path, optimizer):
 def test_an_epsilon_that_is_not_positive_is_refused_with_the_key(value):
     with pytest.raises(ConfigError, match="a2c.eps"):
         build_config(overrides=["algo=a2c", f"a2c.eps={value}"])
+
+
+def test_the_eps_diagnosis_reads_a_runs_optimiser_and_its_factors_follow_eps(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "benchmarks" / "diagnoses"))
+    import optimizer_eps
+
+    cfg = _cfg(tmp_path, "total_steps=64", "checkpoint_every_steps=64")
+    trained(cfg, tmp_path / "run")
+    lines = optimizer_eps.report(tmp_path / "run", [1e-5, 1e-8])
+    assert "the run's eps 1e-05" in lines[0] and lines[1].startswith("eps 1e-05:")
+    rms = np.array([1e-9, 1e-7, 1e-5, 1e-3])
+    f5, f8 = optimizer_eps.step_factors(rms, 1e-5), optimizer_eps.step_factors(rms, 1e-8)
+    assert f5[2] == 0.5 and (f8 >= f5).all() and f5[0] < 1e-3 < f8[0]
+    sys.modules.pop("optimizer_eps", None)
